@@ -1,0 +1,59 @@
+//! [`JointCommand`]: the torque the controller wants applied, answering one [`crate::JointState`].
+
+use crate::{ControlLaw, JointArray, MAX_JOINTS};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// A joint torque command. It echoes the `seq` and stamps of the state it answers, so the plant or
+/// bridge can reject stale commands and every cycle's loop latency is known.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("rbf_arm::JointCommand/v1")]
+#[repr(C)]
+pub struct JointCommand {
+    /// Command number, +1 per command sent by this controller.
+    pub seq: u64,
+    /// `CLOCK_MONOTONIC` when the command was published, ns.
+    pub publish_mono_ns: u64,
+    /// `seq` of the [`crate::JointState`] this command answers.
+    pub state_seq: u64,
+    /// `stamp_ns` of that state (plant time base), ns.
+    pub state_stamp_ns: u64,
+    /// `publish_mono_ns` of that state, ns: `publish_mono_ns - state_publish_mono_ns` is the
+    /// controller's reaction time, receipt time minus it the full loop latency.
+    pub state_publish_mono_ns: u64,
+    /// Time the controller spent computing this command, ns.
+    pub compute_ns: u64,
+    /// Number of meaningful joints; must equal the plant's.
+    pub n_joints: u32,
+    /// [`ControlLaw`] that produced it, as `u32`.
+    pub law: u32,
+    /// Joint torques to apply, N·m.
+    pub tau: JointArray,
+}
+
+impl JointCommand {
+    /// A zero-torque command for `n` joints answering nothing (`state_seq = u64::MAX`).
+    pub fn zeroed(n_joints: usize, law: ControlLaw) -> Self {
+        assert!(n_joints <= MAX_JOINTS);
+        JointCommand {
+            seq: 0,
+            publish_mono_ns: 0,
+            state_seq: u64::MAX,
+            state_stamp_ns: 0,
+            state_publish_mono_ns: 0,
+            compute_ns: 0,
+            n_joints: n_joints as u32,
+            law: law as u32,
+            tau: [0.0; MAX_JOINTS],
+        }
+    }
+
+    /// The number of joints as `usize`, clamped to the capacity.
+    pub fn n(&self) -> usize {
+        (self.n_joints as usize).min(MAX_JOINTS)
+    }
+
+    /// True if every meaningful torque is finite and the unused entries are zero.
+    pub fn is_finite(&self) -> bool {
+        self.tau[..self.n()].iter().all(|t| t.is_finite())
+    }
+}

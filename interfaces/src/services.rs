@@ -1,0 +1,167 @@
+//! Service names and quality of service, defined once for every process.
+//!
+//! Each function opens (or creates) one service with the QoS below; every process calls the
+//! same function, so the settings always agree. Settings, per service:
+//!
+//! | service | publishers | subscribers | max buffer | history |
+//! |---|---|---|---|---|
+//! | joint state | 1 | 12 | 8192 | 1 |
+//! | joint command | 1 | 12 | 8192 | 0 |
+//! | trajectory | 1 | 12 | 4 | 1 |
+//! | planner status | 1 | 12 | 256 | 1 |
+//! | diagnostics | 16 | 12 | 256 | 0 |
+//! | operator | 4 | 12 | 16 | 0 |
+//!
+//! Control-loop subscribers use a buffer of 1 (always the newest sample); the recorder uses a
+//! large buffer so it loses nothing while it writes. Safe overflow is on everywhere: a
+//! publisher never blocks on a slow reader. A single publisher on the state and command
+//! channels means a second (rogue) controller or plant cannot even connect.
+//!
+//! Wake-ups go through event services of the same names: the plant notifies
+//! [`JOINT_STATE`] after each state, the controller notifies [`JOINT_COMMAND`] after each command.
+
+use crate::{Diagnostics, JointCommand, JointState, OperatorRequest, PlannerStatus, Trajectory};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::fmt::Debug;
+
+/// Joint state, published by the plant or bridge.
+pub const JOINT_STATE: &str = "rbf-arm/joint_state";
+/// Joint torque commands, published by the controller.
+pub const JOINT_COMMAND: &str = "rbf-arm/joint_command";
+/// Trajectories, published by the planner.
+pub const TRAJECTORY: &str = "rbf-arm/trajectory";
+/// Planner progress and verdict.
+pub const PLANNER_STATUS: &str = "rbf-arm/planner_status";
+/// Per-process diagnostics.
+pub const DIAGNOSTICS: &str = "rbf-arm/diagnostics";
+/// Operator requests (enable, reset, e-stop).
+pub const OPERATOR: &str = "rbf-arm/operator";
+
+/// Every publish-subscribe service of a system, for the recorder and `arm top`.
+pub const ALL: [&str; 6] = [
+    JOINT_STATE,
+    JOINT_COMMAND,
+    TRAJECTORY,
+    PLANNER_STATUS,
+    DIAGNOSTICS,
+    OPERATOR,
+];
+
+/// Event id sent with every "new sample" notification.
+pub const EVENT_NEW_SAMPLE: EventId = EventId::new(1);
+/// Event id emitted when a dead notifier is cleaned up.
+pub const EVENT_PEER_DEAD: EventId = EventId::new(7);
+
+/// Maximum nodes per service (every process of a system plus tools).
+pub const MAX_NODES: usize = 32;
+/// Buffer size for subscribers that must not lose samples (recorder).
+pub const LOSSLESS_BUFFER: usize = 8192;
+
+/// A service could not be opened or created.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("cannot open service '{service}': {reason}")]
+pub struct ServiceOpenError {
+    /// The service name.
+    pub service: &'static str,
+    /// iceoryx2's reason.
+    pub reason: String,
+}
+
+/// The publish-subscribe port factory of payload `T`.
+pub type PubSub<S, T> = publish_subscribe::PortFactory<S, T, ()>;
+
+#[allow(clippy::too_many_arguments)]
+fn pubsub<S: iceoryx2::service::Service, T: Debug + ZeroCopySend + 'static>(
+    node: &Node<S>,
+    name: &'static str,
+    publishers: usize,
+    buffer: usize,
+    history: usize,
+) -> Result<PubSub<S, T>, ServiceOpenError> {
+    let err = |reason: String| ServiceOpenError {
+        service: name,
+        reason,
+    };
+    let sn = ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?;
+    node.service_builder(&sn)
+        .publish_subscribe::<T>()
+        .max_publishers(publishers)
+        .max_subscribers(12)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(buffer)
+        .history_size(history)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err(format!("{e:?}")))
+}
+
+/// Opens the event service that goes with the pub-sub service `name`.
+pub fn event<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    name: &'static str,
+) -> Result<event::PortFactory<S>, ServiceOpenError> {
+    let err = |reason: String| ServiceOpenError {
+        service: name,
+        reason,
+    };
+    let sn = ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?;
+    node.service_builder(&sn)
+        .event()
+        .max_nodes(MAX_NODES)
+        .max_notifiers(4)
+        .max_listeners(12)
+        .notifier_dead_event(EVENT_PEER_DEAD)
+        .open_or_create()
+        .map_err(|e| err(format!("{e:?}")))
+}
+
+/// The joint-state channel.
+pub fn joint_state<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, JointState>, ServiceOpenError> {
+    pubsub(node, JOINT_STATE, 1, LOSSLESS_BUFFER, 1)
+}
+
+/// The joint-command channel.
+pub fn joint_command<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, JointCommand>, ServiceOpenError> {
+    pubsub(node, JOINT_COMMAND, 1, LOSSLESS_BUFFER, 0)
+}
+
+/// The trajectory channel (history 1: a late controller still gets the plan).
+pub fn trajectory<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, Trajectory>, ServiceOpenError> {
+    pubsub(node, TRAJECTORY, 1, 4, 1)
+}
+
+/// The planner-status channel.
+pub fn planner_status<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, PlannerStatus>, ServiceOpenError> {
+    pubsub(node, PLANNER_STATUS, 1, 256, 1)
+}
+
+/// The diagnostics channel (one publisher per process).
+pub fn diagnostics<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, Diagnostics>, ServiceOpenError> {
+    pubsub(node, DIAGNOSTICS, 16, 256, 0)
+}
+
+/// The operator-request channel.
+pub fn operator<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, OperatorRequest>, ServiceOpenError> {
+    pubsub(node, OPERATOR, 4, 16, 0)
+}
+
+/// True if the service `name` exists in the node's domain (a process has created it).
+pub fn exists<S: iceoryx2::service::Service>(node: &Node<S>, name: &str) -> bool {
+    let Ok(sn) = ServiceName::new(name) else {
+        return false;
+    };
+    S::does_exist(&sn, node.config(), MessagingPattern::PublishSubscribe).unwrap_or(false)
+}

@@ -1,0 +1,16 @@
+//! Logging set-up: `tracing` to stderr, `RUST_LOG` to filter (default `info`).
+
+/// Initialises the global subscriber once; later calls do nothing. iceoryx2's own records
+/// (target `iceoryx2_bb_loggers`) are kept at warnings unless `RUST_LOG` says otherwise.
+pub fn init() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new("info,iceoryx2_bb_loggers=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .without_time()
+        .try_init();
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
+}
