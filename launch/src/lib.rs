@@ -1,0 +1,12 @@
+//! # arm-launch: the `arm` command-line tool
+//!
+//! Stages, as for every command: parse (clap, [`cli`]), validate into a plan (scenario, task,
+//! robot, cabinet files; nothing runs on bad input), then act (spawn and supervise processes,
+//! or compute offline), then report.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod command;
+pub mod error;
+
+pub use error::CliError;
