@@ -1,6 +1,8 @@
-//! Logging set-up: `tracing` to stderr, `RUST_LOG` to filter (default `info`).
+//! Process start-up: `tracing` to stderr (`RUST_LOG` filters, default `info`), and the
+//! real-time settings the supervisor asked for through the environment.
 
-/// Initialises the global subscriber once; later calls do nothing. iceoryx2's own records
+/// Initialises the global subscriber once (later calls only re-apply the environment's
+/// real-time requests). iceoryx2's own records
 /// (target `iceoryx2_bb_loggers`) are kept at warnings unless `RUST_LOG` says otherwise.
 pub fn init() {
     use tracing_subscriber::EnvFilter;
@@ -13,4 +15,5 @@ pub fn init() {
         .without_time()
         .try_init();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
+    crate::realtime::apply_from_env();
 }

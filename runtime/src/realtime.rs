@@ -1,5 +1,9 @@
 //! Real-time settings: SCHED_FIFO priority, CPU affinity, locked memory.
 
+/// Environment variable asking a process to lock its memory at start-up (set by the supervisor;
+/// `mlockall` does not survive `exec`, so the child must call it itself).
+pub const MLOCKALL_ENV: &str = "RBF_ARM_MLOCKALL";
+
 /// What a profile asks for a process.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct RtSettings {
@@ -14,13 +18,19 @@ pub struct RtSettings {
 /// Applies what it may and returns one warning per setting it could not apply (e.g. without
 /// CAP_SYS_NICE or a raised RLIMIT_MEMLOCK). Never fails: a non-real-time run still works.
 pub fn apply(settings: &RtSettings) -> Vec<String> {
+    apply_to(0, settings)
+}
+
+/// Applies the scheduling settings to process `pid` (0 = the caller), as [`apply`]. `mlockall`
+/// only ever applies to the caller.
+pub fn apply_to(pid: i32, settings: &RtSettings) -> Vec<String> {
     let mut warnings = Vec::new();
     if let Some(prio) = settings.fifo_priority {
         let param = libc::sched_param {
             sched_priority: prio,
         };
         // SAFETY: plain syscall on the calling thread with a valid parameter struct.
-        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        let rc = unsafe { libc::sched_setscheduler(pid, libc::SCHED_FIFO, &param) };
         if rc != 0 {
             warnings.push(format!(
                 "SCHED_FIFO priority {prio} not applied ({}): grant CAP_SYS_NICE or set an rtprio limit in /etc/security/limits.conf",
@@ -37,7 +47,7 @@ pub fn apply(settings: &RtSettings) -> Vec<String> {
                     libc::CPU_SET(c, &mut set);
                 }
             }
-            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+            libc::sched_setaffinity(pid, std::mem::size_of::<libc::cpu_set_t>(), &set)
         };
         if rc != 0 {
             warnings.push(format!(
@@ -47,7 +57,7 @@ pub fn apply(settings: &RtSettings) -> Vec<String> {
             ));
         }
     }
-    if settings.mlockall {
+    if settings.mlockall && pid == 0 {
         // SAFETY: plain syscall.
         let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
         if rc != 0 {
@@ -58,4 +68,18 @@ pub fn apply(settings: &RtSettings) -> Vec<String> {
         }
     }
     warnings
+}
+
+/// Applies the settings the supervisor asked for through the environment ([`MLOCKALL_ENV`]),
+/// logging one warning per setting that could not be applied.
+pub fn apply_from_env() {
+    if std::env::var_os(MLOCKALL_ENV).is_some() {
+        for w in apply(&RtSettings {
+            fifo_priority: None,
+            cpus: Vec::new(),
+            mlockall: true,
+        }) {
+            tracing::warn!("{w}");
+        }
+    }
 }
