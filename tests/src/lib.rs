@@ -1,1 +1,156 @@
-//! placeholder
+//! # arm-tests: end-to-end tests that start the real binaries
+//!
+//! The harness gives each test its own iceoryx2 domain and temporary directory, finds the
+//! binaries of the workspace (building them once if they are missing), and cleans up — every
+//! process it started and every shared-memory file of its domain — when the test ends.
+#![warn(missing_docs)]
+
+use arm_interfaces::Domain;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output};
+use std::sync::Once;
+use std::time::{Duration, Instant};
+
+/// The workspace root.
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the workspace")
+        .to_path_buf()
+}
+
+/// The directory of the workspace's binaries for this build profile.
+pub fn bin_dir() -> PathBuf {
+    // current_exe: target/<profile>/deps/e2e-<hash>
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps")
+        .to_path_buf()
+}
+
+/// The path of one of the workspace's binaries (`arm`, `arm-plant`, …); builds all binaries
+/// once if it is missing (`cargo test -p arm-tests` alone does not build other packages' bins).
+pub fn bin(name: &str) -> PathBuf {
+    static BUILD: Once = Once::new();
+    let path = bin_dir().join(name);
+    if !path.is_file() {
+        BUILD.call_once(|| {
+            let release = bin_dir().ends_with("release");
+            let mut cmd = Command::new(env!("CARGO"));
+            cmd.args(["build", "--bins", "--workspace"])
+                .current_dir(workspace_root());
+            if release {
+                cmd.arg("--release");
+            }
+            let status = cmd.status().expect("cargo build --bins");
+            assert!(status.success(), "building the binaries failed");
+        });
+    }
+    assert!(path.is_file(), "binary {} not found", path.display());
+    path
+}
+
+/// One test's world: a fresh domain, a temporary directory, and the children it started.
+pub struct World {
+    /// The domain of this test.
+    pub domain: Domain,
+    /// A temporary directory removed at the end.
+    pub dir: tempfile::TempDir,
+    children: Vec<Child>,
+}
+
+impl World {
+    /// A fresh world tagged with the test's name.
+    pub fn new(tag: &str) -> Self {
+        World {
+            domain: Domain::unique(tag),
+            dir: tempfile::tempdir().expect("temp dir"),
+            children: Vec::new(),
+        }
+    }
+
+    /// `arm` with `--domain` set: call `.args(...)` then run it.
+    pub fn arm(&self) -> Command {
+        let mut c = Command::new(bin("arm"));
+        c.env("RBF_ARM_HOME", workspace_root());
+        c.current_dir(self.dir.path());
+        c
+    }
+
+    /// Arguments `--domain <this domain> --out <tmp>/runs`.
+    pub fn launch_args(&self) -> Vec<String> {
+        vec![
+            "--domain".into(),
+            self.domain.name().into(),
+            "--out".into(),
+            self.dir.path().join("runs").display().to_string(),
+        ]
+    }
+
+    /// Starts a command and keeps it to be killed at the end if still running.
+    pub fn spawn(&mut self, mut cmd: Command) -> &mut Child {
+        let child = cmd.spawn().expect("spawn");
+        self.children.push(child);
+        self.children.last_mut().unwrap()
+    }
+
+    /// The run directories created under `<tmp>/runs`.
+    pub fn run_dirs(&self) -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(self.dir.path().join("runs"))
+            .map(|r| r.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        v.sort();
+        v
+    }
+
+    /// Pid of the live node named `name` in this domain, waiting up to `timeout`.
+    pub fn wait_for_node(&self, name: &str, timeout: Duration) -> Option<i32> {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if let Some(n) = self
+                .domain
+                .nodes()
+                .into_iter()
+                .find(|n| n.alive && n.name == name)
+            {
+                return n.pid;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        None
+    }
+}
+
+impl Drop for World {
+    fn drop(&mut self) {
+        for c in self.children.iter_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        self.domain.remove_leftovers();
+    }
+}
+
+/// stdout + stderr of an output as one string, for assertions and failure messages.
+pub fn text(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// True if a process with this pid still exists (and is not a zombie).
+pub fn process_alive(pid: i32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => !s.contains(") Z "),
+        Err(_) => false,
+    }
+}
+
+/// Sends a signal to a pid.
+pub fn signal(pid: i32, sig: i32) {
+    // SAFETY: kill(2).
+    unsafe { libc::kill(pid, sig) };
+}

@@ -1,0 +1,470 @@
+//! `arm launch sim|hardware`: run a scenario as separate processes and report on it.
+//!
+//! Stages: (1) parse the command line; (2) build a [`LaunchPlan`]: load the profile, load the
+//! scenario with the command-line overrides, validate everything (scenario, robot, task, cabinet)
+//! and write the resolved scenario into a fresh run directory — nothing is started on bad input;
+//! (3) [`launch_run`]: clean up dead nodes of the domain, refuse if a live system runs there,
+//! start the processes in profile order waiting for each to be ready, supervise (progress,
+//! child deaths, Ctrl-C), stop in order; (4) report: metrics, plots and the summary table.
+
+use crate::profile::{expand, Profile};
+use crate::supervisor::{describe_status, indent, Supervisor};
+use crate::{paths, CliError};
+use arm_interfaces::{
+    services, ControlLaw, Domain, JointState, OperatorCommand, OperatorRequest, PlannerPhase,
+    PlannerStatus,
+};
+use arm_runtime::{exit, StopFlag};
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Clock mode of the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// The plant/bridge ticks at the rate from the monotonic clock.
+    Realtime,
+    /// The plant waits for each command (simulator only): deterministic, as fast as IPC allows.
+    Lockstep,
+}
+
+impl Mode {
+    /// The name used in scenario files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// Arguments of `arm launch`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LaunchArgs {
+    /// Which process closes the loop: `sim` (dynamics plant) or `hardware` (cabinet bridge), or
+    /// a profile TOML file.
+    pub profile: String,
+    /// Scenario file (default: launch/scenarios/paper.toml, the paper scenario).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Task file, overriding the scenario's.
+    #[arg(long)]
+    pub task: Option<PathBuf>,
+    /// Robot (built-in name or robot TOML), overriding the scenario's.
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// Control law, overriding the scenario's.
+    #[arg(long)]
+    pub law: Option<ControlLaw>,
+    /// Clock mode, overriding the scenario's (hardware is always realtime).
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// iceoryx2 domain of this system.
+    #[arg(long, default_value = arm_interfaces::domain::DEFAULT_DOMAIN)]
+    pub domain: String,
+    /// Directory for the run directories (default: ./runs).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Cabinet file (hardware profile; default launch/cabinets/emulated.toml).
+    #[arg(long)]
+    pub cabinet: Option<PathBuf>,
+    /// Seconds each process may take to become ready.
+    #[arg(long, default_value_t = 15.0)]
+    pub ready_timeout_s: f64,
+    /// Do not stream the processes' logs to the terminal (they are still in <run>/logs/).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Skip the report (metrics and plots) at the end.
+    #[arg(long)]
+    pub no_report: bool,
+}
+
+/// A validated launch: everything checked, nothing started yet.
+#[derive(Debug, Clone)]
+pub struct LaunchPlan {
+    /// The profile.
+    pub profile: Profile,
+    /// The domain.
+    pub domain: Domain,
+    /// This run's directory.
+    pub run_dir: PathBuf,
+    /// The resolved scenario in the run directory.
+    pub scenario: PathBuf,
+    /// The law.
+    pub law: ControlLaw,
+    /// The mode.
+    pub mode: Mode,
+    /// The true robot's name or file.
+    pub robot: String,
+    /// Cabinet file (hardware).
+    pub cabinet: Option<PathBuf>,
+    /// Readiness timeout per process.
+    pub ready_timeout: Duration,
+    /// Stream children's logs to the terminal.
+    pub echo_logs: bool,
+    /// Show live progress (a terminal is attached).
+    pub progress: bool,
+    /// Compute the report at the end.
+    pub report: bool,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The planner's verdict: reached within tolerance.
+    Reached,
+    /// The planner's verdict: not reached.
+    NotReached,
+}
+
+/// The result of a finished run.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// The run directory (recording, logs, scenario, metrics, plots).
+    pub run_dir: PathBuf,
+    /// The planner's verdict.
+    pub verdict: Verdict,
+    /// Metrics computed from the recording (if the report ran).
+    pub metrics: Option<arm_analysis::metrics::Metrics>,
+}
+
+/// Runs `arm launch`.
+pub fn run(args: LaunchArgs) -> Result<(), CliError> {
+    let stop = StopFlag::install().map_err(|e| CliError::Failed(format!("signal handler: {e}")))?;
+    let plan = plan(&args)?;
+    let outcome = launch_run(&plan, &stop)?;
+    if let Some(m) = &outcome.metrics {
+        print_summary(m);
+    }
+    eprintln!("run directory: {}", outcome.run_dir.display());
+    match outcome.verdict {
+        Verdict::Reached => Ok(()),
+        Verdict::NotReached => Err(CliError::Failed(
+            "the planner's verdict: goal NOT reached within tolerance".into(),
+        )),
+    }
+}
+
+/// Stage 2: validate everything and prepare the run directory.
+pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
+    let profile = Profile::load(&args.profile).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let domain = Domain::new(&args.domain).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let hardware = profile.loop_closer() != "plant";
+    if hardware && args.mode == Some(Mode::Lockstep) {
+        return Err(CliError::BadInput(
+            "--mode lockstep is only possible with the simulator: hardware runs in realtime".into(),
+        ));
+    }
+    if !(args.ready_timeout_s.is_finite() && args.ready_timeout_s > 0.0) {
+        return Err(CliError::BadInput(format!(
+            "--ready-timeout-s must be > 0, got {}",
+            args.ready_timeout_s
+        )));
+    }
+    let scenario_src = args.scenario.clone().unwrap_or_else(paths::default_scenario);
+    let cabinet = if hardware {
+        let c = args
+            .cabinet
+            .clone()
+            .unwrap_or_else(|| paths::project_root().join("launch/cabinets/emulated.toml"));
+        let c = absolute(&c).map_err(|_| {
+            CliError::BadInput(format!("cabinet file '{}' not found", c.display()))
+        })?;
+        crate::command::check_cabinet(&c)?;
+        Some(c)
+    } else {
+        if args.cabinet.is_some() {
+            return Err(CliError::BadInput(
+                "--cabinet only applies to `arm launch hardware`".into(),
+            ));
+        }
+        None
+    };
+    let overrides = crate::scenario_file::Overrides {
+        task: args.task.clone(),
+        robot: args.robot.clone(),
+        law: args.law,
+        mode: if hardware {
+            Some(Mode::Realtime)
+        } else {
+            args.mode
+        },
+    };
+    let draft = crate::scenario_file::load_with_overrides(&scenario_src, &overrides)?;
+    let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
+    let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);
+    let run_dir = paths::new_run_dir(&base, &tag).map_err(|e| {
+        CliError::Io(format!("cannot create a run directory in '{}': {e}", base.display()))
+    })?;
+    let scenario = run_dir.join("scenario.toml");
+    if let Err(e) = draft.write_resolved(&scenario) {
+        let _ = std::fs::remove_dir_all(&run_dir);
+        return Err(e);
+    }
+    let interactive = std::io::stderr().is_terminal();
+    Ok(LaunchPlan {
+        profile,
+        domain,
+        run_dir,
+        scenario,
+        law: draft.law,
+        mode: draft.mode,
+        robot: draft.robot,
+        cabinet,
+        ready_timeout: Duration::from_secs_f64(args.ready_timeout_s),
+        echo_logs: !args.quiet,
+        progress: interactive && !args.quiet,
+        report: !args.no_report,
+    })
+}
+
+fn absolute(p: &Path) -> std::io::Result<PathBuf> {
+    std::fs::canonicalize(p)
+}
+
+/// Stage 3 and 4: start, supervise, stop, report.
+pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliError> {
+    let domain = &plan.domain;
+    let cleaned = domain.cleanup_dead_nodes();
+    if cleaned > 0 {
+        eprintln!(
+            "arm: cleaned up {cleaned} dead node(s) left in domain '{}' by an earlier run",
+            domain.name()
+        );
+    }
+    let live = domain.live_peers();
+    if !live.is_empty() {
+        let who: Vec<String> = live
+            .iter()
+            .map(|n| format!("{} (pid {})", n.name, n.pid.unwrap_or(-1)))
+            .collect();
+        return Err(CliError::Ipc(format!(
+            "another system is running in domain '{}': {}; stop it or choose another --domain",
+            domain.name(),
+            who.join(", ")
+        )));
+    }
+
+    let mut vars: BTreeMap<&str, String> = BTreeMap::new();
+    vars.insert("domain", domain.name().to_string());
+    vars.insert("scenario", plan.scenario.display().to_string());
+    vars.insert("run_dir", plan.run_dir.display().to_string());
+    vars.insert("law", plan.law.name().to_string());
+    vars.insert("mode", plan.mode.name().to_string());
+    vars.insert(
+        "cabinet",
+        plan.cabinet
+            .as_ref()
+            .map(|c| c.display().to_string())
+            .unwrap_or_default(),
+    );
+
+    let mut sup = Supervisor::new(paths::bin_dir(), plan.run_dir.join("logs"), plan.echo_logs)?;
+    let node = domain
+        .node("arm-supervisor")
+        .map_err(|e| CliError::Ipc(e.to_string()))?;
+    let mut rt_warnings = Vec::new();
+
+    let started = start_all(plan, &mut sup, &vars, stop, &mut rt_warnings, &node);
+    if let Err(e) = started {
+        let order = plan.profile.stop_order.clone();
+        sup.stop(&order, Duration::from_millis(500));
+        drop(node);
+        domain.remove_leftovers();
+        return Err(e);
+    }
+    if !rt_warnings.is_empty() {
+        eprintln!(
+            "arm: warning: real-time settings not applied (the run goes on without them): {}",
+            rt_warnings.join("; ")
+        );
+    }
+
+    let result = supervise(plan, &mut sup, stop, &node);
+    let order: Vec<String> = plan.profile.stop_order.clone();
+    let grace = if stop.is_set() {
+        Duration::from_millis(250)
+    } else {
+        Duration::from_secs(3)
+    };
+    let statuses = sup.stop(&order, grace);
+    drop(sup);
+    drop(node);
+    domain.remove_leftovers();
+
+    let verdict = result?;
+    for (name, s) in &statuses {
+        if name != &plan.profile.job && !s.success() && s.code() != Some(0) {
+            tracing::debug!("{name} ended with {}", describe_status(s));
+        }
+    }
+    let metrics = if plan.report {
+        match crate::command::report_run(&plan.run_dir) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("arm: warning: the report failed: {e}");
+                None
+            }
+        }
+    } else {
+        None
+    };
+    Ok(RunOutcome {
+        run_dir: plan.run_dir.clone(),
+        verdict,
+        metrics,
+    })
+}
+
+fn start_all(
+    plan: &LaunchPlan,
+    sup: &mut Supervisor,
+    vars: &BTreeMap<&str, String>,
+    stop: &StopFlag,
+    rt_warnings: &mut Vec<String>,
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+) -> Result<(), CliError> {
+    for spec in &plan.profile.processes {
+        let args = spec
+            .args
+            .iter()
+            .map(|a| expand(a, vars))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(CliError::BadInput)?;
+        let mut env = Vec::new();
+        if spec.rt.mlockall {
+            env.push((arm_runtime::realtime::MLOCKALL_ENV.to_string(), "1".to_string()));
+        }
+        let pid = sup.spawn(spec, &args, &env)?;
+        rt_warnings.extend(arm_runtime::realtime::apply_to(
+            pid as i32,
+            &arm_runtime::realtime::RtSettings {
+                fifo_priority: spec.rt.fifo_priority,
+                cpus: spec.rt.cpus.clone(),
+                mlockall: false,
+            },
+        ).into_iter().map(|w| format!("{}: {w}", spec.name)));
+        let ready_file = spec
+            .ready_file
+            .as_ref()
+            .map(|f| expand(f, vars).map(PathBuf::from))
+            .transpose()
+            .map_err(CliError::BadInput)?;
+        sup.wait_ready(spec, &plan.domain, ready_file.as_deref(), plan.ready_timeout, stop)?;
+        if plan.profile.enable_after.as_deref() == Some(spec.name.as_str()) {
+            send_operator(node, OperatorCommand::Enable)?;
+        }
+    }
+    Ok(())
+}
+
+fn send_operator(
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    cmd: OperatorCommand,
+) -> Result<(), CliError> {
+    let svc = services::operator(node).map_err(|e| CliError::Ipc(e.to_string()))?;
+    let publisher = svc
+        .publisher_builder()
+        .create()
+        .map_err(|e| CliError::Ipc(format!("operator channel: {e:?}")))?;
+    // The bridge may connect lazily: repeat for a moment so the request is not lost.
+    for i in 0..20 {
+        let _ = publisher.send_copy(OperatorRequest::new(i, cmd));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(())
+}
+
+/// Watches the run until the job ends, a child dies, or a stop is requested.
+fn supervise(
+    plan: &LaunchPlan,
+    sup: &mut Supervisor,
+    stop: &StopFlag,
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+) -> Result<Verdict, CliError> {
+    let status_sub = services::planner_status(node)
+        .ok()
+        .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
+    let state_sub = services::joint_state(node)
+        .ok()
+        .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
+    let mut last_status: Option<PlannerStatus> = None;
+    let mut last_state: Option<JointState> = None;
+    let mut last_print = Instant::now();
+    let job = plan.profile.job.clone();
+    loop {
+        if stop.is_set() {
+            if plan.progress {
+                eprintln!();
+            }
+            return Err(CliError::Interrupted(
+                "stopped on request; every process was stopped in order and the recording kept"
+                    .into(),
+            ));
+        }
+        if let Some((name, status, tail)) = sup.next_exit(&[]) {
+            if plan.progress {
+                eprintln!();
+            }
+            if name == job {
+                return match status.code() {
+                    Some(0) => Ok(Verdict::Reached),
+                    Some(c) if c == exit::FAILED as i32 => Ok(Verdict::NotReached),
+                    _ => Err(CliError::Failed(format!(
+                        "process '{name}' failed ({}); last lines of its log:\n{}",
+                        describe_status(&status),
+                        indent(&tail)
+                    ))),
+                };
+            }
+            let holding = last_state
+                .map(|s| if s.is_holding() { " (the arm holds)" } else { "" })
+                .unwrap_or("");
+            return Err(CliError::PeerLost(format!(
+                "process '{name}' died ({}){holding}; the others were stopped in order; last lines of its log:\n{}",
+                describe_status(&status),
+                indent(&tail)
+            )));
+        }
+        if let Some(sub) = &status_sub {
+            while let Ok(Some(s)) = sub.receive() {
+                last_status = Some(*s);
+            }
+        }
+        if let Some(sub) = &state_sub {
+            while let Ok(Some(s)) = sub.receive() {
+                last_state = Some(*s);
+            }
+        }
+        if plan.progress && last_print.elapsed() > Duration::from_millis(100) {
+            last_print = Instant::now();
+            if let Some(s) = &last_status {
+                eprint!("\r{}", progress_line(s, last_state.as_ref()));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// One line of live progress.
+pub fn progress_line(s: &PlannerStatus, state: Option<&JointState>) -> String {
+    let phase = s.phase().map(PlannerPhase::name).unwrap_or("?");
+    let hold = state
+        .filter(|st| st.is_holding())
+        .map(|st| format!("  HOLD ({})", st.fault().map(|f| f.name()).unwrap_or("?")))
+        .unwrap_or_default();
+    format!(
+        "[{phase:>9}] segment {:>2}/{:<2} {:>5.1}%  ee error {:>7.3} mm  max |e| {:>7.4} rad{hold}   ",
+        (s.segment + 1).min(s.n_segments.max(1)),
+        s.n_segments,
+        s.progress * 100.0,
+        s.ee_error_m * 1e3,
+        s.max_joint_error
+    )
+}
+
+/// Prints the end-of-run summary table.
+pub fn print_summary(m: &arm_analysis::metrics::Metrics) {
+    println!("{}", arm_analysis::summary::summary_table(m));
+}
