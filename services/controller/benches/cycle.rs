@@ -1,0 +1,68 @@
+//! One control cycle of every law for the 6-joint `paper6` arm on the paper task's kind of
+//! trajectory (criterion). Run: `cargo bench -p arm-controller --bench cycle`.
+//!
+//! The fixture (robot, controller, a synthetic 11-segment quintic trajectory, 1000 states
+//! along it) is built outside the timed loop; each iteration is one `Controller::update`
+//! including the RBF adaptation step.
+
+use arm_controller::{Controller, ControllerConfig, MeasuredState};
+use arm_interfaces::{ControlLaw, Trajectory};
+use arm_model::{JointVector, Robot};
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+
+/// An 11-segment rest-to-rest quintic trajectory through pseudo-random nodes, 1 s per segment.
+fn fixture_trajectory(n: usize) -> Trajectory {
+    let mut t = Trajectory::empty(n);
+    t.id = 1;
+    t.n_segments = 11;
+    let node = |k: usize, j: usize| 0.4 * ((k * 7 + j * 3) as f64).sin();
+    for k in 0..11 {
+        t.durations[k] = 1.0;
+        for j in 0..n {
+            let (p0, p1) = (node(k, j), node(k + 1, j));
+            let h = p1 - p0;
+            t.coeffs[k][j] = [p0, 0.0, 0.0, 10.0 * h, -15.0 * h, 6.0 * h];
+        }
+    }
+    t
+}
+
+fn bench_laws(c: &mut Criterion) {
+    let robot = Robot::builtin("paper6").expect("built-in robot");
+    let n = robot.n();
+    let trajectory = fixture_trajectory(n);
+    let mut group = c.benchmark_group("cycle_paper6");
+    for law in ControlLaw::ALL {
+        let mut cfg = ControllerConfig::default();
+        cfg.law = law;
+        cfg.nominal.mass_scale = 0.8;
+        cfg.nominal.inertia_scale = 0.8;
+        let mut sut = Controller::new(&cfg, &robot, 1000.0).expect("valid controller");
+        sut.prepare(&trajectory);
+        let states: Vec<(MeasuredState, arm_interfaces::Setpoint)> = (0..1000)
+            .map(|k| {
+                let t = k as f64 * 0.011;
+                let sp = trajectory.sample_at(t);
+                let mut s = MeasuredState::at_rest(t, &robot);
+                for i in 0..n {
+                    s.q[i] = sp.q[i] + 1e-3 * ((k + i) as f64).cos();
+                    s.qd[i] = sp.qd[i] + 1e-2 * ((k * 3 + i) as f64).sin();
+                }
+                s.tau_env = JointVector::zeros();
+                (s, sp)
+            })
+            .collect();
+        let mut k = 0usize;
+        group.bench_function(law.name(), |b| {
+            b.iter(|| {
+                let (s, sp) = &states[k % states.len()];
+                k += 1;
+                black_box(sut.update(black_box(s), black_box(sp)).expect("finite"))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_laws);
+criterion_main!(benches);

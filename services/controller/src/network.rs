@@ -1,0 +1,307 @@
+//! [`RbfNetwork`]: the Gaussian radial-basis-function network f̂(x) = Ŵᵀ H(x) of the paper
+//! (eqs. 22–27) and its adaptive law, integrated exactly each cycle.
+//!
+//! - Input x (dimension `d`, 5n for the control law: [e, ė, q_d, q̇_d, q̈_d]) is divided by a
+//!   per-component scale before the Gaussian, so every component counts about equally.
+//! - Node j: h_j = exp(−‖x/s − c_j‖² / (2σ²)), with the centres c_j in scaled units.
+//! - Output f̂ = Ŵᵀ H (n values), Ŵ is m × n, preallocated at construction (nalgebra `DMatrix`,
+//!   column-major: one joint's weights are contiguous).
+//! - Adaptive law (eq. 27, with a per-joint gain Γ on the right): Ŵ̇ = F H rᵀ Γ − K F ‖r‖ Ŵ Γ.
+//!   Over one cycle of length T with H and r held, each column obeys ẇ = −a w + b with
+//!   a = K γ_i ‖r‖, b = γ_i r_i H, whose exact solution w(T) = e^{−aT} w(0) + (1 − e^{−aT})/a · b
+//!   never diverges, whatever a T (forward Euler does once a T > 2).
+//! - After the update ‖Ŵ‖_F is scaled back onto `weight_bound` if it exceeds it.
+//!
+//! Nothing here allocates after [`RbfNetwork::new`].
+//!
+//! # Examples
+//!
+//! ```
+//! use arm_controller::network::RbfNetwork;
+//! let mut net = RbfNetwork::new(2, 1, 8, 1.0, &[1.0, 1.0]);
+//! net.set_grid(3);
+//! net.evaluate(&[0.2, -0.1]);
+//! let before = net.output(0);
+//! net.adapt(&[1.0], &[1.0], 0.0, 1e-3, &[false]);
+//! assert!(net.output(0) > before);
+//! ```
+
+use nalgebra::DMatrix;
+
+/// A Gaussian RBF network with `m` active nodes (capacity `max_nodes`), `d` inputs and `n`
+/// outputs.
+#[derive(Debug, Clone)]
+pub struct RbfNetwork {
+    d: usize,
+    n: usize,
+    m: usize,
+    /// Centres, scaled units: column j is c_j (d × max_nodes).
+    centres: DMatrix<f64>,
+    /// Weights Ŵ, N·m per unit activation (max_nodes × n; rows past `m` stay zero).
+    weights: DMatrix<f64>,
+    /// Activations H of the last [`Self::evaluate`] (length max_nodes).
+    h: Vec<f64>,
+    /// The last scaled input (length d).
+    xs: Vec<f64>,
+    /// 1 / scale per input component.
+    inv_scale: Vec<f64>,
+    /// −1 / (2σ²).
+    neg_inv_two_sigma_sq: f64,
+    sigma: f64,
+    weight_bound: f64,
+}
+
+impl RbfNetwork {
+    /// A network of `d` inputs and `n` outputs with room for `max_nodes` nodes, width `sigma`
+    /// (scaled units) and the given input scales (length `d`, each > 0). It starts with no
+    /// active node (output 0): place centres with [`Self::set_grid`] or [`Self::set_centres`].
+    pub fn new(d: usize, n: usize, max_nodes: usize, sigma: f64, scale: &[f64]) -> Self {
+        assert_eq!(scale.len(), d, "one scale per input");
+        assert!(sigma > 0.0 && max_nodes > 0);
+        let mut net = RbfNetwork {
+            d,
+            n,
+            m: 0,
+            centres: DMatrix::zeros(d, max_nodes),
+            weights: DMatrix::zeros(max_nodes, n),
+            h: vec![0.0; max_nodes],
+            xs: vec![0.0; d],
+            inv_scale: vec![1.0; d],
+            neg_inv_two_sigma_sq: -1.0 / (2.0 * sigma * sigma),
+            sigma,
+            weight_bound: f64::INFINITY,
+        };
+        net.set_scale(scale);
+        net
+    }
+
+    /// Sets the per-component input scales (length `d`, each > 0).
+    pub fn set_scale(&mut self, scale: &[f64]) {
+        assert_eq!(scale.len(), self.d);
+        for (inv, s) in self.inv_scale.iter_mut().zip(scale) {
+            assert!(*s > 0.0, "input scales must be > 0");
+            *inv = 1.0 / s;
+        }
+    }
+
+    /// Sets the bound on ‖Ŵ‖_F (N·m).
+    pub fn set_weight_bound(&mut self, bound: f64) {
+        self.weight_bound = bound;
+    }
+
+    /// Places `m` centres evenly on the diagonal of [−1, 1]^d (scaled units); one node sits at
+    /// the origin. Ŵ restarts at zero.
+    pub fn set_grid(&mut self, m: usize) {
+        let m = m.clamp(1, self.max_nodes());
+        for j in 0..m {
+            let c = if m == 1 {
+                0.0
+            } else {
+                -1.0 + 2.0 * j as f64 / (m - 1) as f64
+            };
+            self.centres.column_mut(j).fill(c);
+        }
+        self.m = m;
+        self.reset_weights();
+    }
+
+    /// Places the centres at the given points, in *unscaled* input units (each of length `d`);
+    /// at most `max_nodes` are kept. Ŵ restarts at zero.
+    pub fn set_centres<'a>(&mut self, points: impl IntoIterator<Item = &'a [f64]>) {
+        let mut m = 0;
+        for p in points.into_iter().take(self.max_nodes()) {
+            assert_eq!(p.len(), self.d);
+            for (k, v) in p.iter().enumerate() {
+                self.centres[(k, m)] = v * self.inv_scale[k];
+            }
+            m += 1;
+        }
+        self.m = m;
+        self.reset_weights();
+    }
+
+    /// Ŵ = 0.
+    pub fn reset_weights(&mut self) {
+        self.weights.fill(0.0);
+    }
+
+    /// Number of active nodes m.
+    pub fn nodes(&self) -> usize {
+        self.m
+    }
+
+    /// Node capacity.
+    pub fn max_nodes(&self) -> usize {
+        self.centres.ncols()
+    }
+
+    /// Input dimension d.
+    pub fn inputs(&self) -> usize {
+        self.d
+    }
+
+    /// Gaussian width σ, scaled units.
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+
+    /// The weights Ŵ (rows past [`Self::nodes`] are zero).
+    pub fn weights(&self) -> &DMatrix<f64> {
+        &self.weights
+    }
+
+    /// ‖Ŵ‖_F, N·m.
+    pub fn weight_norm(&self) -> f64 {
+        self.weights.rows(0, self.m).norm()
+    }
+
+    /// The activations H of the last evaluation (length [`Self::nodes`]).
+    pub fn activations(&self) -> &[f64] {
+        &self.h[..self.m]
+    }
+
+    /// Computes H(x) for the input `x` (length `d`, unscaled). Allocation-free.
+    #[inline]
+    pub fn evaluate(&mut self, x: &[f64]) {
+        debug_assert_eq!(x.len(), self.d);
+        for ((xs, x), inv) in self.xs.iter_mut().zip(x).zip(&self.inv_scale) {
+            *xs = x * inv;
+        }
+        for j in 0..self.m {
+            let c = self.centres.column(j);
+            let mut dist2 = 0.0;
+            for (xs, c) in self.xs.iter().zip(c.iter()) {
+                let dx = xs - c;
+                dist2 += dx * dx;
+            }
+            self.h[j] = (dist2 * self.neg_inv_two_sigma_sq).exp();
+        }
+    }
+
+    /// Output i of Ŵᵀ H for the last evaluation.
+    #[inline]
+    pub fn output(&self, i: usize) -> f64 {
+        let w = self.weights.column(i);
+        let mut y = 0.0;
+        for (w, h) in w.iter().zip(&self.h[..self.m]) {
+            y += w * h;
+        }
+        y
+    }
+
+    /// One cycle of the adaptive law with the last H: per output i, gain `gamma[i]` (F γ_i),
+    /// error signal `r[i]`, leakage `leakage · ‖r‖`, over `dt` seconds, integrated exactly.
+    /// Outputs with `hold_learning[i]` (anti-windup) keep only the decay. Then ‖Ŵ‖_F is bounded.
+    #[inline]
+    pub fn adapt(
+        &mut self,
+        gamma: &[f64],
+        r: &[f64],
+        leakage: f64,
+        dt: f64,
+        hold_learning: &[bool],
+    ) {
+        let r_norm = r[..self.n].iter().map(|v| v * v).sum::<f64>().sqrt();
+        self.adapt_with(gamma, r, leakage * r_norm, dt, hold_learning);
+    }
+
+    /// Like [`Self::adapt`] with the decay rate per unit gain given directly (`k_norm` = K‖r‖,
+    /// or the estimator's constant rate).
+    #[inline]
+    pub fn adapt_with(
+        &mut self,
+        gamma: &[f64],
+        r: &[f64],
+        k_norm: f64,
+        dt: f64,
+        hold_learning: &[bool],
+    ) {
+        let m = self.m;
+        for i in 0..self.n {
+            let a = k_norm * gamma[i];
+            let (decay, gain) = if a * dt > 1e-12 {
+                let decay = (-a * dt).exp();
+                (decay, (1.0 - decay) / a)
+            } else {
+                (1.0, dt)
+            };
+            let b = if hold_learning[i] { 0.0 } else { gamma[i] * r[i] * gain };
+            let mut col = self.weights.column_mut(i);
+            for (w, h) in col.iter_mut().zip(&self.h[..m]) {
+                *w = decay * *w + b * h;
+            }
+        }
+        let norm = self.weight_norm();
+        if norm > self.weight_bound {
+            self.weights.scale_mut(self.weight_bound / norm);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn activation_is_one_at_a_centre_and_falls_with_the_scaled_distance() {
+        let mut sut = RbfNetwork::new(2, 1, 4, 1.0, &[2.0, 1.0]);
+        sut.set_centres([[2.0, 0.0].as_slice()]);
+        sut.evaluate(&[2.0, 0.0]);
+        assert!((sut.activations()[0] - 1.0).abs() < 1e-15);
+        // one scaled unit away along either axis: exp(-1/2)
+        sut.evaluate(&[4.0, 0.0]);
+        assert!((sut.activations()[0] - (-0.5f64).exp()).abs() < 1e-12);
+        sut.evaluate(&[2.0, 1.0]);
+        assert!((sut.activations()[0] - (-0.5f64).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn adaptation_drives_the_output_toward_the_target() {
+        // Learn a constant 3.0: r = target − output, as in a stable error loop.
+        let mut sut = RbfNetwork::new(1, 1, 4, 1.0, &[1.0]);
+        sut.set_grid(3);
+        sut.evaluate(&[0.1]);
+        for _ in 0..20_000 {
+            let r = 3.0 - sut.output(0);
+            sut.adapt(&[10.0], &[r], 0.0, 1e-3, &[false]);
+        }
+        assert!((sut.output(0) - 3.0).abs() < 1e-6, "{}", sut.output(0));
+    }
+
+    #[test]
+    fn large_leakage_is_a_stable_decay_not_a_divergence() {
+        let mut sut = RbfNetwork::new(1, 1, 2, 1.0, &[1.0]);
+        sut.set_grid(1);
+        sut.evaluate(&[0.0]);
+        sut.adapt(&[1.0], &[1.0], 0.0, 1.0, &[false]);
+        let w0 = sut.output(0);
+        assert!(w0 > 0.0);
+        // a·T = 1e4 ≫ 2: forward Euler would flip sign and grow; the exact decay goes to b/a.
+        for _ in 0..10 {
+            sut.adapt_with(&[1.0], &[0.0], 1e4, 1.0, &[false]);
+            assert!(sut.output(0) >= 0.0 && sut.output(0) <= w0);
+        }
+        assert!(sut.output(0) < 1e-12);
+    }
+
+    #[test]
+    fn the_weight_norm_stays_within_its_bound() {
+        let mut sut = RbfNetwork::new(1, 2, 4, 1.0, &[1.0]);
+        sut.set_grid(4);
+        sut.set_weight_bound(5.0);
+        sut.evaluate(&[0.0]);
+        for _ in 0..1000 {
+            sut.adapt(&[100.0, 100.0], &[1.0, -1.0], 0.0, 1e-2, &[false, false]);
+        }
+        assert!(sut.weight_norm() <= 5.0 + 1e-9);
+    }
+
+    #[test]
+    fn a_held_output_only_decays() {
+        let mut sut = RbfNetwork::new(1, 1, 2, 1.0, &[1.0]);
+        sut.set_grid(1);
+        sut.evaluate(&[0.0]);
+        sut.adapt(&[1.0], &[1.0], 0.0, 1e-3, &[true]);
+        assert_eq!(sut.output(0), 0.0);
+    }
+}

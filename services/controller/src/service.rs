@@ -1,0 +1,386 @@
+//! The `arm-controller` process: iceoryx2 ports, the stale-state watchdog and diagnostics around
+//! a [`Controller`].
+//!
+//! Each cycle: wait for the joint-state event (`Listener::timed_wait`, or busy-poll with
+//! `--spin`), take the newest [`Trajectory`] (invalid ones are ignored with a warning), take the
+//! newest [`JointState`], sample the trajectory at the state's stamp, compute and saturate,
+//! publish a [`JointCommand`] echoing the state's `seq` and stamps, notify the joint-command
+//! event.
+//!
+//! - Before a trajectory: hold the first measured position. After it ends: hold its last
+//!   point (the trajectory samples at rest there).
+//! - Lockstep (state has [`StatusBits::LOCKSTEP`]): no answer until a valid trajectory is held;
+//!   the waiting state is answered as soon as one arrives.
+//! - No state for `stale_after_ms` (wall clock): stop commanding (count a stale episode);
+//!   the plant or bridge holds on its own watchdog.
+//! - The plant holds or faults: keep answering, apply `rbf.on_fault` to Ŵ.
+//! - A non-finite torque: send nothing, count a fault.
+//! - Diagnostics once a second; SIGINT/SIGTERM (the [`StopFlag`]) end the loop cleanly.
+
+use crate::config::ControllerConfig;
+use crate::controller::{Controller, MeasuredState};
+use arm_interfaces::{
+    clock::monotonic_ns, services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand,
+    JointState, ProcessRole, Setpoint, StatusBits, Trajectory, MAX_JOINTS,
+};
+use arm_model::Robot;
+use arm_runtime::{CycleStats, DiagnosticsReporter, StopFlag};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// What the process was asked to do (the parsed command line).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServiceArgs {
+    /// The domain (iceoryx2 prefix and root).
+    pub domain: String,
+    /// The scenario file; its `robot`, `rate_hz` and `[controller]` are read.
+    pub scenario: Option<PathBuf>,
+    /// The robot when no scenario is given (built-in name or file).
+    pub robot: String,
+    /// Overrides `[controller] law`.
+    pub law: Option<ControlLaw>,
+    /// `key=value` overrides of `[controller]`, applied in order.
+    pub set: Vec<(String, String)>,
+    /// Busy-poll instead of waiting on the joint-state event.
+    pub spin: bool,
+}
+
+impl Default for ServiceArgs {
+    fn default() -> Self {
+        ServiceArgs {
+            domain: arm_interfaces::domain::DEFAULT_DOMAIN.to_string(),
+            scenario: None,
+            robot: "paper6".to_string(),
+            law: None,
+            set: Vec::new(),
+            spin: false,
+        }
+    }
+}
+
+/// Why the process could not start or stopped with an error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControllerRunError {
+    /// The scenario file could not be read or parsed.
+    #[error("scenario '{path}': {reason}")]
+    Scenario {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The robot could not be loaded.
+    #[error(transparent)]
+    Robot(#[from] arm_model::RobotLoadError),
+    /// The controller configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] crate::config::ControllerConfigError),
+    /// The controller could not be built.
+    #[error(transparent)]
+    Create(#[from] crate::controller::ControllerCreateError),
+    /// The domain or a node could not be created.
+    #[error(transparent)]
+    Domain(#[from] arm_interfaces::DomainError),
+    /// A service or port could not be opened.
+    #[error(transparent)]
+    Ipc(#[from] services::ServiceOpenError),
+}
+
+impl ControllerRunError {
+    /// The process exit code for this error (`arm_runtime::exit`).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ControllerRunError::Domain(_) | ControllerRunError::Ipc(_) => arm_runtime::exit::IPC,
+            _ => arm_runtime::exit::BAD_INPUT,
+        }
+    }
+}
+
+/// The parts of a scenario file the controller reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSetup {
+    /// The true robot (the nominal model is derived from it).
+    pub robot: Robot,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// The validated `[controller]` table with overrides applied.
+    pub config: ControllerConfig,
+}
+
+/// Resolves `robot` (a built-in name, or a path relative to the scenario's folder).
+fn load_robot(robot: &str, base: Option<&Path>) -> Result<Robot, arm_model::RobotLoadError> {
+    let looks_like_path = robot.contains('/') || robot.ends_with(".toml");
+    match base {
+        Some(dir) if looks_like_path && Path::new(robot).is_relative() => {
+            Robot::load(&dir.join(robot).to_string_lossy())
+        }
+        _ => Robot::load(robot),
+    }
+}
+
+/// Reads `robot`, `rate_hz` and `[controller]` from the scenario (ignoring every other key),
+/// applies `--law` and `--set`, validates.
+pub fn setup(args: &ServiceArgs) -> Result<ControllerSetup, ControllerRunError> {
+    let mut robot_name = args.robot.clone();
+    let mut rate_hz = 1000.0;
+    let mut config = ControllerConfig::default();
+    let mut base = None;
+    if let Some(path) = &args.scenario {
+        let err = |reason: String| ControllerRunError::Scenario {
+            path: path.display().to_string(),
+            reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let mut table: toml::Table = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+        if let Some(v) = table.remove("robot") {
+            robot_name = v
+                .as_str()
+                .ok_or_else(|| err(format!("robot = {v}: expected a string")))?
+                .to_string();
+        }
+        if let Some(v) = table.remove("rate_hz") {
+            rate_hz = v
+                .as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .ok_or_else(|| err(format!("rate_hz = {v}: expected a number")))?;
+        }
+        if let Some(v) = table.remove("controller") {
+            config = v
+                .try_into()
+                .map_err(|e: toml::de::Error| err(format!("[controller]: {}", e.message())))?;
+        }
+        base = path.parent().map(Path::to_path_buf);
+    }
+    if let Some(law) = args.law {
+        config.law = law;
+    }
+    for (k, v) in &args.set {
+        config.set(k, v)?;
+    }
+    config.validate()?;
+    let robot = load_robot(&robot_name, base.as_deref())?;
+    Ok(ControllerSetup {
+        robot,
+        rate_hz,
+        config,
+    })
+}
+
+/// Counters of one run, for diagnostics and tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RunCounters {
+    /// Commands published.
+    pub commands: u64,
+    /// States not answered because of a non-finite torque or input.
+    pub faults: u64,
+    /// Trajectories refused as invalid.
+    pub rejected_trajectories: u64,
+    /// Times state went silent for longer than `stale_after_ms`.
+    pub stale_episodes: u64,
+    /// Cycles whose compute time exceeded the control period.
+    pub overruns: u64,
+}
+
+/// Runs the controller process until `stop` is set. Returns the counters of the run.
+pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, ControllerRunError> {
+    let setup = setup(args)?;
+    let domain = Domain::new(&args.domain)?;
+    domain.cleanup_dead_nodes();
+    let node = domain.node("controller")?;
+    let open_err = |service: &'static str| {
+        move |e: &dyn std::fmt::Debug| services::ServiceOpenError {
+            service,
+            reason: format!("{e:?}"),
+        }
+    };
+    let state_sub = services::joint_state(&node)?
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| open_err(services::JOINT_STATE)(&e))?;
+    let traj_sub = services::trajectory(&node)?
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| open_err(services::TRAJECTORY)(&e))?;
+    let cmd_pub = services::joint_command(&node)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| open_err(services::JOINT_COMMAND)(&e))?;
+    let state_listener = services::event(&node, services::JOINT_STATE)?
+        .listener_builder()
+        .create()
+        .map_err(|e| open_err(services::JOINT_STATE)(&e))?;
+    let cmd_notifier = services::event(&node, services::JOINT_COMMAND)?
+        .notifier_builder()
+        .default_event_id(services::EVENT_NEW_SAMPLE)
+        .create()
+        .map_err(|e| open_err(services::JOINT_COMMAND)(&e))?;
+    let mut reporter = DiagnosticsReporter::new(
+        &node,
+        Diagnostics::new(ProcessRole::Controller, "controller"),
+        1_000_000_000,
+    )?;
+
+    let law = setup.config.law;
+    let n = setup.robot.n();
+    let mut controller = Controller::new(&setup.config, &setup.robot, setup.rate_hz)?;
+    let period_s = 1.0 / setup.rate_hz;
+    let stale_ns = (setup.config.stale_after_ms * 1e6) as u64;
+    tracing::info!(
+        law = law.name(),
+        robot = setup.robot.name.as_str(),
+        rate_hz = setup.rate_hz,
+        nodes = controller.network().nodes(),
+        spin = args.spin,
+        "controller ready"
+    );
+
+    let mut exec = CycleStats::with_capacity(4096);
+    let mut reaction = CycleStats::with_capacity(4096);
+    let mut counters = RunCounters::default();
+    let mut trajectory: Option<Trajectory> = None;
+    let mut hold_q: Option<[f64; MAX_JOINTS]> = None;
+    let mut pending: Option<JointState> = None;
+    let mut last_answered: Option<u64> = None;
+    let mut last_state_wall = monotonic_ns();
+    let mut stale = false;
+    let mut seq = 0u64;
+    let mut cycles = 0u64;
+    let mut last_fault = FaultCode::None;
+    let mut warned_size = false;
+
+    while !stop.is_set() {
+        if args.spin {
+            std::hint::spin_loop();
+        } else {
+            let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(5));
+        }
+
+        // The newest trajectory, if a valid one arrived.
+        while let Ok(Some(sample)) = traj_sub.receive() {
+            let t: &Trajectory = sample.payload();
+            match t.validate() {
+                Ok(()) if t.n() == n => {
+                    controller.prepare(t);
+                    trajectory = Some(*t);
+                    tracing::info!(id = t.id, segments = t.n_segments, "trajectory taken");
+                }
+                Ok(()) => {
+                    counters.rejected_trajectories += 1;
+                    tracing::warn!(id = t.id, joints = t.n(), robot_joints = n, "trajectory ignored: wrong joint count");
+                }
+                Err(e) => {
+                    counters.rejected_trajectories += 1;
+                    tracing::warn!(id = t.id, "trajectory ignored: {e}");
+                }
+            }
+        }
+
+        // The newest state.
+        while let Ok(Some(sample)) = state_sub.receive() {
+            pending = Some(*sample.payload());
+            last_state_wall = monotonic_ns();
+            stale = false;
+        }
+        let now = monotonic_ns();
+        if now.saturating_sub(last_state_wall) > stale_ns && !stale {
+            stale = true;
+            counters.stale_episodes += 1;
+            tracing::warn!("no joint state for {} ms: not commanding", setup.config.stale_after_ms);
+        }
+
+        if let Some(state) = pending {
+            if last_answered == Some(state.seq) {
+                pending = None;
+            } else if state.n() != n {
+                if !warned_size {
+                    tracing::warn!(state_joints = state.n(), robot_joints = n, "joint state ignored: wrong joint count");
+                    warned_size = true;
+                }
+                pending = None;
+            } else if state.status_bits().has(StatusBits::LOCKSTEP) && trajectory.is_none() {
+                // Lockstep: the plant waits for this answer; keep the state until a plan arrives.
+            } else {
+                pending = None;
+                let t0 = monotonic_ns();
+                let hold = *hold_q.get_or_insert(state.q);
+                let sp = match &trajectory {
+                    Some(t) => t.sample(state.stamp_ns),
+                    None => Setpoint {
+                        q: hold,
+                        qd: [0.0; MAX_JOINTS],
+                        qdd: [0.0; MAX_JOINTS],
+                        segment: 0,
+                        progress: 0.0,
+                    },
+                };
+                controller.set_fault(
+                    state.is_holding() || state.status_bits().has(StatusBits::FAULT),
+                );
+                let measured = MeasuredState::from_joint_state(&state);
+                match controller.update(&measured, &sp) {
+                    Ok(out) => {
+                        let compute_ns = monotonic_ns() - t0;
+                        let mut cmd = JointCommand::zeroed(n, law);
+                        cmd.seq = seq;
+                        cmd.state_seq = state.seq;
+                        cmd.state_stamp_ns = state.stamp_ns;
+                        cmd.state_publish_mono_ns = state.publish_mono_ns;
+                        cmd.compute_ns = compute_ns;
+                        cmd.tau[..n].copy_from_slice(&out.tau.as_slice()[..n]);
+                        cmd.publish_mono_ns = monotonic_ns();
+                        if cmd_pub.send_copy(cmd).is_ok() {
+                            let _ = cmd_notifier.notify();
+                            seq += 1;
+                            counters.commands += 1;
+                        }
+                        let compute_s = compute_ns as f64 * 1e-9;
+                        exec.record(compute_s);
+                        if compute_s > period_s {
+                            counters.overruns += 1;
+                        }
+                        reaction.record(
+                            cmd.publish_mono_ns.saturating_sub(state.publish_mono_ns) as f64 * 1e-9,
+                        );
+                    }
+                    Err(e) => {
+                        if counters.faults == 0 {
+                            tracing::error!("{e}: no command sent for state {}", state.seq);
+                        }
+                        counters.faults += 1;
+                        last_fault = FaultCode::NumericalFault;
+                    }
+                }
+                last_answered = Some(state.seq);
+                cycles += 1;
+            }
+        }
+
+        if reporter.due() {
+            let ex = exec.summary();
+            let re = reaction.summary();
+            let r = &mut reporter.report;
+            r.cycles = cycles;
+            r.overruns = counters.overruns;
+            r.faults = counters.faults;
+            r.last_fault = last_fault as u32;
+            r.exec_mean_s = ex.mean;
+            r.exec_p99_s = ex.p99;
+            r.exec_max_s = ex.max;
+            r.latency_p50_s = re.p50;
+            r.latency_p99_s = re.p99;
+            r.latency_max_s = re.max;
+            r.set_counter(0, "commands", counters.commands);
+            r.set_counter(1, "rejected_traj", counters.rejected_trajectories);
+            r.set_counter(2, "stale", counters.stale_episodes);
+            r.set_counter(3, "law", law as u64);
+            reporter.publish();
+            exec.reset();
+            reaction.reset();
+        }
+    }
+    tracing::info!(commands = counters.commands, faults = counters.faults, "controller stopped");
+    Ok(counters)
+}
