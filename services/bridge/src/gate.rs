@@ -1,0 +1,330 @@
+//! The command gate: which [`JointCommand`]s may reach the drives.
+//!
+//! A command passes if, in this order:
+//! 1. its `n_joints` equals the cabinet's axes;
+//! 2. every torque is finite — a NaN or ±inf anywhere rejects the WHOLE command (never
+//!    `as i16`, which turns NaN into 0 silently);
+//! 3. its `seq` is newer than the last accepted one (equal = duplicate, lower = old);
+//! 4. it is fresh: it answers a state at most `command_max_age_cycles` cycles old;
+//! 5. every |τ| ≤ the axis's `torque_limit_nm` (an over-limit command is rejected, not clamped).
+//!
+//! Gaps in the accepted `seq` numbers are counted (a gap of k lost commands adds k). The per-cycle
+//! slew limit is not a rejection: [`slew_limit`] moves the applied torque toward the accepted
+//! target by at most `torque_slew_nm_per_cycle` per cycle.
+//!
+//! # Examples
+//!
+//! ```
+//! use arm_bridge::gate::{CommandGate, CommandRejectError};
+//! use arm_interfaces::{ControlLaw, JointCommand};
+//! let mut gate = CommandGate::new(&[50.0, 50.0], 2);
+//! let mut cmd = JointCommand::zeroed(2, ControlLaw::Pd);
+//! cmd.seq = 1;
+//! cmd.state_seq = 10;
+//! assert!(gate.check(&cmd, 10).is_ok());
+//! cmd.seq = 2;
+//! cmd.tau[0] = f64::NAN;
+//! assert!(matches!(gate.check(&cmd, 11), Err(CommandRejectError::NotFinite { joint: 0 })));
+//! ```
+
+use arm_interfaces::{JointCommand, MAX_JOINTS};
+
+/// Why the gate rejected a command.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum CommandRejectError {
+    /// `n_joints` differs from the cabinet's axis count.
+    #[error("command has {got} joints, the cabinet has {expected}")]
+    WrongJointCount {
+        /// Joints in the command.
+        got: u32,
+        /// Axes of the cabinet.
+        expected: usize,
+    },
+    /// A torque is NaN or infinite; the whole command is refused.
+    #[error("joint {joint}: torque is not finite")]
+    NotFinite {
+        /// 0-based joint.
+        joint: usize,
+    },
+    /// The same `seq` as the last accepted command.
+    #[error("duplicate command seq {seq}")]
+    Duplicate {
+        /// The seq.
+        seq: u64,
+    },
+    /// A `seq` lower than the last accepted command's.
+    #[error("old command seq {seq}, last accepted {last}")]
+    Old {
+        /// The seq.
+        seq: u64,
+        /// The last accepted seq.
+        last: u64,
+    },
+    /// It answers a state too old (or one that was never published).
+    #[error("stale command: answers state {state_seq}, current state {current}")]
+    Stale {
+        /// The state it answers.
+        state_seq: u64,
+        /// The bridge's latest state.
+        current: u64,
+    },
+    /// |τ| is over the axis's limit.
+    #[error("joint {joint}: |{tau} N·m| is over the limit {limit} N·m")]
+    OverLimit {
+        /// 0-based joint.
+        joint: usize,
+        /// The commanded torque, N·m.
+        tau: f64,
+        /// The limit, N·m.
+        limit: f64,
+    },
+}
+
+/// Counters of the command stream, published in `JointState` and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GateCounters {
+    /// Commands accepted.
+    pub accepted: u64,
+    /// Commands rejected for any reason (duplicates included).
+    pub rejected: u64,
+    /// Of those, duplicates (same `seq` again).
+    pub duplicates: u64,
+    /// Of those, stale (answering an old state).
+    pub stale: u64,
+    /// Of those, non-finite.
+    pub non_finite: u64,
+    /// Of those, over a torque limit.
+    pub over_limit: u64,
+    /// Commands lost between accepted ones (sum of `seq` gaps).
+    pub sequence_gaps: u64,
+}
+
+/// The gate's memory: the last accepted `seq`, the limits and the counters.
+#[derive(Debug, Clone)]
+pub struct CommandGate {
+    n: usize,
+    tau_max: [f64; MAX_JOINTS],
+    max_age: u64,
+    last_seq: Option<u64>,
+    /// The counters so far.
+    pub counters: GateCounters,
+}
+
+impl CommandGate {
+    /// A gate for `tau_max.len()` axes with these torque limits (N·m) and freshness bound
+    /// (cycles).
+    pub fn new(tau_max: &[f64], max_age_cycles: u32) -> Self {
+        let mut t = [0.0; MAX_JOINTS];
+        t[..tau_max.len()].copy_from_slice(tau_max);
+        CommandGate {
+            n: tau_max.len(),
+            tau_max: t,
+            max_age: max_age_cycles as u64,
+            last_seq: None,
+            counters: GateCounters::default(),
+        }
+    }
+
+    /// The last accepted `seq`, if any.
+    pub fn last_seq(&self) -> Option<u64> {
+        self.last_seq
+    }
+
+    /// Checks `cmd` against the bridge's latest published state `current_state_seq`; on
+    /// success it becomes the last accepted command. Every outcome is counted.
+    pub fn check(
+        &mut self,
+        cmd: &JointCommand,
+        current_state_seq: u64,
+    ) -> Result<(), CommandRejectError> {
+        let r = self.evaluate(cmd, current_state_seq);
+        match r {
+            Ok(()) => {
+                if let Some(last) = self.last_seq {
+                    self.counters.sequence_gaps += cmd.seq - last - 1;
+                }
+                self.last_seq = Some(cmd.seq);
+                self.counters.accepted += 1;
+            }
+            Err(e) => {
+                self.counters.rejected += 1;
+                match e {
+                    CommandRejectError::Duplicate { .. } => self.counters.duplicates += 1,
+                    CommandRejectError::Stale { .. } => self.counters.stale += 1,
+                    CommandRejectError::NotFinite { .. } => self.counters.non_finite += 1,
+                    CommandRejectError::OverLimit { .. } => self.counters.over_limit += 1,
+                    _ => {}
+                }
+            }
+        }
+        r
+    }
+
+    fn evaluate(&self, cmd: &JointCommand, current: u64) -> Result<(), CommandRejectError> {
+        if cmd.n_joints as usize != self.n {
+            return Err(CommandRejectError::WrongJointCount {
+                got: cmd.n_joints,
+                expected: self.n,
+            });
+        }
+        if let Some(joint) = cmd.tau[..self.n].iter().position(|t| !t.is_finite()) {
+            return Err(CommandRejectError::NotFinite { joint });
+        }
+        if let Some(last) = self.last_seq {
+            if cmd.seq == last {
+                return Err(CommandRejectError::Duplicate { seq: cmd.seq });
+            }
+            if cmd.seq < last {
+                return Err(CommandRejectError::Old {
+                    seq: cmd.seq,
+                    last,
+                });
+            }
+        }
+        if cmd.state_seq > current || current - cmd.state_seq > self.max_age {
+            return Err(CommandRejectError::Stale {
+                state_seq: cmd.state_seq,
+                current,
+            });
+        }
+        for j in 0..self.n {
+            if cmd.tau[j].abs() > self.tau_max[j] {
+                return Err(CommandRejectError::OverLimit {
+                    joint: j,
+                    tau: cmd.tau[j],
+                    limit: self.tau_max[j],
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Moves `applied` toward `target` by at most `max_step[j]` per joint (N·m per cycle); returns
+/// true if any joint was limited.
+pub fn slew_limit(applied: &mut [f64], target: &[f64], max_step: &[f64]) -> bool {
+    let mut limited = false;
+    for j in 0..applied.len() {
+        let d = target[j] - applied[j];
+        let s = max_step[j];
+        if d > s {
+            applied[j] += s;
+            limited = true;
+        } else if d < -s {
+            applied[j] -= s;
+            limited = true;
+        } else {
+            applied[j] = target[j];
+        }
+    }
+    limited
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arm_interfaces::ControlLaw;
+
+    fn cmd(seq: u64, state_seq: u64, tau: [f64; 2]) -> JointCommand {
+        let mut c = JointCommand::zeroed(2, ControlLaw::Pd);
+        c.seq = seq;
+        c.state_seq = state_seq;
+        c.tau[..2].copy_from_slice(&tau);
+        c
+    }
+
+    #[test]
+    fn a_finite_fresh_newer_command_within_limits_passes() {
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
+        assert_eq!(sut.check(&cmd(1, 5, [9.9, -5.0]), 5), Ok(()));
+        assert_eq!(sut.last_seq(), Some(1));
+        assert_eq!(sut.counters.accepted, 1);
+    }
+
+    #[test]
+    fn nan_or_inf_anywhere_rejects_the_whole_command() {
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(
+                sut.check(&cmd(1, 5, [1.0, bad]), 5),
+                Err(CommandRejectError::NotFinite { joint: 1 })
+            );
+        }
+        assert_eq!(sut.last_seq(), None, "a rejected command is never the last accepted");
+        assert_eq!(sut.counters.non_finite, 3);
+        assert_eq!(sut.counters.rejected, 3);
+    }
+
+    #[test]
+    fn an_over_limit_torque_is_rejected_not_clamped() {
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
+        assert!(matches!(
+            sut.check(&cmd(1, 5, [1.0, -5.01]), 5),
+            Err(CommandRejectError::OverLimit { joint: 1, .. })
+        ));
+        assert_eq!(sut.counters.over_limit, 1);
+    }
+
+    #[test]
+    fn duplicates_and_old_commands_are_rejected_and_counted() {
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
+        sut.check(&cmd(7, 5, [0.0; 2]), 5).unwrap();
+        assert_eq!(
+            sut.check(&cmd(7, 5, [0.0; 2]), 5),
+            Err(CommandRejectError::Duplicate { seq: 7 })
+        );
+        assert!(matches!(
+            sut.check(&cmd(6, 5, [0.0; 2]), 5),
+            Err(CommandRejectError::Old { .. })
+        ));
+        assert_eq!(sut.counters.duplicates, 1);
+        assert_eq!(sut.counters.rejected, 2);
+    }
+
+    #[test]
+    fn a_command_answering_an_old_or_future_state_is_stale() {
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
+        assert!(sut.check(&cmd(1, 8, [0.0; 2]), 10).is_ok(), "age 2 is fresh");
+        assert!(matches!(
+            sut.check(&cmd(2, 7, [0.0; 2]), 10),
+            Err(CommandRejectError::Stale { .. })
+        ));
+        assert!(matches!(
+            sut.check(&cmd(3, 11, [0.0; 2]), 10),
+            Err(CommandRejectError::Stale { .. })
+        ));
+        assert_eq!(sut.counters.stale, 2);
+    }
+
+    #[test]
+    fn gaps_in_accepted_sequence_numbers_are_counted() {
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
+        sut.check(&cmd(1, 1, [0.0; 2]), 1).unwrap();
+        sut.check(&cmd(2, 2, [0.0; 2]), 2).unwrap();
+        sut.check(&cmd(5, 3, [0.0; 2]), 3).unwrap(); // 3 and 4 lost
+        sut.check(&cmd(6, 4, [0.0; 2]), 4).unwrap();
+        sut.check(&cmd(10, 5, [0.0; 2]), 5).unwrap(); // 7, 8, 9 lost
+        assert_eq!(sut.counters.sequence_gaps, 5);
+    }
+
+    #[test]
+    fn a_command_with_the_wrong_joint_count_is_rejected() {
+        let mut sut = CommandGate::new(&[10.0, 5.0, 5.0], 2);
+        assert!(matches!(
+            sut.check(&cmd(1, 1, [0.0; 2]), 1),
+            Err(CommandRejectError::WrongJointCount { got: 2, expected: 3 })
+        ));
+    }
+
+    #[test]
+    fn slew_limit_moves_at_most_one_step_per_cycle() {
+        let mut applied = [0.0, 0.0];
+        assert!(slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]));
+        assert_eq!(applied, [3.0, -1.0]);
+        assert!(slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]));
+        assert_eq!(applied, [6.0, -1.0]);
+        slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]);
+        assert!(!slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]));
+        assert_eq!(applied, [10.0, -1.0]);
+    }
+}
