@@ -1,0 +1,306 @@
+//! The `arm-planner` process: the imperative shell around [`crate::plan`] and [`Monitor`].
+//!
+//! Stages:
+//! 1. Inputs: the scenario's planner keys and the task file, validated and (unless the plan
+//!    starts from the measured state) planned before any IPC: a bad task exits
+//!    [`exit::BAD_INPUT`] with the error and publishes nothing.
+//! 2. Waits for the newest [`JointState`] (history 1: the plant's state 0 arrives even if it
+//!    was published before the planner started), for at most `state_timeout_s`.
+//! 3. Publishes the [`Trajectory`] with `start_ns = state.stamp_ns + lead_s` and notifies the
+//!    trajectory event.
+//! 4. Tracks: each state goes to the [`Monitor`]; its reports are published on the planner-
+//!    status channel at `status_hz` (plant time), the last one with the verdict. Exit
+//!    [`exit::OK`] when reached, [`exit::FAILED`] when not, [`exit::PEER_LOST`] if the state
+//!    stops for `stale_after_s`. SIGINT/SIGTERM end it with [`exit::OK`].
+//!
+//! Wake-ups are event-driven (the plant's joint-state event) with a short pacing pause after
+//! each batch, so in lockstep the planner drains hundreds of states per wake-up instead of
+//! waking for each one.
+
+use crate::config::PlannerSettings;
+use crate::{plan, plan_from, Monitor, Plan, Task};
+use arm_interfaces::clock::{monotonic_ns, s_to_ns};
+use arm_interfaces::{services, Diagnostics, Domain, JointState, ProcessRole, Trajectory};
+use arm_model::JointVector;
+use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
+use std::path::PathBuf;
+use std::time::Duration;
+use tracing::{error, info, warn};
+
+/// Command line of `arm-planner`.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = "arm-planner", version, about = "rbf-arm planner: task → trajectory, then the verdict")]
+pub struct Args {
+    /// Domain (system name) to join.
+    #[arg(long, default_value = arm_interfaces::domain::DEFAULT_DOMAIN)]
+    pub domain: String,
+    /// Scenario file: reads `task`, `robot`, `settle_s` and `[planner]`.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Task file (overrides the scenario's `task`).
+    #[arg(long)]
+    pub task: Option<PathBuf>,
+}
+
+/// Longest wait for one wake-up, so that a stop request is seen promptly.
+const WAKE_TIMEOUT: Duration = Duration::from_millis(50);
+/// Pause after a batch of states, bounding the planner's wake-ups to ~200 per second.
+const PACING: Duration = Duration::from_millis(5);
+
+/// A failure with its exit code, logged once by [`run`].
+struct Exit(u8, String);
+
+/// Runs the planner until its verdict, a failure or a stop request; returns the exit code.
+pub fn run(args: &Args, stop: &StopFlag) -> u8 {
+    match run_inner(args, stop) {
+        Ok(code) => code,
+        Err(Exit(code, msg)) => {
+            error!("{msg}");
+            code
+        }
+    }
+}
+
+fn bad(msg: impl std::fmt::Display) -> Exit {
+    Exit(exit::BAD_INPUT, msg.to_string())
+}
+
+fn ipc(msg: impl std::fmt::Display) -> Exit {
+    Exit(exit::IPC, msg.to_string())
+}
+
+fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
+    // Stage 1: inputs.
+    let settings = match &args.scenario {
+        Some(p) => PlannerSettings::from_scenario(p).map_err(bad)?,
+        None => PlannerSettings::default(),
+    };
+    let cfg = settings.planner;
+    cfg.validate().map_err(bad)?;
+    let task_path = args
+        .task
+        .clone()
+        .or(settings.task.clone())
+        .ok_or_else(|| bad("no task: give --task FILE or a scenario with a 'task' key"))?;
+    let task = Task::load(&task_path).map_err(bad)?;
+    if let Some(r) = &settings.robot {
+        let truth = arm_model::Robot::load(r).map_err(|e| bad(format!("scenario robot: {e}")))?;
+        if truth.n() != task.robot.n() {
+            return Err(bad(format!(
+                "scenario robot '{}' has {} joints, task robot '{}' has {}",
+                truth.name,
+                truth.n(),
+                task.robot.name,
+                task.robot.n()
+            )));
+        }
+    }
+    let early: Option<Plan> = if cfg.prepend_from_state {
+        None
+    } else {
+        Some(plan(&task).map_err(|e| bad(format!("{}: {e}", task.origin)))?)
+    };
+    if let Some(p) = &early {
+        info!("{}: planned\n{}", task.origin, p.report);
+    }
+
+    // Stage 2: IPC and the first state.
+    let domain = Domain::new(&args.domain).map_err(bad)?;
+    let node = domain.node("planner").map_err(ipc)?;
+    let state_svc = services::joint_state(&node).map_err(ipc)?;
+    let state_sub = state_svc
+        .subscriber_builder()
+        .buffer_size(services::LOSSLESS_BUFFER)
+        .create()
+        .map_err(|e| ipc(format!("joint-state subscriber: {e:?}")))?;
+    let state_listener = services::event(&node, services::JOINT_STATE)
+        .map_err(ipc)?
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc(format!("joint-state listener: {e:?}")))?;
+    let traj_pub = services::trajectory(&node)
+        .map_err(ipc)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| ipc(format!("trajectory publisher (is another planner running?): {e:?}")))?;
+    let traj_notifier = services::event(&node, services::TRAJECTORY)
+        .map_err(ipc)?
+        .notifier_builder()
+        .default_event_id(services::EVENT_NEW_SAMPLE)
+        .create()
+        .map_err(|e| ipc(format!("trajectory notifier: {e:?}")))?;
+    let status_pub = services::planner_status(&node)
+        .map_err(ipc)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| ipc(format!("planner-status publisher: {e:?}")))?;
+    let status_notifier = services::event(&node, services::PLANNER_STATUS)
+        .map_err(ipc)?
+        .notifier_builder()
+        .default_event_id(services::EVENT_NEW_SAMPLE)
+        .create()
+        .map_err(|e| ipc(format!("planner-status notifier: {e:?}")))?;
+    let mut diag = DiagnosticsReporter::new(
+        &node,
+        Diagnostics::new(ProcessRole::Planner, "planner"),
+        1_000_000_000,
+    )
+    .map_err(ipc)?;
+
+    info!(
+        "waiting for the joint state on domain '{}' (at most {} s)",
+        domain.name(),
+        cfg.state_timeout_s
+    );
+    let deadline = monotonic_ns() + s_to_ns(cfg.state_timeout_s);
+    let state = loop {
+        if stop.is_set() {
+            info!("stop requested before the first joint state");
+            return Ok(exit::OK);
+        }
+        let mut latest: Option<JointState> = None;
+        while let Ok(Some(s)) = state_sub.receive() {
+            latest = Some(*s.payload());
+        }
+        if let Some(s) = latest {
+            break s;
+        }
+        let now = monotonic_ns();
+        if now >= deadline {
+            return Err(Exit(
+                exit::PEER_LOST,
+                format!(
+                    "no joint state on domain '{}' within {} s: is the plant or bridge running?",
+                    domain.name(),
+                    cfg.state_timeout_s
+                ),
+            ));
+        }
+        let wait = Duration::from_nanos(deadline - now).min(WAKE_TIMEOUT);
+        let _ = state_listener.timed_wait(|_| {}, wait);
+    };
+    if state.n() != task.robot.n() {
+        return Err(bad(format!(
+            "the joint state has {} joints, task robot '{}' has {}",
+            state.n(),
+            task.robot.name,
+            task.robot.n()
+        )));
+    }
+
+    // Stage 3: plan (from the state if asked) and publish.
+    let mut p = match early {
+        Some(p) => p,
+        None => {
+            let mut q = JointVector::zeros();
+            for j in 0..state.n() {
+                q[j] = state.q[j];
+            }
+            let p = plan_from(&task, &q).map_err(|e| bad(format!("{}: {e}", task.origin)))?;
+            info!("{}: planned from the measured state\n{}", task.origin, p.report);
+            p
+        }
+    };
+    p.trajectory.id = 1;
+    p.trajectory.start_ns = state.stamp_ns + s_to_ns(cfg.lead_s);
+    publish_trajectory(&traj_pub, &p.trajectory).map_err(ipc)?;
+    let _ = traj_notifier.notify();
+    info!(
+        "trajectory {} published: {} segments, {:.3} s, start at {:.6} s (state {} + lead {} s)",
+        p.trajectory.id,
+        p.trajectory.n_segments,
+        p.trajectory.duration_s(),
+        p.trajectory.start_ns as f64 * 1e-9,
+        state.seq,
+        cfg.lead_s
+    );
+
+    // Stage 4: track until the verdict.
+    let mut monitor = Monitor::new(task.robot.clone(), p.trajectory, cfg, settings.settle_s);
+    let publish_status = |s: &arm_interfaces::PlannerStatus| {
+        let _ = status_pub.send_copy(*s);
+        let _ = status_notifier.notify();
+    };
+    let stale_ns = s_to_ns(cfg.stale_after_s);
+    let mut pending = Some(state);
+    let mut last_state_wall = monotonic_ns();
+    loop {
+        if stop.is_set() {
+            info!("stop requested while tracking");
+            return Ok(exit::OK);
+        }
+        let mut got = false;
+        let mut next = pending.take();
+        loop {
+            let s = match next.take() {
+                Some(s) => s,
+                None => match state_sub.receive() {
+                    Ok(Some(sample)) => *sample.payload(),
+                    _ => break,
+                },
+            };
+            got = true;
+            diag.report.cycles += 1;
+            let obs = monitor.observe(&s);
+            if let Some(report) = obs.report {
+                publish_status(&report);
+            }
+            if obs.done {
+                let st = monitor.status();
+                let reached =
+                    st.phase() == Some(arm_interfaces::PlannerPhase::Reached);
+                let msg = format!(
+                    "verdict at {:.3} s: {} (end-effector error {:.3} mm, tolerance {} mm; largest joint error now {:.5} rad, tolerance {} rad)",
+                    st.stamp_ns as f64 * 1e-9,
+                    st.phase().map(|p| p.name()).unwrap_or("?"),
+                    st.ee_error_m * 1e3,
+                    cfg.tolerance_mm,
+                    st.joint_error.iter().fold(0.0f64, |m, e| m.max(e.abs())),
+                    cfg.joint_tolerance_rad
+                );
+                return if reached {
+                    info!("{msg}");
+                    Ok(exit::OK)
+                } else {
+                    warn!("{msg}");
+                    Ok(exit::FAILED)
+                };
+            }
+        }
+        let now = monotonic_ns();
+        if got {
+            last_state_wall = now;
+        } else if now - last_state_wall > stale_ns {
+            let report = monitor.fail();
+            publish_status(&report);
+            return Err(Exit(
+                exit::PEER_LOST,
+                format!(
+                    "joint state silent for more than {} s while tracking: verdict failed",
+                    cfg.stale_after_s
+                ),
+            ));
+        }
+        if diag.due() {
+            diag.publish();
+        }
+        let _ = state_listener.timed_wait(|_| {}, WAKE_TIMEOUT);
+        if got {
+            std::thread::sleep(PACING);
+        }
+    }
+}
+
+fn publish_trajectory<S: iceoryx2::service::Service>(
+    publisher: &iceoryx2::port::publisher::Publisher<S, Trajectory, ()>,
+    trajectory: &Trajectory,
+) -> Result<(), String> {
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| format!("trajectory loan: {e:?}"))?;
+    sample
+        .write_payload(*trajectory)
+        .send()
+        .map_err(|e| format!("trajectory send: {e:?}"))?;
+    Ok(())
+}
