@@ -1,6 +1,25 @@
 //! Forward kinematics: every link frame and the tool pose (paper eqs. 1–3).
+//!
+//! Standard D-H: `link(i−1)_from_link(i) = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`; modified (Craig)
+//! D-H: `Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)`; θ_i = q_i + theta_offset_i. Then
+//! `base_from_tool = base_from_link(n) · flange_from_tool`.
+//!
+//! # Examples
+//!
+//! ```
+//! use arm_model::{kinematics, JointVector, Robot};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let puma = Robot::builtin("puma560")?;
+//! let base_from_tool = kinematics::fk(&puma, &JointVector::zeros());
+//! let p = base_from_tool.translation.vector;
+//! assert!((p - arm_model::Vec3::new(0.4521, -0.15005, 1.10363)).norm() < 1e-5);
+//! // every link frame
+//! let frames = kinematics::fk_frames(&puma, &JointVector::zeros());
+//! assert_eq!(frames.base_from_link[5], base_from_tool); // no tool offset on the PUMA
+//! # Ok(()) }
+//! ```
 
-use crate::{JointVector, Robot, Transform, MAX_JOINTS};
+use crate::{DhConvention, JointVector, Mat3, Robot, Transform, Vec3, MAX_JOINTS};
 
 /// `base_from_link[i]` for i = 0..n (link i's D-H frame, i.e. after joint i), and
 /// `base_from_tool` (after the tool offset). Entries past `n` are the identity.
@@ -14,11 +33,202 @@ pub struct Frames {
 
 /// All link frames and the tool frame at `q` (rad; `q`: n meaningful entries).
 pub fn fk_frames(robot: &Robot, q: &JointVector) -> Frames {
-    let _ = (robot, q);
-    todo!("model owner")
+    let chain = Chain::new(robot, q);
+    let mut base_from_link = [Transform::identity(); MAX_JOINTS];
+    for (i, frame) in base_from_link.iter_mut().enumerate().take(robot.n()) {
+        *frame = to_isometry(&chain.rot[i], &chain.pos[i]);
+    }
+    Frames {
+        base_from_link,
+        base_from_tool: to_isometry(&chain.tool_rot, &chain.tool_pos),
+    }
 }
 
 /// The tool pose `base_from_tool` at `q` (translation in m).
 pub fn fk(robot: &Robot, q: &JointVector) -> Transform {
-    fk_frames(robot, q).base_from_tool
+    let (rot, pos) = tool_pose(robot, q);
+    to_isometry(&rot, &pos)
+}
+
+/// The tool pose as a rotation matrix and a position (m): the fast path of [`fk`].
+pub fn tool_pose(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
+    let mut rot = Mat3::identity();
+    let mut pos = Vec3::zeros();
+    match robot.convention {
+        DhConvention::Standard => {
+            for (i, joint) in robot.joints.iter().enumerate() {
+                let t = JointTrig::new(joint, q[i]);
+                pos += rot * t.origin_std(joint);
+                rot *= t.rot_std();
+            }
+        }
+        DhConvention::Modified => {
+            for (i, joint) in robot.joints.iter().enumerate() {
+                let t = JointTrig::new(joint, q[i]);
+                pos += rot * t.origin_mod(joint);
+                rot *= t.rot_mod();
+            }
+        }
+    }
+    let tool = &robot.flange_from_tool;
+    let tool_pos = pos + rot * tool.translation.vector;
+    let tool_rot = rot * tool.rotation.to_rotation_matrix().into_inner();
+    (tool_rot, tool_pos)
+}
+
+pub(crate) fn to_isometry(rot: &Mat3, pos: &Vec3) -> Transform {
+    let r = nalgebra::Rotation3::from_matrix_unchecked(*rot);
+    Transform::from_parts(
+        nalgebra::Translation3::from(*pos),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+/// sin and cos, exact for 0, ±90° and 180° (D-H twists), so that sparse rotations stay sparse.
+#[inline(always)]
+pub(crate) fn sin_cos_exact(x: f64) -> (f64, f64) {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    if x == 0.0 {
+        (0.0, 1.0)
+    } else if x == FRAC_PI_2 {
+        (1.0, 0.0)
+    } else if x == -FRAC_PI_2 {
+        (-1.0, 0.0)
+    } else if x == PI || x == -PI {
+        (0.0, -1.0)
+    } else {
+        x.sin_cos()
+    }
+}
+
+/// The trigonometry of one joint at one angle: θ = q + offset and the twist α.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct JointTrig {
+    pub c: f64,
+    pub s: f64,
+    pub ca: f64,
+    pub sa: f64,
+}
+
+impl JointTrig {
+    #[inline(always)]
+    pub fn new(joint: &crate::Joint, q: f64) -> JointTrig {
+        let (s, c) = (q + joint.dh.theta_offset).sin_cos();
+        let (sa, ca) = sin_cos_exact(joint.dh.alpha);
+        JointTrig { c, s, ca, sa }
+    }
+
+    /// Standard D-H: `parent_from_child` rotation Rz(θ)·Rx(α).
+    #[inline(always)]
+    pub fn rot_std(&self) -> Mat3 {
+        let JointTrig { c, s, ca, sa } = *self;
+        Mat3::new(c, -s * ca, s * sa, s, c * ca, -c * sa, 0.0, sa, ca)
+    }
+
+    /// Standard D-H: the child origin in the parent frame.
+    #[inline(always)]
+    pub fn origin_std(&self, joint: &crate::Joint) -> Vec3 {
+        Vec3::new(joint.dh.a * self.c, joint.dh.a * self.s, joint.dh.d)
+    }
+
+    /// Modified D-H: `parent_from_child` rotation Rx(α)·Rz(θ).
+    #[inline(always)]
+    pub fn rot_mod(&self) -> Mat3 {
+        let JointTrig { c, s, ca, sa } = *self;
+        Mat3::new(c, -s, 0.0, ca * s, ca * c, -sa, sa * s, sa * c, ca)
+    }
+
+    /// Modified D-H: the child origin in the parent frame.
+    #[inline(always)]
+    pub fn origin_mod(&self, joint: &crate::Joint) -> Vec3 {
+        Vec3::new(joint.dh.a, -self.sa * joint.dh.d, self.ca * joint.dh.d)
+    }
+
+    /// Standard: Rᵀ v with R = Rz(θ) Rx(α).
+    #[inline(always)]
+    pub fn tmul_std(&self, v: &Vec3) -> Vec3 {
+        let x = self.c * v.x + self.s * v.y;
+        let y = -self.s * v.x + self.c * v.y;
+        Vec3::new(x, self.ca * y + self.sa * v.z, -self.sa * y + self.ca * v.z)
+    }
+
+    /// Standard: R v with R = Rz(θ) Rx(α).
+    #[inline(always)]
+    pub fn mul_std(&self, v: &Vec3) -> Vec3 {
+        let y = self.ca * v.y - self.sa * v.z;
+        let z = self.sa * v.y + self.ca * v.z;
+        Vec3::new(self.c * v.x - self.s * y, self.s * v.x + self.c * y, z)
+    }
+
+    /// Modified: Rᵀ v with R = Rx(α) Rz(θ).
+    #[inline(always)]
+    pub fn tmul_mod(&self, v: &Vec3) -> Vec3 {
+        let y = self.ca * v.y + self.sa * v.z;
+        let z = -self.sa * v.y + self.ca * v.z;
+        Vec3::new(self.c * v.x + self.s * y, -self.s * v.x + self.c * y, z)
+    }
+
+    /// Modified: R v with R = Rx(α) Rz(θ).
+    #[inline(always)]
+    pub fn mul_mod(&self, v: &Vec3) -> Vec3 {
+        let x = self.c * v.x - self.s * v.y;
+        let y = self.s * v.x + self.c * v.y;
+        Vec3::new(x, self.ca * y - self.sa * v.z, self.sa * y + self.ca * v.z)
+    }
+}
+
+/// The chain in the base frame: link frames, joint axes and a point on each axis.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Chain {
+    pub n: usize,
+    /// `base_from_link[i]` rotation.
+    pub rot: [Mat3; MAX_JOINTS],
+    /// `base_from_link[i]` origin, m.
+    pub pos: [Vec3; MAX_JOINTS],
+    /// Joint i's axis (unit), base frame.
+    pub axis: [Vec3; MAX_JOINTS],
+    /// A point on joint i's axis, base frame, m.
+    pub point: [Vec3; MAX_JOINTS],
+    pub tool_rot: Mat3,
+    pub tool_pos: Vec3,
+}
+
+impl Chain {
+    pub fn new(robot: &Robot, q: &JointVector) -> Chain {
+        let n = robot.n();
+        let mut chain = Chain {
+            n,
+            rot: [Mat3::identity(); MAX_JOINTS],
+            pos: [Vec3::zeros(); MAX_JOINTS],
+            axis: [Vec3::z(); MAX_JOINTS],
+            point: [Vec3::zeros(); MAX_JOINTS],
+            tool_rot: Mat3::identity(),
+            tool_pos: Vec3::zeros(),
+        };
+        let mut rot = Mat3::identity();
+        let mut pos = Vec3::zeros();
+        for (i, joint) in robot.joints.iter().enumerate() {
+            let t = JointTrig::new(joint, q[i]);
+            match robot.convention {
+                DhConvention::Standard => {
+                    chain.axis[i] = rot.column(2).into_owned();
+                    chain.point[i] = pos;
+                    pos += rot * t.origin_std(joint);
+                    rot *= t.rot_std();
+                }
+                DhConvention::Modified => {
+                    pos += rot * t.origin_mod(joint);
+                    rot *= t.rot_mod();
+                    chain.axis[i] = rot.column(2).into_owned();
+                    chain.point[i] = pos;
+                }
+            }
+            chain.rot[i] = rot;
+            chain.pos[i] = pos;
+        }
+        let tool = &robot.flange_from_tool;
+        chain.tool_pos = pos + rot * tool.translation.vector;
+        chain.tool_rot = rot * tool.rotation.to_rotation_matrix().into_inner();
+        chain
+    }
 }

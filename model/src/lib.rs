@@ -40,6 +40,7 @@ pub mod jacobian;
 pub mod kinematics;
 pub mod rnea;
 pub mod robot;
+mod robot_file;
 
 pub use robot::{Dh, DhConvention, Inertial, Joint, JointLimits, Robot, RobotLoadError};
 

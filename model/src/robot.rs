@@ -1,9 +1,81 @@
 //! [`Robot`]: the description of a serial manipulator, loaded from TOML or a built-in.
 //!
-//! IMPLEMENTATION NOTE (for the model owner): parsing, validation and the built-ins are to be
-//! written here; the struct layout below is the contract the other crates code against.
+//! # Examples
+//!
+//! ```
+//! use arm_model::{Robot, Vec3};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let puma = Robot::builtin("puma560")?;
+//! assert_eq!(puma.n(), 6);
+//! // a file path works too: Robot::load("robots/my_arm.toml")
+//! let same = Robot::load("puma560")?;
+//! assert_eq!(puma, same);
+//! // the controller's nominal model: 0.8× masses and inertias, plus a 1 kg payload at the flange
+//! let nominal = puma.scaled(0.8, 0.8).with_payload(1.0, Vec3::new(0.0, 0.0, 0.05));
+//! assert!(nominal.joints[5].inertial.mass > 1.0);
+//! # Ok(()) }
+//! ```
+//!
+//! # The robot file (TOML)
+//!
+//! Units are explicit: lengths m, masses kg, inertias kg·m², torques N·m, forces N. Every
+//! angle-valued key carries its unit in its name, and either unit may be used:
+//! `_deg` / `_rad` (angles), `_deg_s` / `_rad_s` (angular speed), `_deg_s2` / `_rad_s2`
+//! (angular acceleration). Giving both spellings of one quantity is an error.
+//!
+//! ```toml
+//! name = "my_arm"                 # required
+//! convention = "standard"         # required: "standard" (distal) or "modified" (Craig) D-H
+//! gravity = [0.0, 0.0, -9.81]     # optional, m/s², base frame (default shown)
+//! coulomb_smoothing_rad_s = 0.01  # optional (default 0.01 rad/s): Tc·tanh(q̇ / this)
+//!
+//! [tool]                          # optional: flange_from_tool (default identity)
+//! xyz = [0.0, 0.0, 0.1]           # m
+//! rpy_deg = [0.0, 0.0, 0.0]       # roll, pitch, yaw: R = Rz(yaw)·Ry(pitch)·Rx(roll)
+//!
+//! [[joint]]                       # 1 to 7 of these, base to tip; all joints are revolute
+//! name = "shoulder"               # optional (default j1, j2, …)
+//! a = 0.4318                      # m      (modified D-H: a(i−1))
+//! alpha_deg = 0.0                 # twist  (modified D-H: α(i−1))
+//! d = 0.0                         # m
+//! theta_offset_deg = 0.0          # optional: θ = q + theta_offset
+//! q_min_deg = -45.0               # position limits
+//! q_max_deg = 225.0
+//! qd_max_rad_s = 3.0              # |velocity| limit
+//! qdd_max_rad_s2 = 15.0           # |acceleration| limit
+//! tau_max = 186.4                 # |torque| limit, N·m
+//! mass = 17.4                     # kg, ≥ 0
+//! com = [-0.3638, 0.006, 0.2275]  # centre of mass in the link's D-H frame, m
+//! inertia = { xx = 0.13, yy = 0.524, zz = 0.539 }  # about the COM, link axes; xy, xz, yz optional
+//! armature = 2.3248               # optional: reflected rotor inertia G²·Jm, kg·m²
+//! viscous = 9.4969                # optional: N·m·s/rad, joint side
+//! coulomb_pos = 13.585            # optional: Coulomb friction for q̇ > 0, N·m, ≥ 0
+//! coulomb_neg = 7.6549            # optional: magnitude for q̇ < 0, N·m, ≥ 0
+//! # inertia_exemption = "why"     # optional: accept a published, physically inconsistent inertia
+//! ```
+//!
+//! The link frame is the D-H frame of link i (after joint i): for the standard convention the
+//! frame at the link's distal end, for the modified convention the frame on joint i's axis.
+//!
+//! # Validation
+//!
+//! A file is refused, naming the joint (1-based) and the field and quoting the value, when: a
+//! key is unknown or a required one missing ([`RobotLoadError::Syntax`]); a number is not
+//! finite; a mass, armature, viscous or Coulomb coefficient is negative; `q_min ≥ q_max`; a
+//! velocity, acceleration or torque limit is not positive; an inertia is not positive definite
+//! or its principal moments violate the triangle inequality (each ≤ the sum of the other two);
+//! there are no joints or more than [`MAX_JOINTS`](crate::MAX_JOINTS).
+//! ([`RobotLoadError::Invalid`]). A link with zero mass may have zero inertia (a virtual link).
+//! `inertia_exemption = "reason"` relaxes the inertia check of one joint to positive
+//! semi-definite, for published data sets that are inconsistent (the PUMA 560's links 1 and 3).
+//!
+//! # Built-ins
+//!
+//! `puma560`, `paper6`, `ur5`, `planar2`, `arm3`: TOML texts in `model/robots/`, compiled in and
+//! parsed by the same code as files. Each file's header says where its values come from and
+//! which are assumed.
 
-use crate::{Mat3, Transform, Vec3};
+use crate::{Mat3, Transform, Vec3, MAX_JOINTS};
 
 /// Which Denavit–Hartenberg convention the joint parameters follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,5 +211,102 @@ impl Robot {
     /// Number of joints.
     pub fn n(&self) -> usize {
         self.joints.len()
+    }
+
+    /// The TOML text of a built-in robot (`model/robots/<name>.toml`), if `name` is one.
+    pub fn builtin_toml(name: &str) -> Option<&'static str> {
+        Some(match name {
+            "puma560" => include_str!("../robots/puma560.toml"),
+            "paper6" => include_str!("../robots/paper6.toml"),
+            "ur5" => include_str!("../robots/ur5.toml"),
+            "planar2" => include_str!("../robots/planar2.toml"),
+            "arm3" => include_str!("../robots/arm3.toml"),
+            _ => return None,
+        })
+    }
+
+    /// A built-in robot by name (see [`Robot::BUILTINS`]).
+    pub fn builtin(name: &str) -> Result<Robot, RobotLoadError> {
+        match Robot::builtin_toml(name) {
+            Some(text) => Robot::from_toml_str(text, name),
+            None => Err(RobotLoadError::Unknown(name.to_string())),
+        }
+    }
+
+    /// A built-in name, or else the path of a robot TOML file. A built-in name wins over a file
+    /// of the same name in the working directory (write `./puma560` for the file).
+    pub fn load(name_or_path: &str) -> Result<Robot, RobotLoadError> {
+        if Robot::builtin_toml(name_or_path).is_some() {
+            return Robot::builtin(name_or_path);
+        }
+        let path = std::path::Path::new(name_or_path);
+        if !path.exists() {
+            return Err(RobotLoadError::Unknown(name_or_path.to_string()));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| RobotLoadError::Io {
+            path: name_or_path.to_string(),
+            reason: e.to_string(),
+        })?;
+        Robot::from_toml_str(&text, name_or_path)
+    }
+
+    /// Parses and validates a robot description (format: the module doc). `origin` (a path or
+    /// a built-in name) prefixes every error message.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Robot, RobotLoadError> {
+        crate::robot_file::parse(text, origin)
+    }
+
+    /// This robot with a point mass `mass_kg` at `com_in_flange` (m, in the last link's frame,
+    /// i.e. the flange frame) added to the last link's inertial parameters: mass, centre of
+    /// mass and inertia about the new centre of mass (parallel-axis theorem). A negative or
+    /// zero mass returns the robot unchanged.
+    pub fn with_payload(&self, mass_kg: f64, com_in_flange: Vec3) -> Robot {
+        let mut robot = self.clone();
+        if !(mass_kg > 0.0) || robot.joints.is_empty() {
+            return robot;
+        }
+        let link = &mut robot.joints.last_mut().expect("non-empty").inertial;
+        let m0 = link.mass;
+        let m = m0 + mass_kg;
+        let com = (link.com * m0 + com_in_flange * mass_kg) / m;
+        let shift = |mass: f64, r: Vec3| -> Mat3 {
+            (Mat3::identity() * r.norm_squared() - r * r.transpose()) * mass
+        };
+        link.inertia =
+            link.inertia + shift(m0, link.com - com) + shift(mass_kg, com_in_flange - com);
+        link.mass = m;
+        link.com = com;
+        robot
+    }
+
+    /// This robot with every link mass multiplied by `mass_scale` and every link inertia
+    /// tensor by `inertia_scale` (centres of mass, armature, friction and geometry unchanged).
+    /// The controller's nominal model is `robot.scaled(0.8, 0.8)`.
+    pub fn scaled(&self, mass_scale: f64, inertia_scale: f64) -> Robot {
+        let mut robot = self.clone();
+        for joint in &mut robot.joints {
+            joint.inertial.mass *= mass_scale;
+            joint.inertial.inertia *= inertia_scale;
+        }
+        robot
+    }
+
+    /// Position limits as two joint vectors `(q_min, q_max)`, rad (entries past `n` are 0).
+    pub fn position_limits(&self) -> (crate::JointVector, crate::JointVector) {
+        let mut lo = crate::JointVector::zeros();
+        let mut hi = crate::JointVector::zeros();
+        for (i, j) in self.joints.iter().enumerate().take(MAX_JOINTS) {
+            lo[i] = j.limits.q_min;
+            hi[i] = j.limits.q_max;
+        }
+        (lo, hi)
+    }
+
+    /// Whether every meaningful entry of `q` lies within the position limits (with `tol` rad).
+    pub fn within_limits(&self, q: &crate::JointVector, tol: f64) -> bool {
+        self.joints
+            .iter()
+            .enumerate()
+            .all(|(i, j)| q[i] >= j.limits.q_min - tol && q[i] <= j.limits.q_max + tol)
     }
 }
