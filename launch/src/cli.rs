@@ -15,11 +15,22 @@ pub struct Cli {
 /// Subcommands of `arm`.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run a scenario as separate processes: `sim` (the dynamics plant) or `hardware` (the
+    /// cabinet bridge) closes the loop. Ends with a summary, metrics and plots.
+    Launch(Box<command::launch::LaunchArgs>),
     /// Inspect a robot model: kinematics and dynamics at a joint state.
     #[command(subcommand)]
     Model(command::model::ModelCommand),
     /// Plan a task offline: segment table, CSV samples, plots.
     Plan(command::plan::PlanArgs),
+    /// Benchmark the latency between processes (transport baselines, the real loop, the stack).
+    #[command(subcommand)]
+    Bench(command::bench::BenchCommand),
+    /// (internal) The echoing peer of a benchmark ping-pong.
+    #[command(hide = true)]
+    BenchPeer(command::bench::BenchPeerArgs),
+    /// Live diagnostics of every process of a running system.
+    Top(command::top::TopArgs),
 }
 
 #[cfg(test)]

@@ -5,8 +5,13 @@
 //! or compute offline), then report.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod cli;
 pub mod command;
 pub mod error;
+pub mod paths;
+pub mod profile;
+pub mod scenario_file;
+pub mod supervisor;
 
 pub use error::CliError;

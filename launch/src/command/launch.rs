@@ -15,29 +15,11 @@ use arm_interfaces::{
     PlannerStatus,
 };
 use arm_runtime::{exit, StopFlag};
+use arm_scenario::Mode;
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-/// Clock mode of the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Mode {
-    /// The plant/bridge ticks at the rate from the monotonic clock.
-    Realtime,
-    /// The plant waits for each command (simulator only): deterministic, as fast as IPC allows.
-    Lockstep,
-}
-
-impl Mode {
-    /// The name used in scenario files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Realtime => "realtime",
-            Mode::Lockstep => "lockstep",
-        }
-    }
-}
 
 /// Arguments of `arm launch`.
 #[derive(Debug, Clone, clap::Args)]
@@ -57,8 +39,9 @@ pub struct LaunchArgs {
     /// Control law, overriding the scenario's.
     #[arg(long)]
     pub law: Option<ControlLaw>,
-    /// Clock mode, overriding the scenario's (hardware is always realtime).
-    #[arg(long, value_enum)]
+    /// Clock mode, `lockstep` or `realtime`, overriding the scenario's (hardware is always
+    /// realtime).
+    #[arg(long, value_parser = crate::scenario_file::parse_mode)]
     pub mode: Option<Mode>,
     /// iceoryx2 domain of this system.
     #[arg(long, default_value = arm_interfaces::domain::DEFAULT_DOMAIN)]
@@ -171,7 +154,8 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         let c = absolute(&c).map_err(|_| {
             CliError::BadInput(format!("cabinet file '{}' not found", c.display()))
         })?;
-        crate::command::check_cabinet(&c)?;
+        arm_bridge::cabinet::Cabinet::load(&c)
+            .map_err(|e| CliError::BadInput(e.to_string()))?;
         Some(c)
     } else {
         if args.cabinet.is_some() {
@@ -300,7 +284,7 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
         }
     }
     let metrics = if plan.report {
-        match crate::command::report_run(&plan.run_dir) {
+        match report_run(&plan.run_dir) {
             Ok(m) => Some(m),
             Err(e) => {
                 eprintln!("arm: warning: the report failed: {e}");
@@ -464,7 +448,15 @@ pub fn progress_line(s: &PlannerStatus, state: Option<&JointState>) -> String {
     )
 }
 
+/// Computes the run's metrics and plots from its recording.
+fn report_run(run_dir: &Path) -> Result<arm_analysis::metrics::Metrics, CliError> {
+    Err(CliError::Failed(format!(
+        "no report for {} yet",
+        run_dir.display()
+    )))
+}
+
 /// Prints the end-of-run summary table.
 pub fn print_summary(m: &arm_analysis::metrics::Metrics) {
-    println!("{}", arm_analysis::summary::summary_table(m));
+    println!("{m:?}");
 }

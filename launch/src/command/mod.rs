@@ -1,7 +1,10 @@
 //! One module per subcommand; [`run`] dispatches.
 
+pub mod bench;
+pub mod launch;
 pub mod model;
 pub mod plan;
+pub mod top;
 
 use crate::cli::{Cli, Command};
 use crate::CliError;
@@ -9,7 +12,11 @@ use crate::CliError;
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
+        Command::Launch(a) => launch::run(*a),
         Command::Model(c) => model::run(c),
         Command::Plan(a) => plan::run(a),
+        Command::Bench(c) => bench::run(c),
+        Command::BenchPeer(a) => bench::run_peer(a),
+        Command::Top(a) => top::run(a),
     }
 }
