@@ -274,6 +274,13 @@ impl DriveModel {
         }
     }
 
+    /// Records the joint's position (rad) and velocity (rad/s) for the next [`Self::inputs`]
+    /// (the encoder sample, taken when the frame passes).
+    pub fn sense(&mut self, q: f64, qd: f64) {
+        self.q = q;
+        self.qd = qd;
+    }
+
     /// Injects a drive fault with this error code (0x603F): the drive enters fault reaction
     /// active at its next tick.
     pub fn inject_fault(&mut self, error_code: u16) {

@@ -13,12 +13,16 @@
 //! - [`drive`]: [`drive::DriveModel`], an emulated CiA 402 drive.
 //! - [`emulated`]: [`emulated::EmulatedBus`], emulated drives with rigid-body dynamics behind
 //!   them and fault injection, behind the same transport trait.
+//! - [`supervisor`]: [`supervisor::Supervisor`], the pure core: gate, watchdog, safety
+//!   reactions, enabling, the drive commands and the `JointState` of every cycle.
 #![warn(missing_docs)]
 
 pub mod cabinet;
 pub mod cia402;
 pub mod drive;
+pub mod emulated;
 pub mod enable;
 pub mod gate;
+pub mod supervisor;
 pub mod transport;
 pub mod units;

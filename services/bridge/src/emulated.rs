@@ -1,0 +1,483 @@
+//! [`EmulatedBus`]: a line of emulated CiA 402 drives behind the [`Transport`] trait, with the
+//! arm's rigid-body dynamics behind the drives, and fault injection.
+//!
+//! Each cycle, as on a real EtherCAT line where one frame both reads and writes:
+//! 1. the inputs are sampled (encoders at the current joint state, statuswords of the drives'
+//!    current states) — unless the frame is lost or late;
+//! 2. the outputs are latched into every [`DriveModel`] ([`DriveModel::on_outputs`]);
+//! 3. each drive advances one cycle ([`DriveModel::tick`]: state machine, brake, quick stop,
+//!    torque clamp) and returns its joint torque;
+//! 4. the [`Mechanics`] integrate one cycle with those torques (all brakes closed = joints
+//!    locked).
+//!
+//! The mechanics are [`PlantMechanics`] (the plant library's [`arm_plant::Plant`]: the true
+//! robot's full rigid-body dynamics) in the process, or [`RigidRotors`] (independent rotors)
+//! for focused tests.
+//!
+//! Faults ([`InjectedFault`]) are injected at once ([`EmulatedBus::inject`]) or at a bus time
+//! ([`EmulatedBus::schedule`], or `[[transport.fault]]` in the cabinet file): dropped cycles
+//! (no frame: outputs not delivered, inputs not updated), late cycles (inputs one period old),
+//! a drive fault on axis k, an encoder glitch on axis k, and a bus loss (frames stop for good:
+//! the drives' watchdogs trip and their SubDevices leave OP).
+//!
+//! # Examples
+//!
+//! ```
+//! use arm_bridge::emulated::{EmulatedBus, RigidRotors};
+//! use arm_bridge::cabinet::Cabinet;
+//! use arm_bridge::transport::{AxisInputs, AxisOutputs, Transport};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! # let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch/cabinets/emulated.toml"))?;
+//! let cabinet = Cabinet::from_toml(&text, "emulated.toml")?;
+//! let rotors = RigidRotors::new(&[1.0; 6], &[0.5; 6], &[0.0; 6]);
+//! let mut bus = EmulatedBus::from_cabinet(&cabinet, Box::new(rotors));
+//! bus.open(&arm_bridge::supervisor::bus_setup(&cabinet))?;
+//! let out = [AxisOutputs::default(); 6];
+//! let mut inp = [AxisInputs::default(); 6];
+//! assert!(bus.exchange(&out, &mut inp).working_counter_ok);
+//! # Ok(()) }
+//! ```
+
+use crate::cabinet::{Cabinet, FaultInjection};
+use crate::drive::{DriveModel, DriveParams, ObjectValue, SdoAbortCode, ERROR_POWER_SECTION};
+use crate::transport::*;
+use arm_model::{JointVector, Robot};
+
+/// The joint-side mechanics behind the emulated drives.
+pub trait Mechanics: Send {
+    /// Number of joints.
+    fn n(&self) -> usize;
+    /// Joint positions, rad.
+    fn q(&self) -> JointVector;
+    /// Joint velocities, rad/s.
+    fn qd(&self) -> JointVector;
+    /// Diagonal of the joint-space inertia at the current position, kg·m² (the load each drive
+    /// has tuned its loops for).
+    fn inertia_diag(&self) -> JointVector;
+    /// Locks (`true`) or frees every joint (all holding brakes closed).
+    fn set_all_braked(&mut self, braked: bool);
+    /// Integrates one cycle of `dt` s with joint torques `tau`, N·m.
+    fn step(&mut self, tau: &JointVector, dt: f64);
+}
+
+/// The plant library's rigid-body simulator as the emulated arm.
+pub struct PlantMechanics {
+    plant: arm_plant::Plant,
+}
+
+impl PlantMechanics {
+    /// Builds the true robot from `robot` and the scenario's `[plant]` table, at rest at `q0`.
+    pub fn new(
+        robot: &Robot,
+        cfg: &arm_plant::PlantConfig,
+        q0: JointVector,
+    ) -> Result<Self, arm_plant::PlantConfigError> {
+        Ok(PlantMechanics {
+            plant: arm_plant::Plant::new(robot, cfg, q0)?,
+        })
+    }
+
+    /// The simulator.
+    pub fn plant(&self) -> &arm_plant::Plant {
+        &self.plant
+    }
+}
+
+impl Mechanics for PlantMechanics {
+    fn n(&self) -> usize {
+        self.plant.n()
+    }
+    fn q(&self) -> JointVector {
+        *self.plant.q()
+    }
+    fn qd(&self) -> JointVector {
+        *self.plant.qd()
+    }
+    fn inertia_diag(&self) -> JointVector {
+        let m = arm_model::crba::mass_matrix(self.plant.true_robot(), self.plant.q());
+        let mut d = JointVector::zeros();
+        for j in 0..self.plant.n() {
+            d[j] = m[(j, j)];
+        }
+        d
+    }
+    fn set_all_braked(&mut self, braked: bool) {
+        if braked != self.plant.is_held() {
+            self.plant.set_held(braked);
+        }
+    }
+    fn step(&mut self, tau: &JointVector, dt: f64) {
+        self.plant.step(tau, dt);
+    }
+}
+
+/// Independent rigid rotors: `J q̈ = τ − b q̇ − τ_load` per joint (a real, if decoupled, rigid
+/// body per joint), integrated with 4 semi-implicit Euler substeps per cycle.
+#[derive(Debug, Clone)]
+pub struct RigidRotors {
+    n: usize,
+    inertia: JointVector,
+    viscous: JointVector,
+    load: JointVector,
+    q: JointVector,
+    qd: JointVector,
+    braked: bool,
+}
+
+impl RigidRotors {
+    /// Rotors of inertia `inertia` (kg·m²), viscous friction `viscous` (N·m·s/rad) and a
+    /// constant load torque `load` (N·m, e.g. gravity), at rest at 0.
+    pub fn new(inertia: &[f64], viscous: &[f64], load: &[f64]) -> Self {
+        let n = inertia.len();
+        let v = |x: &[f64]| {
+            let mut o = JointVector::zeros();
+            o.as_mut_slice()[..n].copy_from_slice(&x[..n]);
+            o
+        };
+        RigidRotors {
+            n,
+            inertia: v(inertia),
+            viscous: v(viscous),
+            load: v(load),
+            q: JointVector::zeros(),
+            qd: JointVector::zeros(),
+            braked: false,
+        }
+    }
+
+    /// Sets the state (rad, rad/s).
+    pub fn set_state(&mut self, q: &[f64], qd: &[f64]) {
+        self.q.as_mut_slice()[..self.n].copy_from_slice(q);
+        self.qd.as_mut_slice()[..self.n].copy_from_slice(qd);
+    }
+}
+
+impl Mechanics for RigidRotors {
+    fn n(&self) -> usize {
+        self.n
+    }
+    fn q(&self) -> JointVector {
+        self.q
+    }
+    fn qd(&self) -> JointVector {
+        self.qd
+    }
+    fn inertia_diag(&self) -> JointVector {
+        self.inertia
+    }
+    fn set_all_braked(&mut self, braked: bool) {
+        self.braked = braked;
+        if braked {
+            self.qd = JointVector::zeros();
+        }
+    }
+    fn step(&mut self, tau: &JointVector, dt: f64) {
+        if self.braked {
+            return;
+        }
+        let h = dt / 4.0;
+        for _ in 0..4 {
+            for j in 0..self.n {
+                let a = (tau[j] - self.viscous[j] * self.qd[j] - self.load[j]) / self.inertia[j];
+                self.qd[j] += a * h;
+                self.q[j] += self.qd[j] * h;
+            }
+        }
+    }
+}
+
+/// A fault the emulated bus can inject.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InjectedFault {
+    /// The next `cycles` frames are lost (outputs not delivered, inputs not updated).
+    Drop {
+        /// Number of cycles.
+        cycles: u32,
+    },
+    /// The next `cycles` frames come back late (inputs one period old).
+    Late {
+        /// Number of cycles.
+        cycles: u32,
+    },
+    /// Drive `axis` faults with `error_code` (0x603F).
+    DriveFault {
+        /// 0-based axis.
+        axis: usize,
+        /// The error code.
+        error_code: u16,
+    },
+    /// The next position sample of `axis` is off by `counts`.
+    EncoderGlitch {
+        /// 0-based axis.
+        axis: usize,
+        /// The jump, counts.
+        counts: i32,
+    },
+    /// Frames stop for good (cable pulled): until [`EmulatedBus::restore_bus`].
+    BusLoss,
+}
+
+impl InjectedFault {
+    /// The fault a `[[transport.fault]]` entry describes (validated by the cabinet loader).
+    pub fn from_config(f: &FaultInjection) -> Option<Self> {
+        Some(match f.kind.as_str() {
+            "drop" => InjectedFault::Drop { cycles: f.cycles },
+            "late" => InjectedFault::Late { cycles: f.cycles },
+            "drive-fault" => InjectedFault::DriveFault {
+                axis: f.axis,
+                error_code: ERROR_POWER_SECTION,
+            },
+            "encoder-glitch" => InjectedFault::EncoderGlitch {
+                axis: f.axis,
+                counts: f.counts,
+            },
+            "bus-loss" => InjectedFault::BusLoss,
+            _ => return None,
+        })
+    }
+}
+
+/// Emulated drives and mechanics behind the [`Transport`] trait; see the module doc.
+pub struct EmulatedBus {
+    drives: Vec<DriveModel>,
+    mech: Box<dyn Mechanics>,
+    cycle_ns: u64,
+    cycle: u64,
+    opened: bool,
+    esc_op: bool,
+    bus_lost: bool,
+    drop_cycles: u32,
+    late_cycles: u32,
+    frames_missed: u32,
+    watchdog_cycles: u32,
+    schedule: Vec<(u64, InjectedFault)>,
+    previous: [AxisInputs; MAX_AXES],
+}
+
+impl EmulatedBus {
+    /// A bus of `drives` in front of `mech` (same joint count), cycling every `cycle_ns`.
+    pub fn new(drives: Vec<DriveModel>, mech: Box<dyn Mechanics>, cycle_ns: u64) -> Self {
+        assert_eq!(drives.len(), mech.n(), "one drive per joint");
+        let mut bus = EmulatedBus {
+            drives,
+            mech,
+            cycle_ns,
+            cycle: 0,
+            opened: false,
+            esc_op: false,
+            bus_lost: false,
+            drop_cycles: 0,
+            late_cycles: 0,
+            frames_missed: 0,
+            watchdog_cycles: 4,
+            schedule: Vec::new(),
+            previous: [AxisInputs::default(); MAX_AXES],
+        };
+        bus.sense();
+        bus
+    }
+
+    /// The cabinet's drives (units from `[[axis]]`, brake holding the torque limit) in front
+    /// of `mech`, with the cabinet's `[[transport.fault]]` entries scheduled.
+    pub fn from_cabinet(cabinet: &Cabinet, mech: Box<dyn Mechanics>) -> Self {
+        let drives = cabinet
+            .axes
+            .iter()
+            .map(|a| {
+                let mut p = DriveParams::new(a.units(), a.torque_limit_nm);
+                // The drive's brake opens within the bridge's wait (half of it, at most 50 ms).
+                p.brake_release_s = (cabinet.enable.brake_release_s * 0.5).min(0.05);
+                p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
+                DriveModel::new(p)
+            })
+            .collect();
+        let mut bus = EmulatedBus::new(drives, mech, cabinet.cycle_ns());
+        for f in &cabinet.transport.faults {
+            if let Some(fault) = InjectedFault::from_config(f) {
+                bus.schedule(f.at_s, fault);
+            }
+        }
+        bus
+    }
+
+    /// Injects `fault` now (it acts in the next exchange).
+    pub fn inject(&mut self, fault: InjectedFault) {
+        match fault {
+            InjectedFault::Drop { cycles } => self.drop_cycles += cycles,
+            InjectedFault::Late { cycles } => self.late_cycles += cycles,
+            InjectedFault::DriveFault { axis, error_code } => {
+                if let Some(d) = self.drives.get_mut(axis) {
+                    d.inject_fault(error_code)
+                }
+            }
+            InjectedFault::EncoderGlitch { axis, counts } => {
+                if let Some(d) = self.drives.get_mut(axis) {
+                    d.inject_encoder_glitch(counts)
+                }
+            }
+            InjectedFault::BusLoss => self.bus_lost = true,
+        }
+    }
+
+    /// Injects `fault` when the bus time reaches `at_s` (s since open).
+    pub fn schedule(&mut self, at_s: f64, fault: InjectedFault) {
+        let cycle = (at_s * 1e9 / self.cycle_ns as f64).round() as u64;
+        self.schedule.push((cycle, fault));
+        self.schedule.sort_by_key(|(c, _)| std::cmp::Reverse(*c));
+    }
+
+    /// Frames flow again after a [`InjectedFault::BusLoss`] (the SubDevices stay out of OP
+    /// until the bus is opened again).
+    pub fn restore_bus(&mut self) {
+        self.bus_lost = false;
+    }
+
+    /// Drive `k`.
+    pub fn drive(&self, k: usize) -> &DriveModel {
+        &self.drives[k]
+    }
+
+    /// The mechanics.
+    pub fn mechanics(&self) -> &dyn Mechanics {
+        self.mech.as_ref()
+    }
+
+    /// Bus time, s since open.
+    pub fn time_s(&self) -> f64 {
+        self.cycle as f64 * self.cycle_ns as f64 * 1e-9
+    }
+
+    fn sense(&mut self) {
+        let q = self.mech.q();
+        let qd = self.mech.qd();
+        for (j, d) in self.drives.iter_mut().enumerate() {
+            d.sense(q[j], qd[j]);
+        }
+    }
+}
+
+impl Transport for EmulatedBus {
+    fn open(&mut self, setup: &BusSetup) -> Result<BusInfo, TransportOpenError> {
+        if setup.axes.len() != self.drives.len() {
+            return Err(TransportOpenError::AxisCount {
+                expected: setup.axes.len(),
+                found: self.drives.len(),
+            });
+        }
+        let sdo = |axis: usize, index: u16| {
+            move |e: SdoAbortCode| TransportOpenError::Sdo {
+                axis,
+                index,
+                sub: 0,
+                reason: e.to_string(),
+            }
+        };
+        let mut axes = Vec::with_capacity(self.drives.len());
+        for (k, (d, s)) in self.drives.iter_mut().zip(&setup.axes).enumerate() {
+            d.write_object(OBJ_MODE_OF_OPERATION, 0, ObjectValue::I8(s.mode_of_operation))
+                .map_err(sdo(k, OBJ_MODE_OF_OPERATION))?;
+            d.write_object(OBJ_MAX_TORQUE, 0, ObjectValue::U16(s.max_torque_permille))
+                .map_err(sdo(k, OBJ_MAX_TORQUE))?;
+            d.write_object(
+                OBJ_ABORT_CONNECTION_OPTION,
+                0,
+                ObjectValue::I16(s.abort_connection_option),
+            )
+            .map_err(sdo(k, OBJ_ABORT_CONNECTION_OPTION))?;
+            d.write_object(OBJ_QUICK_STOP_OPTION, 0, ObjectValue::I16(s.quick_stop_option))
+                .map_err(sdo(k, OBJ_QUICK_STOP_OPTION))?;
+            d.write_object(
+                OBJ_FAULT_REACTION_OPTION,
+                0,
+                ObjectValue::I16(s.fault_reaction_option),
+            )
+            .map_err(sdo(k, OBJ_FAULT_REACTION_OPTION))?;
+            let read = |index: u16| d.read_object(index, 0).map_err(sdo(k, index));
+            let rated = read(OBJ_RATED_TORQUE)?.as_i64() as u32;
+            let max = read(OBJ_MAX_TORQUE)?.as_i64() as u16;
+            let mode = read(OBJ_MODE_OF_OPERATION)?.as_i64() as i8;
+            axes.push(AxisReadback {
+                rated_torque_mnm: rated,
+                max_torque_permille: max,
+                mode_of_operation: mode,
+            });
+        }
+        self.watchdog_cycles = setup.drive_watchdog_cycles;
+        self.opened = true;
+        self.esc_op = true;
+        self.frames_missed = 0;
+        self.cycle = 0;
+        Ok(BusInfo {
+            n_axes: self.drives.len(),
+            axes,
+            drive_watchdog_ns: setup.drive_watchdog_cycles as u64 * self.cycle_ns,
+        })
+    }
+
+    fn exchange(&mut self, outputs: &[AxisOutputs], inputs: &mut [AxisInputs]) -> BusHealth {
+        self.cycle += 1;
+        while let Some(&(at, fault)) = self.schedule.last() {
+            if at > self.cycle {
+                break;
+            }
+            self.schedule.pop();
+            self.inject(fault);
+        }
+        let n = self.drives.len();
+        let delivered = self.opened && !self.bus_lost && self.drop_cycles == 0;
+        if self.drop_cycles > 0 {
+            self.drop_cycles -= 1;
+        }
+        let late = delivered && self.late_cycles > 0;
+        if late {
+            self.late_cycles -= 1;
+        }
+        if delivered {
+            self.frames_missed = 0;
+            for j in 0..n {
+                let now = self.drives[j].inputs();
+                inputs[j] = if late { self.previous[j] } else { now };
+                self.previous[j] = now;
+                self.drives[j].clear_glitch();
+                if self.esc_op {
+                    self.drives[j].on_outputs(&outputs[j]);
+                }
+            }
+        } else {
+            self.frames_missed = self.frames_missed.saturating_add(1);
+            if self.frames_missed > self.watchdog_cycles {
+                self.esc_op = false; // SyncManager watchdog: SubDevices fall back to SAFE-OP
+            }
+        }
+        // Drives and mechanics advance one cycle.
+        let dt = self.cycle_ns as f64 * 1e-9;
+        let q = self.mech.q();
+        let qd = self.mech.qd();
+        let inertia = self.mech.inertia_diag();
+        let mut tau = JointVector::zeros();
+        let mut all_braked = true;
+        for (j, d) in self.drives.iter_mut().enumerate() {
+            tau[j] = d.tick(dt, q[j], qd[j], inertia[j]);
+            all_braked &= !d.brake_open() && !d.state().is_powered();
+        }
+        self.mech.set_all_braked(all_braked);
+        self.mech.step(&tau, dt);
+        self.sense();
+        BusHealth {
+            working_counter_ok: delivered,
+            all_op: self.esc_op && self.opened,
+            lost_cycle: !delivered,
+            late,
+        }
+    }
+
+    fn period_ns(&self) -> u64 {
+        self.cycle_ns
+    }
+
+    fn shutdown(&mut self) -> Result<(), TransportShutdownError> {
+        self.opened = false;
+        self.esc_op = false;
+        Ok(())
+    }
+}
