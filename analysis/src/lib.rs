@@ -1,1 +1,29 @@
-//! placeholder
+//! # arm-analysis: recordings, metrics, figures and comparison tables of rbf-arm runs
+//!
+//! - [`plot`]: PNG figures of line-chart panels in a grid (titles, axis labels with units,
+//!   legends).
+//! - [`metrics`]: the tracking metrics of one run ([`metrics::TrackingLog`] →
+//!   [`metrics::Metrics`]), the paper's Table 1 made precise.
+//! - [`record`]: the recording format (JSON messages with JSON Schemas in MCAP) and
+//!   [`record::RunWriter`], which the recorder uses.
+//! - [`mcap_read`]: [`mcap_read::read_run`] reads a recording back, also one cut short by a crash.
+//!
+//! # Examples
+//!
+//! ```no_run
+//! use arm_analysis::metrics::{compute, MetricOptions, TrackingLog};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let robot = arm_model::Robot::load("paper6")?;
+//! let metrics = compute(&TrackingLog::new(6), &robot, &MetricOptions::default());
+//! println!("max error {:.4} rad", metrics.max_error_rad);
+//! # Ok(()) }
+//! ```
+#![warn(missing_docs)]
+
+pub mod mcap_read;
+pub mod metrics;
+pub mod plot;
+pub mod record;
+
+pub use metrics::{MetricOptions, Metrics, TrackingLog};
+pub use plot::{plot_panels, Panel, PlotError, Series};
