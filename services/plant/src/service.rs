@@ -38,6 +38,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -386,7 +387,14 @@ impl Shell {
 
     /// Waits on the command event for at most `timeout` (returns early on any notification).
     fn wait_for_command(&self, timeout: Duration) {
-        let _ = self.ports.cmd_listener.timed_wait(|_| {}, timeout);
+        // History reaches a late subscriber only on the publisher's next send or connection
+        // update: while lockstep waits (start-up, a slow peer), keep connecting newcomers so
+        // they receive the state that is waiting for its answer.
+        let _ = self.ports.state_pub.update_connections();
+        let _ = self
+            .ports
+            .cmd_listener
+            .timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
     }
 
     fn lockstep(&mut self, cfg: &PlantConfig) {
