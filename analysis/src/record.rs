@@ -795,6 +795,23 @@ impl RunWriter {
         Ok(())
     }
 
+    /// Writes a metadata record (`name` and key/value pairs) into the current position of the
+    /// file (the recorder's end-of-run counts, for example).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<(), RunWriteError> {
+        let record = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata,
+        };
+        if let Err(e) = self.writer()?.write_metadata(&record) {
+            return Err(self.fail(&e));
+        }
+        Ok(())
+    }
+
     /// Closes the current chunk, writes it and flushes the file to the OS, so that it survives
     /// a crash of this process.
     pub fn flush_chunk(&mut self) -> Result<(), RunWriteError> {
