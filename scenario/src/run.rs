@@ -1,0 +1,212 @@
+//! [`run_in_process`]: the deterministic lockstep composition of planner, controller and plant
+//! libraries in one process — the same libraries the processes run, with the IPC taken out.
+//!
+//! Per tick k (period T = 1/`rate_hz`, zero-order hold): the plant core's state k (stamp k·T)
+//! goes to the controller, which samples the planned trajectory at the stamp and answers with a
+//! command echoing `seq`; the core takes it through its watchdog and integrates one period
+//! (RK4 substeps). The trajectory starts `planner.lead_s` after state 0, as the planner process
+//! does. The run ends `settle_s` after the trajectory. Nothing depends on wall-clock time except
+//! the logged compute times.
+
+use crate::scenario::{Scenario, ScenarioValidateError, Validated};
+use arm_analysis::metrics::{self, MetricOptions, Metrics, TrackingLog};
+use arm_controller::{Controller, MeasuredState};
+use arm_interfaces::{clock, JointCommand, StatusBits, Trajectory, MAX_JOINTS};
+use arm_plant::{CoreSettings, Plant, PlantCore};
+use std::time::Instant;
+
+/// The log of one in-process run and what it ran.
+#[derive(Debug, Clone)]
+pub struct RunLog {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The law that ran.
+    pub law: arm_interfaces::ControlLaw,
+    /// The true robot's description (for metrics: FK of q and q_d).
+    pub robot: arm_model::Robot,
+    /// The trajectory tracked (`start_ns` = lead).
+    pub trajectory: Trajectory,
+    /// Per tick: t (s from the trajectory's start), q, q_d, q̇, q̇_d, τ (commanded, N·m),
+    /// compute time (s); `loop_latency_s` is the compute time too (no IPC in-process).
+    pub log: TrackingLog,
+    /// Commands the plant's watchdog rejected.
+    pub rejected: u64,
+    /// Ticks without a fresh command.
+    pub stale_ticks: u64,
+    /// Cycles where the controller produced no command (non-finite output).
+    pub controller_faults: u64,
+    /// True if the plant latched a hold (timeout, numerical fault) during the run.
+    pub plant_latched: bool,
+}
+
+impl RunLog {
+    /// The metrics of the run ([`arm_analysis::metrics::compute`], threshold 0.01 rad, steady
+    /// state from 1 s).
+    pub fn metrics(&self) -> Metrics {
+        let opts = MetricOptions {
+            law: self.law.name().to_string(),
+            ..MetricOptions::default()
+        };
+        metrics::compute(&self.log, &self.robot, &opts)
+    }
+
+    /// True if every logged q, q̇ and τ is finite.
+    pub fn all_finite(&self) -> bool {
+        let n = self.log.n_joints;
+        let ok = |v: &Vec<[f64; MAX_JOINTS]>| v.iter().all(|a| a[..n].iter().all(|x| x.is_finite()));
+        ok(&self.log.q) && ok(&self.log.qd) && ok(&self.log.tau)
+    }
+
+    /// Largest |τ_i| / τ_max,i over the run (≤ 1 when within the limits).
+    pub fn torque_ratio(&self) -> f64 {
+        let n = self.log.n_joints;
+        let mut worst: f64 = 0.0;
+        for tau in &self.log.tau {
+            for i in 0..n {
+                let lim = self.robot.joints[i].limits.tau_max;
+                if lim > 0.0 {
+                    worst = worst.max(tau[i].abs() / lim);
+                }
+            }
+        }
+        worst
+    }
+}
+
+/// Why an in-process run could not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScenarioRunError {
+    /// The scenario is invalid.
+    #[error(transparent)]
+    Invalid(#[from] ScenarioValidateError),
+}
+
+/// Runs `scenario` in one process, deterministically, in lockstep (whatever its `mode`).
+pub fn run_in_process(scenario: &Scenario) -> Result<RunLog, ScenarioRunError> {
+    let v = scenario.validate()?;
+    Ok(run_validated(scenario, &v))
+}
+
+/// Like [`run_in_process`] with what [`Scenario::validate`] already loaded.
+pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
+    let n = v.robot.n();
+    let rate = scenario.rate_hz;
+    let plant = Plant::new(&v.robot, &scenario.plant, v.q0).expect("validated plant");
+    let settings = CoreSettings::from_config(&scenario.plant, rate, true);
+    let period_ns = settings.period_ns;
+    let mut core = PlantCore::new(plant, settings);
+    let mut controller =
+        Controller::new(&scenario.controller, &v.robot, rate).expect("validated controller");
+    let mut trajectory = v.plan.trajectory;
+    trajectory.id = 1;
+    trajectory.start_ns = clock::s_to_ns(scenario.planner.lead_s);
+    controller.prepare(&trajectory);
+
+    let end_ns = trajectory.end_ns() + clock::s_to_ns(scenario.settle_s);
+    let ticks = (end_ns / period_ns + 1) as usize;
+    let mut log = TrackingLog::new(n);
+    log.t.reserve(ticks);
+    for buf in [&mut log.q, &mut log.q_des, &mut log.qd, &mut log.qd_des, &mut log.tau] {
+        buf.reserve(ticks);
+    }
+    log.compute_s.reserve(ticks);
+    log.loop_latency_s.reserve(ticks);
+
+    let mut seq = 0u64;
+    let mut controller_faults = 0u64;
+    let mut plant_latched = false;
+    loop {
+        let state = *core.state();
+        if state.stamp_ns > end_ns {
+            break;
+        }
+        let sp = trajectory.sample(state.stamp_ns);
+        controller.set_fault(state.status_bits().has(StatusBits::FAULT) || core.latched().is_some());
+        let t0 = Instant::now();
+        let result = controller.update(&MeasuredState::from_joint_state(&state), &sp);
+        let compute_s = t0.elapsed().as_secs_f64();
+        let mut tau = [0.0; MAX_JOINTS];
+        match result {
+            Ok(out) => {
+                let mut cmd = JointCommand::zeroed(n, controller.law());
+                cmd.seq = seq;
+                cmd.state_seq = state.seq;
+                cmd.state_stamp_ns = state.stamp_ns;
+                cmd.compute_ns = (compute_s * 1e9) as u64;
+                cmd.tau[..n].copy_from_slice(&out.tau.as_slice()[..n]);
+                tau = cmd.tau;
+                seq += 1;
+                let _ = core.offer(&cmd);
+            }
+            Err(_) => controller_faults += 1,
+        }
+        let t = (state.stamp_ns as f64 - trajectory.start_ns as f64) * 1e-9;
+        log.t.push(t);
+        log.q.push(state.q);
+        log.qd.push(state.qd);
+        log.q_des.push(sp.q);
+        log.qd_des.push(sp.qd);
+        log.tau.push(tau);
+        log.compute_s.push(compute_s);
+        log.loop_latency_s.push(compute_s);
+        core.tick();
+        plant_latched |= core.latched().is_some();
+    }
+    RunLog {
+        scenario: scenario.name.clone(),
+        law: controller.law(),
+        robot: v.robot.clone(),
+        trajectory,
+        log,
+        rejected: core.rejected(),
+        stale_ticks: core.stale_ticks(),
+        controller_faults,
+        plant_latched,
+    }
+}
+
+/// The metrics table of several runs, one row per run (the columns of the paper's Table 1
+/// made precise, plus chattering and compute time).
+pub fn metrics_table(rows: &[(String, Metrics)]) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<28} {:>10} {:>9} {:>11} {:>11} {:>9} {:>11} {:>9} {:>9}",
+        "run", "max|e|", "t_a", "ss max|e|", "ss rms max", "ee max", "chatter", "cpu mean", "cpu p99"
+    );
+    let _ = writeln!(
+        s,
+        "{:<28} {:>10} {:>9} {:>11} {:>11} {:>9} {:>11} {:>9} {:>9}",
+        "", "rad", "s", "mrad", "mrad", "mm", "N·m/s", "µs", "µs"
+    );
+    for (name, m) in rows {
+        let ta = m
+            .approach_time_s
+            .map(|t| format!("{t:.3}"))
+            .unwrap_or_else(|| "never".into());
+        let rms = m.rms_error_rad.iter().cloned().fold(0.0, f64::max);
+        let chatter: f64 = m.chattering_nm_per_s.iter().sum();
+        let _ = writeln!(
+            s,
+            "{:<28} {:>10.4} {:>9} {:>11.3} {:>11.3} {:>9.3} {:>11.1} {:>9.2} {:>9.2}",
+            name,
+            m.max_error_rad,
+            ta,
+            m.steady_state_max_error_rad * 1e3,
+            rms * 1e3,
+            m.ee_max_error_mm,
+            chatter,
+            m.compute_us.mean,
+            m.compute_us.p99,
+        );
+        let per_joint: Vec<String> = m
+            .steady_state_max_error_per_joint_rad
+            .iter()
+            .map(|e| format!("{:.3}", e * 1e3))
+            .collect();
+        let _ = writeln!(s, "{:<28}   ss max|e| per joint (mrad): {}", "", per_joint.join(", "));
+    }
+    s
+}
