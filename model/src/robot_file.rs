@@ -144,7 +144,8 @@ impl Ctx<'_> {
         }
     }
 
-    /// An angle-like quantity given as `<base>_<deg_suffix>` or `<base>_<rad_suffix>`, in rad.
+    /// An angle-like quantity given as `<base>_<deg_suffix>` or `<base>_<rad_suffix>`: the value
+    /// in rad and the quoted `key = value` as written.
     fn angle(
         &self,
         table: &Table,
@@ -158,8 +159,8 @@ impl Ctx<'_> {
             (Some(_), Some(_)) => {
                 Err(self.syntax(format!("both '{key_deg}' and '{key_rad}' given: use one")))
             }
-            (Some(x), None) => Ok(Some((deg_to_rad(x), key_deg))),
-            (None, Some(x)) => Ok(Some((x, key_rad))),
+            (Some(x), None) => Ok(Some((deg_to_rad(x), format!("{key_deg} = {x}")))),
+            (None, Some(x)) => Ok(Some((x, format!("{key_rad} = {x}")))),
             (None, None) => Ok(None),
         }
     }
@@ -186,13 +187,9 @@ fn deg_to_rad(x: f64) -> f64 {
     }
 }
 
-/// Shows a value in the unit the file used.
-fn quote(value_rad: f64, key: &str) -> String {
-    if key.contains("_deg") {
-        format!("{} = {}", key, value_rad.to_degrees())
-    } else {
-        format!("{key} = {value_rad}")
-    }
+/// The key of a quoted `key = value`.
+fn key_of(quoted: &str) -> &str {
+    quoted.split(" = ").next().unwrap_or(quoted)
 }
 
 pub(crate) fn parse(text: &str, origin: &str) -> Result<Robot, RobotLoadError> {
@@ -231,8 +228,8 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<Robot, RobotLoadError> {
         .vec3(&root, "gravity")?
         .unwrap_or(Vec3::new(0.0, 0.0, -9.81));
     let coulomb_smoothing = match top.angle(&root, "coulomb_smoothing", "deg_s", "rad_s")? {
-        Some((x, key)) if x <= 0.0 => {
-            return Err(top.invalid(&key, format!("{} must be > 0", quote(x, &key))))
+        Some((x, quoted)) if x <= 0.0 => {
+            return Err(top.invalid(key_of(&quoted), format!("{quoted} must be > 0")))
         }
         Some((x, _)) => x,
         None => 0.01,
@@ -347,25 +344,21 @@ fn parse_joint(origin: &str, number: usize, table: &Table) -> Result<Joint, Robo
         .angle(table, "theta_offset", "deg", "rad")?
         .map_or(0.0, |(x, _)| x);
 
-    let (q_min, key_min) = ctx.required_angle(table, "q_min", "deg", "rad")?;
-    let (q_max, key_max) = ctx.required_angle(table, "q_max", "deg", "rad")?;
+    let (q_min, min_quoted) = ctx.required_angle(table, "q_min", "deg", "rad")?;
+    let (q_max, max_quoted) = ctx.required_angle(table, "q_max", "deg", "rad")?;
     if q_min >= q_max {
         return Err(ctx.invalid(
-            &key_min,
-            format!(
-                "inverted limits: {} is not below {}",
-                quote(q_min, &key_min),
-                quote(q_max, &key_max)
-            ),
+            key_of(&min_quoted),
+            format!("inverted limits: {min_quoted} is not below {max_quoted}"),
         ));
     }
-    let (qd_max, key) = ctx.required_angle(table, "qd_max", "deg_s", "rad_s")?;
+    let (qd_max, quoted) = ctx.required_angle(table, "qd_max", "deg_s", "rad_s")?;
     if qd_max <= 0.0 {
-        return Err(ctx.invalid(&key, format!("{} must be > 0", quote(qd_max, &key))));
+        return Err(ctx.invalid(key_of(&quoted), format!("{quoted} must be > 0")));
     }
-    let (qdd_max, key) = ctx.required_angle(table, "qdd_max", "deg_s2", "rad_s2")?;
+    let (qdd_max, quoted) = ctx.required_angle(table, "qdd_max", "deg_s2", "rad_s2")?;
     if qdd_max <= 0.0 {
-        return Err(ctx.invalid(&key, format!("{} must be > 0", quote(qdd_max, &key))));
+        return Err(ctx.invalid(key_of(&quoted), format!("{quoted} must be > 0")));
     }
     let tau_max = ctx.required(table, "tau_max")?;
     if tau_max <= 0.0 {
