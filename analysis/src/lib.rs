@@ -7,6 +7,7 @@
 //! - [`record`]: the recording format (JSON messages with JSON Schemas in MCAP) and
 //!   [`record::RunWriter`], which the recorder uses.
 //! - [`mcap_read`]: [`mcap_read::read_run`] reads a recording back, also one cut short by a crash.
+//! - [`report`]: [`report::report_run`]: a run directory's metrics (`metrics.json`) and figures.
 //!
 //! # Examples
 //!
@@ -24,6 +25,7 @@ pub mod mcap_read;
 pub mod metrics;
 pub mod plot;
 pub mod record;
+pub mod report;
 
 pub use metrics::{MetricOptions, Metrics, TrackingLog};
 pub use plot::{plot_panels, Panel, PlotError, Series};

@@ -35,8 +35,10 @@ use serde::{Deserialize, Serialize};
 /// Capacity of every per-sample joint array (equal to `arm_interfaces::MAX_JOINTS`).
 pub const MAX_JOINTS: usize = arm_interfaces::MAX_JOINTS;
 
-/// The samples of one run, one entry per joint state (all vectors have the same length).
-/// Entries of the joint arrays past `n_joints` are ignored.
+/// The samples of one run, one entry per joint state (`t`, `q`, `q_des`, `qd`, `qd_des` and
+/// `tau` have the same length; `compute_s` and `loop_latency_s` have one entry per state a
+/// command answered, so they may be shorter). Entries of the joint arrays past `n_joints` are
+/// ignored.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TrackingLog {
     /// Number of meaningful joints.
