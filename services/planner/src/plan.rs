@@ -119,6 +119,12 @@ pub struct PlanReport {
     pub n_joints: usize,
     /// The rule used at interior nodes.
     pub interior: InteriorRule,
+    /// True if the minimum-jerk rule was asked for and replaced by the heuristic because
+    /// stretching did not converge with it.
+    pub switched_to_heuristic: bool,
+    /// Joints (1-based) that fell back to [`InteriorRule::Monotone`] because the rule's path
+    /// would have left their position range.
+    pub monotone_joints: Vec<usize>,
     /// Per segment, in order.
     pub segments: Vec<SegmentReport>,
     /// Velocity limits used, rad/s.
@@ -150,14 +156,28 @@ impl fmt::Display for PlanReport {
         let n = self.n_joints;
         writeln!(
             f,
-            "{} segments, {:.3} s, interior nodes: {}{}",
+            "{} segments, {:.3} s, interior nodes: {}{}{}",
             self.segments.len(),
             self.duration_s(),
             self.interior.name(),
-            if self.stretched() {
-                " (durations stretched to respect the limits)"
+            if self.switched_to_heuristic {
+                " (minimum-jerk asked; replaced because stretching did not converge with it)"
             } else {
                 ""
+            },
+            if self.monotone_joints.is_empty() {
+                String::new()
+            } else {
+                format!(" (monotone on joint(s) {:?}: the rule would overshoot a position limit)", self.monotone_joints)
+            },
+        )?;
+        writeln!(
+            f,
+            "{}",
+            if self.stretched() {
+                "durations stretched to respect the velocity/acceleration limits"
+            } else {
+                "durations as asked: within the velocity/acceleration limits"
             }
         )?;
         write!(f, "{:>4} {:>9} {:>9} {:>9} {:>5} |", "seg", "nodes", "T [s]", "asked [s]", "str")?;
@@ -276,8 +296,14 @@ fn plan_inner(task: &Task, start: Option<&JointVector>) -> Result<Plan, PlanErro
     let paths: Vec<Vec<f64>> = (0..n)
         .map(|j| q_nodes.iter().map(|q| q[j]).collect())
         .collect();
-    let plan = plan_paths(&paths, &asked, &qd_max, &qdd_max, task.interior);
-    let mut plan = plan;
+    let (q_min, q_max) = task.robot.position_limits();
+    let limits = PathLimits {
+        qd_max,
+        qdd_max,
+        q_min,
+        q_max,
+    };
+    let mut plan = plan_paths(&paths, &asked, &limits, task.interior);
     for (k, seg) in plan.report.segments.iter_mut().enumerate() {
         seg.from_node = node_ids[k];
         seg.to_node = node_ids[k + 1];
@@ -313,17 +339,48 @@ fn plan_inner(task: &Task, start: Option<&JointVector>) -> Result<Plan, PlanErro
     Ok(plan)
 }
 
+/// Per-joint limits the planner respects (entries past n unused).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathLimits {
+    /// Velocity limits, rad/s (> 0).
+    pub qd_max: JointVector,
+    /// Acceleration limits, rad/s² (> 0).
+    pub qdd_max: JointVector,
+    /// Lowest positions, rad (−∞ for none): a joint whose path would go below falls back to
+    /// [`InteriorRule::Monotone`].
+    pub q_min: JointVector,
+    /// Highest positions, rad (+∞ for none).
+    pub q_max: JointVector,
+}
+
+impl PathLimits {
+    /// Velocity and acceleration limits only, no position range.
+    pub fn rates(qd_max: JointVector, qdd_max: JointVector) -> Self {
+        PathLimits {
+            qd_max,
+            qdd_max,
+            q_min: JointVector::repeat(f64::NEG_INFINITY),
+            q_max: JointVector::repeat(f64::INFINITY),
+        }
+    }
+}
+
 /// The core planner on plain joint paths: `paths[j][i]` is joint j at node i (rad, every path
-/// the same length ≥ 2), `asked[k]` the duration of segment k (s, `None`: from the limits),
-/// limits per joint (rad/s, rad/s², all > 0). Node numbers in the report are 1-based positions
-/// in `paths`. No checks of position limits (see [`plan`]).
+/// the same length ≥ 2), `asked[k]` the duration of segment k (s, `None`: from the limits).
+/// Node numbers in the report are 1-based positions in `paths`.
+///
+/// Stretching runs in rounds: each round stretches the segment with the worst ratio
+/// `max_j max(peak q̇/q̇max, √(peak q̈/q̈max))` by that ratio (a violation at a node is shared by
+/// two segments; stretching only the worst one avoids growing a neighbour that is not the
+/// cause), until none exceeds 1 or [`MAX_STRETCH_ROUNDS`] per segment ran out, then the
+/// uniform fallback.
 pub fn plan_paths(
     paths: &[Vec<f64>],
     asked: &[Option<f64>],
-    qd_max: &JointVector,
-    qdd_max: &JointVector,
+    limits: &PathLimits,
     rule: InteriorRule,
 ) -> Plan {
+    let (qd_max, qdd_max) = (&limits.qd_max, &limits.qdd_max);
     let n = paths.len();
     assert!((1..=MAX_JOINTS).contains(&n), "1..={MAX_JOINTS} joints");
     let n_nodes = paths[0].len();
@@ -346,48 +403,80 @@ pub fn plan_paths(
         })
         .collect();
 
-    // Stages 2–3.
-    let mut durations = requested.clone();
-    let mut rounds = 0;
-    let mut uniform_fallback = false;
-    let mut traj;
-    let mut peaks;
-    loop {
-        traj = build(paths, &durations, rule);
-        peaks = segment_peaks(&traj, n);
-        let ratios: Vec<f64> = peaks
+    // Stage 2: no segment shorter than its largest move at full speed (necessary for any
+    // rule: a joint cannot cover |Δq| faster than |Δq| / q̇max).
+    let mut durations: Vec<f64> = (0..segments)
+        .map(|k| {
+            (0..n).fold(requested[k], |t, j| {
+                t.max((paths[j][k + 1] - paths[j][k]).abs() / qd_max[j] * (1.0 + STRETCH_MARGIN))
+            })
+        })
+        .collect();
+
+    // Stage 3: stretch the worst segment until none exceeds a limit.
+    let ratio_of = |peaks: &[(JointVector, JointVector)]| -> Vec<f64> {
+        peaks
             .iter()
             .map(|(pv, pa)| {
                 (0..n)
                     .map(|j| (pv[j] / qd_max[j]).max((pa[j] / qdd_max[j]).sqrt()))
                     .fold(0.0, f64::max)
             })
-            .collect();
-        let worst = ratios.iter().cloned().fold(0.0, f64::max);
+            .collect()
+    };
+    let worst_of = |ratios: &[f64]| {
+        ratios
+            .iter()
+            .cloned()
+            .enumerate()
+            .fold((0, 0.0), |best, (k, r)| if r > best.1 { (k, r) } else { best })
+    };
+    let max_rounds = MAX_STRETCH_ROUNDS * segments;
+    let mut rule = rule;
+    let mut switched = false;
+    let mut rounds = 0;
+    let mut uniform_fallback = false;
+    let (mut traj, mut fallback) = build(paths, &durations, rule, limits);
+    let mut peaks = segment_peaks(&traj, n);
+    loop {
+        let ratios = ratio_of(&peaks);
+        let (worst_k, worst) = worst_of(&ratios);
         if worst <= 1.0 {
             break;
         }
-        if rounds >= MAX_STRETCH_ROUNDS {
+        if rounds >= max_rounds {
             let s = worst * (1.0 + STRETCH_MARGIN);
             for d in durations.iter_mut() {
                 *d *= s;
             }
             uniform_fallback = true;
-            traj = build(paths, &durations, rule);
+            (traj, fallback) = build(paths, &durations, rule, limits);
             peaks = segment_peaks(&traj, n);
             break;
         }
         rounds += 1;
-        for (d, r) in durations.iter_mut().zip(&ratios) {
-            if *r > 1.0 {
-                *d *= r * (1.0 + STRETCH_MARGIN);
-            }
+        let mut trial = durations.clone();
+        trial[worst_k] *= worst * (1.0 + STRETCH_MARGIN);
+        let (t2, f2) = build(paths, &trial, rule, limits);
+        let p2 = segment_peaks(&t2, n);
+        if worst_of(&ratio_of(&p2)).1 >= worst && rule == InteriorRule::MinimumJerk {
+            // Minimum jerk is global: a short segment pushes its effort onto its neighbours,
+            // and stretching those makes them cheaper still. Switch to the local rule.
+            rule = InteriorRule::Heuristic;
+            switched = true;
+            (traj, fallback) = build(paths, &durations, rule, limits);
+            peaks = segment_peaks(&traj, n);
+            continue;
         }
+        durations = trial;
+        (traj, fallback, peaks) = (t2, f2, p2);
     }
 
     let report = PlanReport {
         n_joints: n,
         interior: rule,
+        switched_to_heuristic: switched,
+        monotone_joints: (0..n).filter(|&j| fallback[j]).map(|j| j + 1).collect(),
         segments: (0..segments)
             .map(|k| SegmentReport {
                 from_node: k + 1,
@@ -416,19 +505,42 @@ pub fn plan_paths(
 }
 
 /// Builds the trajectory for fixed durations: interior node states, then eq. 14 per segment.
-fn build(paths: &[Vec<f64>], durations: &[f64], rule: InteriorRule) -> Trajectory {
+/// A joint whose path would leave its position range is rebuilt with the monotone rule;
+/// returns which joints were.
+fn build(
+    paths: &[Vec<f64>],
+    durations: &[f64],
+    rule: InteriorRule,
+    limits: &PathLimits,
+) -> (Trajectory, [bool; MAX_JOINTS]) {
     let n = paths.len();
     let mut traj = Trajectory::empty(n);
+    let mut fallback = [false; MAX_JOINTS];
     traj.n_segments = durations.len() as u32;
     traj.durations[..durations.len()].copy_from_slice(durations);
     let solver = NodeSolver::new(durations, rule);
+    let mut monotone: Option<NodeSolver> = None;
     for (j, path) in paths.iter().enumerate() {
-        let states: Vec<NodeState> = solver.solve(path);
-        for (k, &t) in durations.iter().enumerate() {
-            traj.coeffs[k][j] = quintic::coefficients(states[k], states[k + 1], t);
+        let fill = |traj: &mut Trajectory, states: &[NodeState]| {
+            for (k, &t) in durations.iter().enumerate() {
+                traj.coeffs[k][j] = quintic::coefficients(states[k], states[k + 1], t);
+            }
+        };
+        fill(&mut traj, &solver.solve(path));
+        if rule == InteriorRule::Monotone {
+            continue;
+        }
+        let leaves = durations.iter().enumerate().any(|(k, &t)| {
+            let ex = quintic::extremes(&traj.coeffs[k][j], t);
+            ex.q_min < limits.q_min[j] || ex.q_max > limits.q_max[j]
+        });
+        if leaves {
+            let mono = monotone.get_or_insert_with(|| NodeSolver::new(durations, InteriorRule::Monotone));
+            fill(&mut traj, &mono.solve(path));
+            fallback[j] = true;
         }
     }
-    traj
+    (traj, fallback)
 }
 
 /// Exact peak |q̇| and |q̈| per segment and joint.

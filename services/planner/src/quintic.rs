@@ -18,6 +18,13 @@
 //! - [`InteriorRule::Heuristic`]: the via-point rule of `notes/controller.md`: velocity 0 where
 //!   the neighbouring segment slopes change sign (or one is zero), their mean otherwise; the
 //!   acceleration by the same rule applied to the velocity slopes.
+//! - [`InteriorRule::Monotone`]: velocity 0 where the slopes change sign (or one is zero),
+//!   their harmonic mean otherwise (as in monotone cubic interpolation); acceleration 0. Each
+//!   segment is then monotone, so the path never leaves the range of its nodes: a quintic
+//!   with zero end accelerations is monotone whenever both end velocities lie between 0 and
+//!   twice the segment's slope, and a harmonic mean is at most twice the smaller slope. The
+//!   planner falls back to it, per joint, when the chosen rule would overshoot a position
+//!   limit (the paper's Table 2 needs it on joint 3, which dwells 1.2° below its 45° limit).
 //!
 //! Both rules are equivariant under a uniform time scaling (all durations × s gives velocities
 //! ÷ s and accelerations ÷ s²), which the planner uses to guarantee that stretching ends.
@@ -50,6 +57,8 @@ pub enum InteriorRule {
     MinimumJerk,
     /// Zero where the neighbouring slopes change sign, their mean otherwise.
     Heuristic,
+    /// Zero at sign changes, harmonic mean otherwise, zero acceleration: never overshoots.
+    Monotone,
 }
 
 impl InteriorRule {
@@ -58,6 +67,7 @@ impl InteriorRule {
         match self {
             InteriorRule::MinimumJerk => "minimum-jerk",
             InteriorRule::Heuristic => "heuristic",
+            InteriorRule::Monotone => "monotone",
         }
     }
 }
@@ -336,6 +346,13 @@ impl NodeSolver {
                     out[i].a = x[2 * (i - 1) + 1];
                 }
             }
+            (InteriorRule::Monotone, _) => {
+                let t = &self.durations;
+                for i in 1..n_nodes - 1 {
+                    let (l, r) = ((q[i] - q[i - 1]) / t[i - 1], (q[i + 1] - q[i]) / t[i]);
+                    out[i].v = if l * r > 0.0 { 2.0 * l * r / (l + r) } else { 0.0 };
+                }
+            }
             _ => {
                 let t = &self.durations;
                 let slope: Vec<f64> = (0..n_nodes - 1).map(|k| (q[k + 1] - q[k]) / t[k]).collect();
@@ -452,6 +469,18 @@ mod tests {
             let snap_end = 24.0 * segs[k][4] + 120.0 * segs[k][5] * t[k];
             let snap_start = 24.0 * segs[k + 1][4];
             assert!((snap_end - snap_start).abs() < 1e-8, "node {}", k + 2);
+        }
+    }
+
+    #[test]
+    fn monotone_rule_never_leaves_the_node_range() {
+        let q = [0.0, 0.9, 1.0, 1.0, -0.5, -0.45];
+        let t = [1.0, 1.0, 0.3, 2.0, 0.5];
+        let nodes = node_states(&q, &t, InteriorRule::Monotone);
+        for k in 0..5 {
+            let ex = extremes(&coefficients(nodes[k], nodes[k + 1], t[k]), t[k]);
+            let (lo, hi) = (q[k].min(q[k + 1]), q[k].max(q[k + 1]));
+            assert!(ex.q_min >= lo - 1e-12 && ex.q_max <= hi + 1e-12, "segment {}", k + 1);
         }
     }
 
