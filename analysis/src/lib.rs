@@ -7,6 +7,8 @@
 //! - [`record`]: the recording format (JSON messages with JSON Schemas in MCAP) and
 //!   [`record::RunWriter`], which the recorder uses.
 //! - [`mcap_read`]: [`mcap_read::read_run`] reads a recording back, also one cut short by a crash.
+//! - [`compare`]: several runs side by side: the paper's Table 1 as markdown and CSV, and an
+//!   overlay of the error norms.
 //! - [`report`]: [`report::report_run`]: a run directory's metrics (`metrics.json`) and figures.
 //!
 //! # Examples
@@ -21,6 +23,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod mcap_read;
 pub mod metrics;
 pub mod plot;
