@@ -1,0 +1,458 @@
+//! # Latency benchmarks between processes (`arm bench latency`)
+//!
+//! Stages: options ([`BenchOptions`], validated by the command) → measure each path in turn
+//! ([`run_latency`]: transport baselines, the real loop per law, realtime ticks, fan-out, the
+//! full stack), each in its own fresh [`arm_interfaces::Domain`] that is cleaned up afterwards
+//! → summarize ([`stats::PathResult`] rows with ratios to their baselines) → report
+//! ([`render_table`], `latency.json`, the CDF PNG, [`render_compare`] against an older run).
+//!
+//! Paths and their baselines:
+//!
+//! | path | what | baseline |
+//! |---|---|---|
+//! | `iox/event`, `iox/spin` | iceoryx2 ping-pong, [`transport`] | — |
+//! | `uds`, `udp` | socket ping-pong | — |
+//! | `loop/lockstep/<law>` | plant ⇄ controller, state publish → command receipt | `iox/<wait>` |
+//! | `compute/<law>` | `JointCommand::compute_ns` | — |
+//! | `loop/realtime-<rate>hz/rbf` | the same in realtime, with tick jitter and misses | `iox/<wait>` |
+//! | `fanout/lockstep/rbf` | the loop with recorder and planner reading | `loop/lockstep/rbf` |
+//! | `stack/lockstep` | full stack: loop period, `sim_speed` | — |
+//!
+//! A path whose binaries are missing, or whose processes fail, becomes a row with `skipped`
+//! set to the reason; the run goes on.
+//!
+//! # Examples
+//!
+//! ```no_run
+//! use arm_launch::bench::{run_latency, render_table, BenchOptions, Wait};
+//! let opts = BenchOptions { samples: 2000, ..BenchOptions::default() };
+//! let report = run_latency(&opts, &|line| eprintln!("{line}"));
+//! println!("{}", render_table(&report.rows));
+//! ```
+
+pub mod plot;
+pub mod stats;
+pub mod system;
+pub mod transport;
+
+use arm_interfaces::ControlLaw;
+use stats::{fill_ratios, Latency, PathChange, PathResult};
+use std::path::PathBuf;
+use std::time::Duration;
+use transport::{PingPongOptions, Transport};
+
+/// Why a benchmark path could not be measured.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BenchRunError {
+    /// A binary the path needs is missing.
+    #[error("{0}")]
+    Skipped(String),
+    /// A process could not be started.
+    #[error("cannot start {0}")]
+    Spawn(String),
+    /// iceoryx2 or socket set-up failed.
+    #[error("ipc: {0}")]
+    Ipc(String),
+    /// A peer stopped answering.
+    #[error("timeout: {0}")]
+    PeerTimeout(String),
+    /// A process of the system under test exited.
+    #[error("{0}")]
+    Peer(String),
+    /// A file could not be written.
+    #[error("{0}")]
+    Io(String),
+}
+
+/// The wait strategy of the real loop (and of its iceoryx2 baseline).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Wait {
+    /// Block on iceoryx2 events (the default on shared cores).
+    #[default]
+    Event,
+    /// Busy-poll (isolated cores only).
+    Spin,
+}
+
+impl Wait {
+    /// `event` or `spin`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Wait::Event => "event",
+            Wait::Spin => "spin",
+        }
+    }
+
+    /// The iceoryx2 baseline path of this strategy.
+    pub fn baseline(self) -> &'static str {
+        match self {
+            Wait::Event => Transport::IoxEvent.path(),
+            Wait::Spin => Transport::IoxSpin.path(),
+        }
+    }
+}
+
+/// What `arm bench latency` measures and how.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Wait strategy of the real loop.
+    pub wait: Wait,
+    /// Samples per path.
+    pub samples: usize,
+    /// Realtime tick rates, Hz (the lockstep plant steps at the first).
+    pub rates_hz: Vec<f64>,
+    /// CPUs to pin to: the measuring side on the first, its peer on the second.
+    pub pin: Vec<usize>,
+    /// Output directory (`latency.json`, `latency.png`, `logs/`).
+    pub out: PathBuf,
+    /// Control laws of the real loop.
+    pub laws: Vec<ControlLaw>,
+    /// The executable whose `bench-peer` subcommand is the ping-pong peer.
+    pub peer_exe: PathBuf,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions {
+            wait: Wait::Event,
+            samples: 20_000,
+            rates_hz: vec![1000.0, 4000.0],
+            pin: Vec::new(),
+            out: PathBuf::from("bench"),
+            laws: ControlLaw::ALL.to_vec(),
+            peer_exe: std::env::current_exe().unwrap_or_else(|_| PathBuf::from("arm")),
+        }
+    }
+}
+
+impl BenchOptions {
+    /// Unmeasured cycles before each path's samples.
+    pub fn warmup(&self) -> usize {
+        (self.samples / 10).clamp(20, 2000)
+    }
+}
+
+/// Every row of a run and the distributions behind the measured ones (for the figure).
+#[derive(Debug, Clone, Default)]
+pub struct BenchReport {
+    /// One row per path, ratios filled.
+    pub rows: Vec<PathResult>,
+    /// Latency distributions by path (measured paths only).
+    pub distributions: Vec<(String, Latency)>,
+}
+
+impl BenchReport {
+    fn push(&mut self, row: PathResult, dist: Option<Latency>) {
+        if let Some(d) = dist {
+            if !d.is_empty() {
+                self.distributions.push((row.path.clone(), d));
+            }
+        }
+        self.rows.push(row);
+    }
+}
+
+fn skip_reason(e: &BenchRunError) -> String {
+    match e {
+        BenchRunError::Skipped(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// Measures every path in turn; `progress` gets one line per path as it starts.
+pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport {
+    let mut rep = BenchReport::default();
+    let warmup = opts.warmup();
+    let logs = opts.out.join("logs");
+    let pin_pair = opts
+        .pin
+        .first()
+        .map(|&a| (a, opts.pin.get(1).copied().unwrap_or(a)));
+
+    // 1. Transport baselines.
+    for t in [Transport::IoxEvent, Transport::IoxSpin, Transport::Uds, Transport::Udp] {
+        progress(&format!("measuring {} ({} round trips)", t.path(), opts.samples));
+        let o = PingPongOptions {
+            samples: opts.samples,
+            warmup,
+            peer_exe: opts.peer_exe.clone(),
+            pin: pin_pair,
+        };
+        match transport::ping_pong(t, &o) {
+            Ok(l) => rep.push(PathResult::from_latency(t.path(), t.wait(), &l), Some(l)),
+            Err(e) => rep.push(PathResult::skipped(t.path(), t.wait(), skip_reason(&e)), None),
+        }
+    }
+
+    let wait = opts.wait.name();
+    let base = opts.wait.baseline();
+    let lockstep_rate = opts.rates_hz.first().copied().unwrap_or(1000.0);
+    let spec = |law: ControlLaw, mode: system::LoopMode, readers: bool, tag: String| system::LoopSpec {
+        law,
+        mode,
+        spin: opts.wait == Wait::Spin,
+        readers,
+        samples: opts.samples,
+        warmup,
+        lockstep_rate_hz: lockstep_rate,
+        pin: opts.pin.clone(),
+        log_dir: logs.clone(),
+        tag,
+    };
+
+    // 2. The real loop, each law, lockstep.
+    for &law in &opts.laws {
+        let path = format!("loop/lockstep/{}", law.name());
+        let cpath = format!("compute/{}", law.name());
+        progress(&format!("measuring {path}"));
+        match system::run_loop(&spec(law, system::LoopMode::Lockstep, false, path.clone())) {
+            Ok(m) => {
+                let mut row = PathResult::from_latency(&path, wait, &m.latency)
+                    .with_baseline(base)
+                    .with_note("state publish -> command receipt in the bench process; includes the control law");
+                if let Some(s) = m.sim_speed {
+                    row.extra.insert("sim_speed".into(), s);
+                }
+                row.extra.insert("late_wakeups".into(), m.late_wakeups as f64);
+                row.extra.insert("compute_p50_us".into(), m.compute.quantile_us(0.5));
+                rep.push(row, Some(m.latency));
+                let crow = PathResult::from_latency(&cpath, "-", &m.compute)
+                    .with_note("JointCommand::compute_ns: sample the trajectory + control law + saturation");
+                rep.push(crow, Some(m.compute));
+            }
+            Err(e) => {
+                let why = skip_reason(&e);
+                rep.push(PathResult::skipped(&path, wait, why.clone()).with_baseline(base), None);
+                rep.push(PathResult::skipped(&cpath, "-", why), None);
+            }
+        }
+    }
+
+    // Realtime ticks.
+    for &hz in &opts.rates_hz {
+        let path = format!("loop/realtime-{hz:.0}hz/rbf");
+        progress(&format!("measuring {path}"));
+        let mut s = spec(ControlLaw::Rbf, system::LoopMode::Realtime(hz), false, path.clone());
+        // Realtime runs take samples / rate of wall time: keep them to at most 20 s.
+        s.samples = s.samples.min((hz * 20.0) as usize).max(1);
+        match system::run_loop(&s) {
+            Ok(m) => {
+                let mut row = PathResult::from_latency(&path, wait, &m.latency)
+                    .with_baseline(base)
+                    .with_note("realtime: loop latency per tick; jitter = |state spacing - period|");
+                if let Some(j) = &m.jitter {
+                    row.extra.insert("jitter_p50_us".into(), j.quantile_us(0.5));
+                    row.extra.insert("jitter_p99_us".into(), j.quantile_us(0.99));
+                    row.extra.insert("jitter_max_us".into(), j.max_us());
+                }
+                row.extra.insert("deadline_misses".into(), m.deadline_misses as f64);
+                row.extra.insert("ticks".into(), m.ticks as f64);
+                row.extra.insert("compute_p99_us".into(), m.compute.quantile_us(0.99));
+                rep.push(row, Some(m.latency));
+            }
+            Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)).with_baseline(base), None),
+        }
+    }
+
+    // 3. Fan-out.
+    let path = "fanout/lockstep/rbf".to_string();
+    progress(&format!("measuring {path}"));
+    match system::run_loop(&spec(ControlLaw::Rbf, system::LoopMode::Lockstep, true, path.clone())) {
+        Ok(m) if m.readers.iter().any(|r| r == "recorder" || r == "planner") => {
+            let mut row = PathResult::from_latency(&path, wait, &m.latency)
+                .with_baseline("loop/lockstep/rbf")
+                .with_note(format!("extra readers: {}", m.readers.join("; ")));
+            if let Some(s) = m.sim_speed {
+                row.extra.insert("sim_speed".into(), s);
+            }
+            rep.push(row, Some(m.latency));
+        }
+        Ok(m) => rep.push(
+            PathResult::skipped(&path, wait, format!("no extra reader could run: {}", m.readers.join("; "))),
+            None,
+        ),
+        Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)), None),
+    }
+
+    // 4. Full stack.
+    let path = "stack/lockstep".to_string();
+    progress(&format!("measuring {path} (the paper task until the planner's verdict)"));
+    match system::run_full_stack(&logs, lockstep_rate, Duration::from_secs(180)) {
+        Ok(m) => {
+            let mut row = PathResult::from_latency(&path, "event", &m.period).with_note(format!(
+                "loop period (state to state); {}; planner: {}",
+                m.processes.join(", "),
+                m.planner_exit
+            ));
+            row.extra.insert("sim_speed".into(), m.sim_speed);
+            row.extra.insert("sim_s".into(), m.sim_s);
+            row.extra.insert("wall_s".into(), m.wall_s);
+            rep.push(row, Some(m.period));
+        }
+        Err(e) => rep.push(PathResult::skipped(&path, "event", skip_reason(&e)), None),
+    }
+
+    fill_ratios(&mut rep.rows);
+    rep
+}
+
+fn fmt_us(v: f64) -> String {
+    if v >= 1000.0 {
+        format!("{v:.0}")
+    } else if v >= 100.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// The terminal table: one line per path (µs), skipped paths with their reason, and the
+/// extra figures of each path below it.
+pub fn render_table(rows: &[PathResult]) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<30} {:<8} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  {:<20} {:>6}",
+        "path", "wait", "samples", "p50 µs", "p90 µs", "p99 µs", "p99.9 µs", "max µs", "baseline", "×p50"
+    );
+    for r in rows {
+        if let Some(why) = &r.skipped {
+            let _ = writeln!(s, "{:<30} {:<8} skipped: {why}", r.path, r.wait);
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "{:<30} {:<8} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  {:<20} {:>6}",
+            r.path,
+            r.wait,
+            r.samples,
+            fmt_us(r.p50_us),
+            fmt_us(r.p90_us),
+            fmt_us(r.p99_us),
+            fmt_us(r.p999_us),
+            fmt_us(r.max_us),
+            r.baseline.as_deref().unwrap_or("-"),
+            r.ratio_p50.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into()),
+        );
+        if !r.extra.is_empty() {
+            let extra: Vec<String> = r
+                .extra
+                .iter()
+                .map(|(k, v)| {
+                    if v.fract() == 0.0 && v.abs() < 1e12 {
+                        format!("{k}={v:.0}")
+                    } else {
+                        format!("{k}={v:.2}")
+                    }
+                })
+                .collect();
+            let _ = writeln!(s, "{:<30}   {}", "", extra.join("  "));
+        }
+    }
+    s
+}
+
+/// The floors of issue 10, checked against a run: one line each, `ok`, `MISSED` or `n/a`.
+pub fn render_floors(rows: &[PathResult], wait: Wait) -> String {
+    let get = |p: &str| rows.iter().find(|r| r.path == p && r.skipped.is_none() && r.samples > 0);
+    let mut out = String::new();
+    let verdict = |ok: bool| if ok { "ok" } else { "MISSED" };
+    match get("loop/lockstep/rbf").and_then(|r| r.ratio_p50) {
+        Some(x) => out += &format!(
+            "floor: real loop p50 <= 1.3x {} p50: {x:.2}x {}\n",
+            wait.baseline(),
+            verdict(x <= 1.3)
+        ),
+        None => out += "floor: real loop p50 <= 1.3x baseline: n/a\n",
+    }
+    match get("compute/rbf") {
+        Some(r) => out += &format!("floor: rbf compute p99 <= 5 µs: {:.2} µs {}\n", r.p99_us, verdict(r.p99_us <= 5.0)),
+        None => out += "floor: rbf compute p99 <= 5 µs: n/a\n",
+    }
+    match get("stack/lockstep").and_then(|r| r.extra.get("sim_speed").copied()) {
+        Some(x) => out += &format!("floor: full stack >= 40x real time: {x:.1}x {}\n", verdict(x >= 40.0)),
+        None => out += "floor: full stack >= 40x real time: n/a\n",
+    }
+    out
+}
+
+/// The change per path against an older run (`--compare OLD.json`).
+pub fn render_compare(changes: &[PathChange]) -> String {
+    use std::fmt::Write;
+    let pct = |x: Option<f64>| x.map(|v| format!("{:+.1}%", v * 100.0)).unwrap_or_else(|| "-".into());
+    let val = |x: Option<f64>| x.map(fmt_us).unwrap_or_else(|| "-".into());
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<30} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}",
+        "path", "old p50", "new p50", "Δp50", "old p99", "new p99", "Δp99"
+    );
+    for c in changes {
+        let _ = writeln!(
+            s,
+            "{:<30} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}",
+            c.path,
+            val(c.p50_us.0),
+            val(c.p50_us.1),
+            pct(c.p50_change()),
+            val(c.p99_us.0),
+            val(c.p99_us.1),
+            pct(c.p99_change()),
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(path: &str, p50: u64) -> PathResult {
+        let mut l = Latency::new();
+        for _ in 0..10 {
+            l.record_ns(p50);
+        }
+        PathResult::from_latency(path, "event", &l)
+    }
+
+    #[test]
+    fn the_table_shows_every_path_and_why_one_was_skipped() {
+        let mut rows = vec![
+            row("iox/event", 8_000),
+            row("loop/lockstep/rbf", 10_000).with_baseline("iox/event"),
+            PathResult::skipped("fanout/lockstep/rbf", "event", "'arm-recorder' not found"),
+        ];
+        fill_ratios(&mut rows);
+        let sut = render_table(&rows);
+        assert!(sut.contains("iox/event"));
+        assert!(sut.contains("1.25"), "{sut}");
+        assert!(sut.contains("skipped: 'arm-recorder' not found"));
+    }
+
+    #[test]
+    fn floors_are_judged_from_the_rows() {
+        let mut rows = vec![
+            row("iox/event", 8_000),
+            row("loop/lockstep/rbf", 12_000).with_baseline("iox/event"),
+            row("compute/rbf", 3_000),
+        ];
+        let mut stack = row("stack/lockstep", 20_000);
+        stack.extra.insert("sim_speed".into(), 45.0);
+        rows.push(stack);
+        fill_ratios(&mut rows);
+        let sut = render_floors(&rows, Wait::Event);
+        assert!(sut.contains("1.50x MISSED"), "{sut}");
+        assert!(sut.contains("3.00 µs ok"), "{sut}");
+        assert!(sut.contains("45.0x ok"), "{sut}");
+    }
+
+    #[test]
+    fn the_comparison_prints_the_relative_change() {
+        let old = vec![row("uds", 4_000)];
+        let new = vec![row("uds", 3_000)];
+        let sut = render_compare(&stats::compare(&old, &new));
+        assert!(sut.contains("-25.0%"), "{sut}");
+    }
+}
