@@ -55,7 +55,7 @@ pub fn load_with_overrides(path: &Path, overrides: &Overrides) -> Result<Draft, 
     if let Some(m) = overrides.mode {
         set("mode", m.name().to_string())?;
     }
-    let resolved = s.resolve().map_err(|e| bad(format!("{}: {e}", s.origin())))?;
+    let resolved = s.resolve().map_err(|e| bad(e.to_string()))?;
     Ok(Draft {
         name: s.name.clone(),
         law: s.controller.law,

@@ -1,1 +1,6 @@
+//! End-to-end tests: the real `arm` supervisor starting the real service binaries over iceoryx2.
+//!
+//! Each test has its own domain and temporary directory (`arm_tests::World`), so they run in
+//! parallel; nothing here asserts a duration.
 
+mod launch;

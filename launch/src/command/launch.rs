@@ -145,17 +145,18 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
             args.ready_timeout_s
         )));
     }
-    let scenario_src = args.scenario.clone().unwrap_or_else(paths::default_scenario);
+    let scenario_src = args
+        .scenario
+        .clone()
+        .unwrap_or_else(paths::default_scenario);
     let cabinet = if hardware {
         let c = args
             .cabinet
             .clone()
             .unwrap_or_else(|| paths::project_root().join("launch/cabinets/emulated.toml"));
-        let c = absolute(&c).map_err(|_| {
-            CliError::BadInput(format!("cabinet file '{}' not found", c.display()))
-        })?;
-        arm_bridge::cabinet::Cabinet::load(&c)
-            .map_err(|e| CliError::BadInput(e.to_string()))?;
+        let c = absolute(&c)
+            .map_err(|_| CliError::BadInput(format!("cabinet file '{}' not found", c.display())))?;
+        arm_bridge::cabinet::Cabinet::load(&c).map_err(|e| CliError::BadInput(e.to_string()))?;
         Some(c)
     } else {
         if args.cabinet.is_some() {
@@ -179,7 +180,10 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
     let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);
     let run_dir = paths::new_run_dir(&base, &tag).map_err(|e| {
-        CliError::Io(format!("cannot create a run directory in '{}': {e}", base.display()))
+        CliError::Io(format!(
+            "cannot create a run directory in '{}': {e}",
+            base.display()
+        ))
     })?;
     let scenario = run_dir.join("scenario.toml");
     if let Err(e) = draft.write_resolved(&scenario) {
@@ -284,7 +288,7 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
         }
     }
     let metrics = if plan.report {
-        match report_run(&plan.run_dir) {
+        match report_run(&plan.run_dir, &plan.robot) {
             Ok(m) => Some(m),
             Err(e) => {
                 eprintln!("arm: warning: the report failed: {e}");
@@ -318,24 +322,37 @@ fn start_all(
             .map_err(CliError::BadInput)?;
         let mut env = Vec::new();
         if spec.rt.mlockall {
-            env.push((arm_runtime::realtime::MLOCKALL_ENV.to_string(), "1".to_string()));
+            env.push((
+                arm_runtime::realtime::MLOCKALL_ENV.to_string(),
+                "1".to_string(),
+            ));
         }
         let pid = sup.spawn(spec, &args, &env)?;
-        rt_warnings.extend(arm_runtime::realtime::apply_to(
-            pid as i32,
-            &arm_runtime::realtime::RtSettings {
-                fifo_priority: spec.rt.fifo_priority,
-                cpus: spec.rt.cpus.clone(),
-                mlockall: false,
-            },
-        ).into_iter().map(|w| format!("{}: {w}", spec.name)));
+        rt_warnings.extend(
+            arm_runtime::realtime::apply_to(
+                pid as i32,
+                &arm_runtime::realtime::RtSettings {
+                    fifo_priority: spec.rt.fifo_priority,
+                    cpus: spec.rt.cpus.clone(),
+                    mlockall: false,
+                },
+            )
+            .into_iter()
+            .map(|w| format!("{}: {w}", spec.name)),
+        );
         let ready_file = spec
             .ready_file
             .as_ref()
             .map(|f| expand(f, vars).map(PathBuf::from))
             .transpose()
             .map_err(CliError::BadInput)?;
-        sup.wait_ready(spec, &plan.domain, ready_file.as_deref(), plan.ready_timeout, stop)?;
+        sup.wait_ready(
+            spec,
+            &plan.domain,
+            ready_file.as_deref(),
+            plan.ready_timeout,
+            stop,
+        )?;
         if plan.profile.enable_after.as_deref() == Some(spec.name.as_str()) {
             send_operator(node, OperatorCommand::Enable)?;
         }
@@ -403,7 +420,13 @@ fn supervise(
                 };
             }
             let holding = last_state
-                .map(|s| if s.is_holding() { " (the arm holds)" } else { "" })
+                .map(|s| {
+                    if s.is_holding() {
+                        " (the arm holds)"
+                    } else {
+                        ""
+                    }
+                })
                 .unwrap_or("");
             return Err(CliError::PeerLost(format!(
                 "process '{name}' died ({}){holding}; the others were stopped in order; last lines of its log:\n{}",
@@ -448,15 +471,13 @@ pub fn progress_line(s: &PlannerStatus, state: Option<&JointState>) -> String {
     )
 }
 
-/// Computes the run's metrics and plots from its recording.
-fn report_run(run_dir: &Path) -> Result<arm_analysis::metrics::Metrics, CliError> {
-    Err(CliError::Failed(format!(
-        "no report for {} yet",
-        run_dir.display()
-    )))
+/// Computes the run's metrics and plots from its recording (`metrics.json`, PNG figures).
+fn report_run(run_dir: &Path, robot: &str) -> Result<arm_analysis::metrics::Metrics, CliError> {
+    let robot = arm_model::Robot::load(robot).map_err(|e| CliError::BadInput(e.to_string()))?;
+    arm_analysis::report::report_run(run_dir, &robot).map_err(|e| CliError::Failed(e.to_string()))
 }
 
 /// Prints the end-of-run summary table.
 pub fn print_summary(m: &arm_analysis::metrics::Metrics) {
-    println!("{m:?}");
+    println!("{}", arm_analysis::report::format_metrics(m));
 }

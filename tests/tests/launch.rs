@@ -1,0 +1,177 @@
+//! `arm launch`: the main job end to end, and what the supervisor does when things go wrong.
+
+use arm_interfaces::{services, FaultCode, JointState};
+use arm_tests::*;
+use std::time::Duration;
+
+fn metric(m: &serde_json::Value, key: &str) -> f64 {
+    let v = &m[key];
+    // A metric may be one number or an object with an overall value.
+    v.as_f64()
+        .or_else(|| v["overall"].as_f64())
+        .or_else(|| v["max"].as_f64())
+        .unwrap_or_else(|| panic!("metrics.json has no number '{key}': {m}"))
+}
+
+/// The paper scenario as separate processes in lockstep ends with the planner's verdict
+/// "reached" and the controller issue's floors; the run directory holds the recording, the
+/// metrics and the plots.
+#[test]
+fn paper_scenario_in_lockstep_reaches_the_goal_within_the_floors() {
+    let w = World::new("paper");
+    let out = w
+        .arm()
+        .args(["launch", "sim", "--quiet"])
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let run = w.run_dirs().pop().expect("a run directory");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["reached"], serde_json::Value::Bool(true), "{m}");
+    assert_eq!(m["law"], "rbf");
+    assert!(metric(&m, "approach_time_s") <= 0.2, "{m}");
+    assert!(metric(&m, "steady_state_max_error_rad") <= 0.002, "{m}");
+    assert!(run.join("recording.mcap").is_file());
+    let pngs = std::fs::read_dir(&run)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+        .count();
+    assert!(pngs >= 4, "expected the plots in {}", run.display());
+    assert!(text(&out).contains("approach"), "summary missing:\n{}", text(&out));
+    assert!(w.domain.live_peers().is_empty());
+}
+
+/// `kill -9` of the controller mid-run: the plant holds within 3 ticks of its last command, the
+/// supervisor exits non-zero naming the controller and its signal, and a relaunch in the same
+/// domain needs no cleanup.
+#[test]
+fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
+    let mut w = World::new("kill-ctl");
+    let mut cmd = w.arm();
+    cmd.args(["launch", "sim", "--quiet", "--no-report", "--mode", "realtime"])
+        .args(w.launch_args())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    w.spawn(cmd);
+
+    let ctl = w
+        .wait_for_node("controller", Duration::from_secs(60))
+        .expect("controller started");
+    assert!(w.wait_for_node("planner", Duration::from_secs(60)).is_some());
+    // Watch the joint state from here on.
+    let node = w.domain.node("test-observer").unwrap();
+    let sub = services::joint_state(&node)
+        .unwrap()
+        .subscriber_builder()
+        .buffer_size(services::LOSSLESS_BUFFER)
+        .create()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    signal(ctl, libc::SIGKILL);
+
+    let mut states: Vec<JointState> = Vec::new();
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(20) {
+        while let Ok(Some(s)) = sub.receive() {
+            states.push(*s);
+        }
+        if states.iter().any(|s| s.is_holding() && s.last_command_seq != u64::MAX) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let hold = states
+        .iter()
+        .position(|s| s.is_holding() && s.last_command_seq != u64::MAX)
+        .expect("the plant never held after the controller died");
+    let last_cmd = states[..hold]
+        .iter()
+        .rposition(|s| s.last_command_seq != states[hold].last_command_seq)
+        .map(|i| i + 1)
+        .unwrap_or(0);
+    assert!(
+        states[hold].seq - states[last_cmd].seq <= 3,
+        "held {} ticks after the last command",
+        states[hold].seq - states[last_cmd].seq
+    );
+    assert_eq!(states[hold].fault(), Some(FaultCode::CommandTimeout));
+    drop(sub);
+    drop(node);
+
+    let child = w.children_mut().last_mut().unwrap();
+    let out = wait_output(child);
+    assert!(!out.status.success());
+    let msg = text(&out);
+    assert!(msg.contains("'controller'") && msg.contains("SIGKILL"), "{msg}");
+
+    let again = w
+        .arm()
+        .args(["launch", "sim", "--quiet", "--no-report"])
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    assert!(again.status.success(), "relaunch failed:\n{}", text(&again));
+}
+
+/// SIGINT to the supervisor: every child exits, no process of the run is left, and no shared
+/// memory of the domain is left behind; the exit status says it was interrupted.
+#[test]
+fn sigint_to_the_supervisor_stops_everything_and_leaves_nothing() {
+    let mut w = World::new("sigint");
+    let mut cmd = w.arm();
+    cmd.args(["launch", "sim", "--quiet", "--no-report", "--mode", "realtime"])
+        .args(w.launch_args())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let sup = w.spawn(cmd).id() as i32;
+    assert!(w.wait_for_node("planner", Duration::from_secs(60)).is_some());
+    let pids: Vec<i32> = w.domain.nodes().into_iter().filter_map(|n| n.pid).collect();
+    assert!(pids.len() >= 4, "{pids:?}");
+    signal(sup, libc::SIGINT);
+    let child = w.children_mut().last_mut().unwrap();
+    let out = wait_output(child);
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out));
+    for pid in pids {
+        assert!(!process_alive(pid), "process {pid} is still running");
+    }
+    assert!(w.domain.nodes().is_empty());
+    assert!(w.domain.leftovers().is_empty(), "{:?}", w.domain.leftovers());
+}
+
+/// A bad task file: an error naming the node, exit code 2, and nothing started.
+#[test]
+fn a_bad_task_file_is_refused_before_anything_starts() {
+    let w = World::new("bad-task");
+    let task = w.dir.path().join("bad.toml");
+    std::fs::write(
+        &task,
+        r#"robot = "paper6"
+
+segment_duration_s = 1.0
+
+[[node]]
+joints = [0, 0, 0, 0, 0, 0]
+joints_unit = "deg"
+
+[[node]]
+joints = [0, 500, 0, 0, 0, 0]
+joints_unit = "deg"
+"#,
+    )
+    .unwrap();
+    let out = w
+        .arm()
+        .args(["launch", "sim", "--quiet", "--task"])
+        .arg(&task)
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let msg = text(&out);
+    assert!(msg.contains("node 2") && msg.contains("500"), "{msg}");
+    assert!(w.domain.nodes().is_empty());
+    assert!(w.run_dirs().is_empty(), "a run directory was created");
+}
