@@ -49,6 +49,8 @@
 //! # Ok(()) }
 //! ```
 
+pub mod ethercat;
+
 /// Most axes a bridge drives (equal to `arm_interfaces::MAX_JOINTS`).
 pub const MAX_AXES: usize = arm_interfaces::MAX_JOINTS;
 

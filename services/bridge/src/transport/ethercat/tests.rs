@@ -1,0 +1,333 @@
+//! Tests of the EtherCAT transport: ethercrab 0.7.1 against six emulated CiA 402 drives on the
+//! in-repo SubDevice emulator (in-process), the bridge's supervisor on top.
+
+use super::*;
+use crate::cabinet::Cabinet;
+use crate::cia402::State;
+use crate::emulated::RigidRotors;
+use crate::supervisor::{bus_setup, Phase, Supervisor};
+use arm_interfaces::{ControlLaw, FaultCode, JointCommand, OperatorCommand};
+
+const CABINET: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../launch/cabinets/ethercat-emulated.toml"
+);
+
+fn cabinet() -> Cabinet {
+    Cabinet::load(CABINET).expect("the shipped EtherCAT cabinet is valid")
+}
+
+fn rotors(n: usize) -> Box<RigidRotors> {
+    Box::new(RigidRotors::new(&vec![0.5; n], &vec![0.5; n], &vec![0.0; n]))
+}
+
+fn open_bus() -> (Cabinet, EthercatBus, BusInfo) {
+    let cab = cabinet();
+    let mut bus = EthercatBus::emulated(&cab, CABINET, rotors(cab.n())).expect("config");
+    let info = bus.open(&bus_setup(&cab)).expect("open reaches OP");
+    (cab, bus, info)
+}
+
+/// Cycles the CiA 402 enable sequence by hand (shutdown, switch on, enable operation) until
+/// every drive reports operation enabled.
+fn enable_by_hand(bus: &mut EthercatBus, n: usize) -> [AxisInputs; MAX_AXES] {
+    let mut out = [AxisOutputs {
+        controlword: 0,
+        mode_of_operation: MODE_CST,
+        target_torque: 0,
+    }; MAX_AXES];
+    let mut inp = [AxisInputs::default(); MAX_AXES];
+    for _ in 0..200 {
+        let h = bus.exchange(&out[..n], &mut inp[..n]);
+        assert!(h.working_counter_ok && h.all_op, "healthy while enabling: {h:?}");
+        let states: Vec<_> = inp[..n]
+            .iter()
+            .map(|i| State::from_statusword(i.statusword))
+            .collect();
+        if states.iter().all(|s| *s == Some(State::OperationEnabled)) {
+            return inp;
+        }
+        for (o, s) in out[..n].iter_mut().zip(&states) {
+            o.controlword = match s {
+                Some(State::SwitchOnDisabled) => 0x06,
+                Some(State::ReadyToSwitchOn) => 0x07,
+                Some(State::SwitchedOn) | Some(State::OperationEnabled) => 0x0f,
+                _ => 0x00,
+            };
+        }
+    }
+    panic!("drives never reached operation enabled: {inp:?}");
+}
+
+#[test]
+fn six_emulated_drives_are_discovered_mapped_and_brought_to_op_in_cst() {
+    let (cab, bus, info) = open_bus();
+    assert_eq!(info.n_axes, 6);
+    assert_eq!(bus.expected_working_counter(), Some(18), "3 per SubDevice");
+    for (k, a) in info.axes.iter().enumerate() {
+        assert_eq!(a.mode_of_operation, MODE_CST, "axis {k} read back CST");
+        let rated = (cab.axes[k].rated_torque_nm * 1000.0).round() as u32;
+        assert_eq!(a.rated_torque_mnm, rated, "axis {k} rated torque 0x6076");
+        let want = cab.axes[k].units().torque_limit_to_permille(cab.axes[k].torque_limit_nm);
+        assert_eq!(a.max_torque_permille, want, "axis {k} 0x6072");
+    }
+    // 4 cycles of 1 ms, read back from register 0x0420 in 100 µs units.
+    assert_eq!(info.drive_watchdog_ns, 4_000_000);
+    for (state, error, code) in bus.emulated_al_states() {
+        assert_eq!((state, error, code), (arm_ecat_emu::AlState::Op, false, 0));
+    }
+    // The emulated drives hold the cabinet's reactions and the cycle mapping.
+    let arm = bus.emulated_arm().expect("emulated").lock().expect("arm");
+    for k in 0..6 {
+        let d = arm.drive(k);
+        let r = |i| d.read_object(i, 0).expect("object").as_i64();
+        assert_eq!(r(OBJ_ABORT_CONNECTION_OPTION), 1);
+        assert_eq!(r(OBJ_QUICK_STOP_OPTION), 2);
+        assert_eq!(r(OBJ_FAULT_REACTION_OPTION), 0);
+    }
+}
+
+/// Torque goes out and position comes back through the PDOs the bridge mapped, for thousands
+/// of cycles, each with working counter 18.
+#[test]
+fn torque_and_position_are_exchanged_for_thousands_of_cycles_with_the_right_working_counter() {
+    let (_cab, mut bus, _info) = open_bus();
+    let n = 6;
+    let mut inp = enable_by_hand(&mut bus, n);
+    assert!(inp[..n].iter().all(|i| i.mode_display == MODE_CST));
+    let start: Vec<i32> = inp[..n].iter().map(|i| i.position_actual).collect();
+    let out = [AxisOutputs {
+        controlword: 0x0f,
+        mode_of_operation: MODE_CST,
+        target_torque: 100,
+    }; MAX_AXES];
+    let cycles = 3000;
+    let mut bad = 0;
+    let t0 = Instant::now();
+    for _ in 0..cycles {
+        let h = bus.exchange(&out[..n], &mut inp[..n]);
+        if !(h.working_counter_ok && h.all_op && !h.lost_cycle) || bus.last_working_counter() != 18 {
+            bad += 1;
+        }
+    }
+    let elapsed = t0.elapsed();
+    assert_eq!(bad, 0, "every cycle had working counter 18 and all SubDevices in OP");
+    for k in 0..n {
+        assert_eq!(inp[k].torque_actual, 100, "axis {k} applies the commanded torque");
+        assert_ne!(inp[k].position_actual, start[k], "axis {k} moved under torque");
+        assert_eq!(State::from_statusword(inp[k].statusword), Some(State::OperationEnabled));
+    }
+    eprintln!(
+        "{cycles} EtherCAT cycles with 6 emulated drives in {:.3} s ({:.1} µs per cycle)",
+        elapsed.as_secs_f64(),
+        elapsed.as_secs_f64() * 1e6 / f64::from(cycles)
+    );
+}
+
+/// The bridge's supervisor in the loop, enabled and running on zero torque commands.
+struct Rig {
+    sup: Supervisor,
+    bus: EthercatBus,
+    out: [AxisOutputs; MAX_AXES],
+    inp: [AxisInputs; MAX_AXES],
+    seq: u64,
+    n: usize,
+}
+
+impl Rig {
+    fn enabled() -> Rig {
+        let (cab, bus, _info) = open_bus();
+        let n = cab.n();
+        let mut rig = Rig {
+            sup: Supervisor::new(&cab, None),
+            bus,
+            out: [AxisOutputs::default(); MAX_AXES],
+            inp: [AxisInputs::default(); MAX_AXES],
+            seq: 0,
+            n,
+        };
+        rig.cycle(false);
+        rig.sup.operator(OperatorCommand::Enable as u32).expect("enable");
+        for _ in 0..2000 {
+            rig.cycle(true);
+            if rig.sup.phase() == Phase::Running {
+                return rig;
+            }
+        }
+        panic!("bridge never ran: {:?}", rig.sup.phase());
+    }
+
+    fn cycle(&mut self, command: bool) -> BusHealth {
+        if command {
+            self.seq += 1;
+            let mut c = JointCommand::zeroed(self.n, ControlLaw::Pd);
+            c.seq = self.seq;
+            c.state_seq = self.sup.state().seq;
+            let _ = self.sup.offer_command(&c);
+        }
+        self.sup.outputs(&mut self.out[..self.n]);
+        let h = self.bus.exchange(&self.out[..self.n], &mut self.inp[..self.n]);
+        self.sup.feedback(&self.inp[..self.n], h, 0);
+        h
+    }
+
+    fn all_quick_stopping_or_disabled(&self) -> bool {
+        self.out[..self.n].iter().all(|o| o.controlword & 0x04 == 0 || o.controlword & 0x0f == 0x00)
+    }
+}
+
+/// Frames stop (the cable is cut): the emulated SubDevices' SM watchdog takes them out of OP
+/// (SAFE-OP + error, AL status 0x001B), and the bridge sees lost cycles, quick-stops every axis
+/// and latches a bus loss.
+#[test]
+fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latches() {
+    let mut rig = Rig::enabled();
+    rig.bus.set_emulated_link(false);
+    let mut lost = 0;
+    for _ in 0..5 {
+        if rig.cycle(true).lost_cycle {
+            lost += 1;
+        }
+    }
+    assert_eq!(lost, 5, "no answer while the cable is cut");
+    assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+    assert_ne!(rig.sup.phase(), Phase::Running);
+    assert!(rig.all_quick_stopping_or_disabled(), "outputs {:?}", &rig.out[..rig.n]);
+    // The drive side: every SubDevice left OP on its own watchdog (4 ms).
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while rig
+        .bus
+        .emulated_al_states()
+        .iter()
+        .any(|s| s.0 == arm_ecat_emu::AlState::Op)
+    {
+        assert!(Instant::now() < deadline, "SubDevices stayed in OP");
+        thread::park_timeout(Duration::from_millis(1));
+    }
+    for (state, error, code) in rig.bus.emulated_al_states() {
+        assert_eq!(state, arm_ecat_emu::AlState::SafeOp);
+        assert!(error);
+        assert_eq!(code, arm_ecat_emu::al_code::SM_WATCHDOG);
+    }
+    // Frames flow again: the line is out of OP, the latch stays.
+    rig.bus.set_emulated_link(true);
+    let h = rig.cycle(true);
+    assert!(!h.all_op);
+    assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+}
+
+/// A drive fault on axis 3 (0-based): every axis quick-stops and the bridge latches
+/// `DriveFault` on axis 3.
+#[test]
+fn a_fault_on_axis_3_quick_stops_every_axis_and_latches() {
+    let mut rig = Rig::enabled();
+    rig.bus
+        .emulated_arm()
+        .expect("emulated")
+        .lock()
+        .expect("arm")
+        .drive_mut(3)
+        .inject_fault(crate::drive::ERROR_POWER_SECTION);
+    for _ in 0..10 {
+        rig.cycle(true);
+    }
+    assert_eq!(rig.sup.latched(), Some((FaultCode::DriveFault, 3)));
+    assert!(rig.all_quick_stopping_or_disabled(), "outputs {:?}", &rig.out[..rig.n]);
+    assert_eq!(rig.inp[3].error_code, crate::drive::ERROR_POWER_SECTION);
+    // The bus itself stays healthy.
+    let h = rig.cycle(true);
+    assert!(h.working_counter_ok && h.all_op);
+}
+
+fn with_options(options: &str) -> String {
+    let text = std::fs::read_to_string(CABINET).expect("cabinet");
+    let start = text.find("[transport.options]").expect("options table");
+    let end = text[start..].find("\n[").map_or(text.len(), |e| start + e);
+    format!("{}[transport.options]\n{options}\n{}", &text[..start], &text[end..])
+}
+
+fn config_error(options: &str) -> EthercatConfigError {
+    let cab = Cabinet::from_toml(&with_options(options), "bad.toml").expect("cabinet syntax");
+    EthercatConfig::from_cabinet(&cab, "bad.toml").expect_err("refused")
+}
+
+#[test]
+fn a_pdo_layout_without_target_torque_is_refused_naming_the_field() {
+    let e = config_error(
+        "rxpdo = [ { index = 0x6040, bits = 16 }, { index = 0x6060, bits = 8 } ]",
+    );
+    assert_eq!(e.field, "transport.options.rxpdo");
+    assert!(e.reason.contains("0x6071"), "{e}");
+}
+
+#[test]
+fn a_pdo_entry_of_the_wrong_size_is_refused_naming_the_entry() {
+    let e = config_error(
+        "txpdo = [ { index = 0x6041, bits = 16 }, { index = 0x6061, bits = 8 }, \
+         { index = 0x6064, bits = 16 }, { index = 0x606C, bits = 32 }, \
+         { index = 0x6077, bits = 16 }, { index = 0x603F, bits = 16 } ]",
+    );
+    assert_eq!(e.field, "transport.options.txpdo[2].bits");
+    assert!(e.reason.contains("32 bits, got 16"), "{e}");
+}
+
+#[test]
+fn an_object_outside_the_process_image_is_refused() {
+    let e = config_error(
+        "rxpdo = [ { index = 0x6040, bits = 16 }, { index = 0x6060, bits = 8 }, \
+         { index = 0x6071, bits = 16 }, { index = 0x607A, bits = 32 } ]",
+    );
+    assert_eq!(e.field, "transport.options.rxpdo[3].index");
+}
+
+#[test]
+fn an_unknown_option_is_refused() {
+    let e = config_error("pdo_timeout = 0.01");
+    assert_eq!(e.field, "transport.options");
+    assert!(e.reason.contains("pdo_timeout"), "{e}");
+}
+
+#[test]
+fn a_reordered_layout_with_padding_is_accepted_and_sets_the_offsets() {
+    let cab = Cabinet::from_toml(
+        &with_options(
+            "rxpdo = [ { index = 0x6071, bits = 16 }, { index = 0, bits = 8 }, \
+             { index = 0x6060, bits = 8 }, { index = 0x6040, bits = 16 } ]",
+        ),
+        "t.toml",
+    )
+    .expect("cabinet");
+    let c = EthercatConfig::from_cabinet(&cab, "t.toml").expect("valid");
+    assert_eq!(
+        (c.rx.target_torque, c.rx.mode_of_operation, c.rx.controlword, c.rx.len),
+        (0, 3, 4, 6)
+    );
+}
+
+#[test]
+fn without_cap_net_raw_the_error_says_how_to_grant_it() {
+    let e = interface_error("enp3s0", &std::io::Error::from_raw_os_error(1));
+    let text = e.to_string();
+    assert!(text.contains("enp3s0"), "{text}");
+    assert!(text.contains("setcap cap_net_raw,cap_net_admin+ep"), "{text}");
+    assert!(text.contains("AmbientCapabilities"), "{text}");
+}
+
+#[test]
+fn a_missing_network_interface_is_an_interface_error() {
+    let text = cabinet_text_for_nic("rbf-no-such-nic0");
+    let cab = Cabinet::from_toml(&text, "nic.toml").expect("cabinet");
+    let mut bus = EthercatBus::new(&cab, "nic.toml").expect("config");
+    let e = bus.open(&bus_setup(&cab)).expect_err("no such NIC");
+    assert!(
+        matches!(&e, TransportOpenError::Interface { interface, .. } if interface == "rbf-no-such-nic0"),
+        "{e}"
+    );
+}
+
+fn cabinet_text_for_nic(nic: &str) -> String {
+    let text = with_options("");
+    let start = text.find("interface = ").expect("interface key");
+    let end = start + text[start..].find('\n').expect("line end");
+    format!("{}interface = \"{nic}\"{}", &text[..start], &text[end..])
+}
