@@ -236,6 +236,8 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> PlantRunError {
 
 /// The process's ports.
 struct Ports {
+    state_svc: services::PubSub<ipc::Service, JointState>,
+    state_subscribers: usize,
     state_pub: Publisher<ipc::Service, JointState, ()>,
     state_notifier: Notifier<ipc::Service>,
     cmd_sub: Subscriber<ipc::Service, JointCommand, ()>,
@@ -386,13 +388,20 @@ impl Shell {
     }
 
     /// Waits on the command event for at most `timeout` (returns early on any notification).
-    fn wait_for_command(&self, timeout: Duration) {
-        // History reaches a late subscriber only on the publisher's next send or connection
-        // update: while lockstep waits (start-up, a slow peer), keep connecting newcomers so
-        // they receive the state that is waiting for its answer.
-        let _ = self.ports.state_pub.update_connections();
-        let _ = self
-            .ports
+    ///
+    /// Before it waits, it connects late subscribers: iceoryx2 hands them the history (the
+    /// current state) only on the publisher's next send or `update_connections`, and a lockstep
+    /// plant does not send while it waits. A new subscriber also gets a wake-up notification,
+    /// so a controller blocked on the state event sees the waiting state at once.
+    fn wait_for_command(&mut self, timeout: Duration) {
+        let ports = &mut self.ports;
+        let _ = ports.state_pub.update_connections();
+        let subscribers = ports.state_svc.dynamic_config().number_of_subscribers();
+        if subscribers > ports.state_subscribers {
+            let _ = ports.state_notifier.notify();
+        }
+        ports.state_subscribers = subscribers;
+        let _ = ports
             .cmd_listener
             .timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
     }
@@ -431,7 +440,7 @@ impl Shell {
                     self.core.peer_lost();
                     break;
                 }
-                let left = Duration::from_nanos((deadline - now).min(50_000_000));
+                let left = Duration::from_nanos((deadline - now).min(10_000_000));
                 self.wait_for_command(left);
             }
             if self.stop.is_set() {
@@ -524,6 +533,8 @@ fn open_ports(domain: &Domain) -> Result<(Node<ipc::Service>, Ports), PlantRunEr
     Ok((
         node,
         Ports {
+            state_svc: state,
+            state_subscribers: 0,
             state_pub,
             state_notifier,
             cmd_sub,
