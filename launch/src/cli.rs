@@ -31,6 +31,10 @@ pub enum Command {
     BenchPeer(command::bench::BenchPeerArgs),
     /// Live diagnostics of every process of a running system.
     Top(command::top::TopArgs),
+    /// Metrics and figures of a finished run, from its recording.
+    Report(command::report::ReportArgs),
+    /// Run several control laws on the same scenario and compare them (the paper's Table 1).
+    Compare(Box<command::compare::CompareArgs>),
 }
 
 #[cfg(test)]

@@ -1,9 +1,11 @@
 //! One module per subcommand; [`run`] dispatches.
 
 pub mod bench;
+pub mod compare;
 pub mod launch;
 pub mod model;
 pub mod plan;
+pub mod report;
 pub mod top;
 
 use crate::cli::{Cli, Command};
@@ -18,5 +20,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bench(c) => bench::run(c),
         Command::BenchPeer(a) => bench::run_peer(a),
         Command::Top(a) => top::run(a),
+        Command::Report(a) => report::run(a),
+        Command::Compare(a) => compare::run(*a),
     }
 }
