@@ -21,8 +21,13 @@ fn rotors(n: usize) -> Box<RigidRotors> {
     Box::new(RigidRotors::new(&vec![0.5; n], &vec![0.5; n], &vec![0.0; n]))
 }
 
+/// Drive-side watchdog of the tests, cycles: 100 ms at 1 ms, so that a test thread preempted
+/// on a loaded machine does not trip it (the watchdog test waits for it to trip).
+const TEST_WATCHDOG_CYCLES: u32 = 100;
+
 fn open_bus() -> (Cabinet, EthercatBus, BusInfo) {
-    let cab = cabinet();
+    let mut cab = cabinet();
+    cab.watchdog.drive_watchdog_cycles = TEST_WATCHDOG_CYCLES;
     let mut bus = EthercatBus::emulated(&cab, CABINET, rotors(cab.n())).expect("config");
     let info = bus.open(&bus_setup(&cab)).expect("open reaches OP");
     (cab, bus, info)
@@ -71,8 +76,8 @@ fn six_emulated_drives_are_discovered_mapped_and_brought_to_op_in_cst() {
         let want = cab.axes[k].units().torque_limit_to_permille(cab.axes[k].torque_limit_nm);
         assert_eq!(a.max_torque_permille, want, "axis {k} 0x6072");
     }
-    // 4 cycles of 1 ms, read back from register 0x0420 in 100 µs units.
-    assert_eq!(info.drive_watchdog_ns, 4_000_000);
+    // 100 cycles of 1 ms, read back from register 0x0420 in 100 µs units.
+    assert_eq!(info.drive_watchdog_ns, u64::from(TEST_WATCHDOG_CYCLES) * 1_000_000);
     for (state, error, code) in bus.emulated_al_states() {
         assert_eq!((state, error, code), (arm_ecat_emu::AlState::Op, false, 0));
     }
@@ -107,13 +112,20 @@ fn torque_and_position_are_exchanged_for_thousands_of_cycles_with_the_right_work
     for _ in 0..cycles {
         let h = bus.exchange(&out[..n], &mut inp[..n]);
         if !(h.working_counter_ok && h.all_op && !h.lost_cycle) || bus.last_working_counter() != 18 {
+            if bad == 0 {
+                eprintln!(
+                    "first bad cycle: {h:?}, wkc {}, ESCs {:?}",
+                    bus.last_working_counter(),
+                    bus.emulated_al_states()
+                );
+            }
             bad += 1;
         }
     }
     let elapsed = t0.elapsed();
     assert_eq!(bad, 0, "every cycle had working counter 18 and all SubDevices in OP");
     for k in 0..n {
-        assert_eq!(inp[k].torque_actual, 100, "axis {k} applies the commanded torque");
+        assert_eq!(inp[k].torque_actual, 100, "axis {k} applies the commanded torque: {:?}", inp[k]);
         assert_ne!(inp[k].position_actual, start[k], "axis {k} moved under torque");
         assert_eq!(State::from_statusword(inp[k].statusword), Some(State::OperationEnabled));
     }
@@ -193,7 +205,7 @@ fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latch
     assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
     assert_ne!(rig.sup.phase(), Phase::Running);
     assert!(rig.all_quick_stopping_or_disabled(), "outputs {:?}", &rig.out[..rig.n]);
-    // The drive side: every SubDevice left OP on its own watchdog (4 ms).
+    // The drive side: every SubDevice left OP on its own watchdog.
     let deadline = Instant::now() + Duration::from_secs(5);
     while rig
         .bus
