@@ -91,7 +91,10 @@ trait Wire: Copy {
         // SAFETY: implementors are #[repr(C)] structs of u64/u32/f64 fields only; reading
         // their bytes (padding included, of which they have none) is defined.
         unsafe {
-            std::slice::from_raw_parts(self as *const Self as *const u8, std::mem::size_of::<Self>())
+            std::slice::from_raw_parts(
+                self as *const Self as *const u8,
+                std::mem::size_of::<Self>(),
+            )
         }
     }
     fn from_bytes(b: &[u8]) -> Option<Self> {
@@ -107,7 +110,7 @@ impl Wire for JointCommand {}
 fn state(seq: u64) -> JointState {
     let mut s = JointState::zeroed(JOINTS);
     s.seq = seq;
-    s.stamp_ns = seq * 1_000_000;
+    s.stamp_ns = seq.wrapping_mul(1_000_000);
     s.publish_mono_ns = monotonic_ns();
     s
 }
@@ -198,7 +201,9 @@ fn drive(
 fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunError> {
     let domain = Domain::unique("bench-iox");
     let result = (|| {
-        let node = domain.node("bench").map_err(|e| BenchRunError::Ipc(e.to_string()))?;
+        let node = domain
+            .node("bench")
+            .map_err(|e| BenchRunError::Ipc(e.to_string()))?;
         let state_pub = services::joint_state(&node)
             .map_err(|e| BenchRunError::Ipc(e.to_string()))?
             .publisher_builder()
@@ -346,7 +351,8 @@ fn uds_ping(opts: &PingPongOptions) -> Result<Latency, BenchRunError> {
     std::fs::create_dir_all(&dir).map_err(io("scratch dir"))?;
     let result = (|| {
         let sock = UnixDatagram::bind(dir.join("a.sock")).map_err(io("bind a.sock"))?;
-        sock.set_read_timeout(Some(ANSWER_TIMEOUT)).map_err(io("timeout"))?;
+        sock.set_read_timeout(Some(ANSWER_TIMEOUT))
+            .map_err(io("timeout"))?;
         let _peer = spawn_peer(opts, Transport::Uds, &dir.display().to_string())?;
         if let Some((cpu, _)) = opts.pin {
             if let Some(w) = pin_self(cpu) {
@@ -356,7 +362,8 @@ fn uds_ping(opts: &PingPongOptions) -> Result<Latency, BenchRunError> {
         let mut buf = [0u8; 1024];
         sock.recv(&mut buf)
             .map_err(|e| BenchRunError::PeerTimeout(format!("uds: no hello from the peer: {e}")))?;
-        sock.connect(dir.join("b.sock")).map_err(io("connect b.sock"))?;
+        sock.connect(dir.join("b.sock"))
+            .map_err(io("connect b.sock"))?;
         socket_exchange(&sock, opts, "uds")
     })();
     let _ = std::fs::remove_dir_all(&dir);
@@ -365,7 +372,8 @@ fn uds_ping(opts: &PingPongOptions) -> Result<Latency, BenchRunError> {
 
 fn udp_ping(opts: &PingPongOptions) -> Result<Latency, BenchRunError> {
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").map_err(io("bind udp"))?;
-    sock.set_read_timeout(Some(ANSWER_TIMEOUT)).map_err(io("timeout"))?;
+    sock.set_read_timeout(Some(ANSWER_TIMEOUT))
+        .map_err(io("timeout"))?;
     let addr = sock.local_addr().map_err(io("local addr"))?;
     let _peer = spawn_peer(opts, Transport::Udp, &addr.to_string())?;
     if let Some((cpu, _)) = opts.pin {
@@ -395,16 +403,21 @@ pub fn run_peer(t: Transport, addr: &str, cpu: Option<usize>) -> Result<(), Benc
         Transport::Uds => {
             let dir = Path::new(addr);
             let sock = UnixDatagram::bind(dir.join("b.sock")).map_err(io("bind b.sock"))?;
-            sock.connect(dir.join("a.sock")).map_err(io("connect a.sock"))?;
-            sock.set_read_timeout(Some(PEER_IDLE)).map_err(io("timeout"))?;
-            sock.send(answer(&state(QUIT - 1)).bytes()).map_err(io("hello"))?;
+            sock.connect(dir.join("a.sock"))
+                .map_err(io("connect a.sock"))?;
+            sock.set_read_timeout(Some(PEER_IDLE))
+                .map_err(io("timeout"))?;
+            sock.send(answer(&state(QUIT - 1)).bytes())
+                .map_err(io("hello"))?;
             echo(&sock)
         }
         Transport::Udp => {
             let sock = std::net::UdpSocket::bind("127.0.0.1:0").map_err(io("bind udp"))?;
             sock.connect(addr).map_err(io("connect udp"))?;
-            sock.set_read_timeout(Some(PEER_IDLE)).map_err(io("timeout"))?;
-            sock.send(answer(&state(QUIT - 1)).bytes()).map_err(io("hello"))?;
+            sock.set_read_timeout(Some(PEER_IDLE))
+                .map_err(io("timeout"))?;
+            sock.send(answer(&state(QUIT - 1)).bytes())
+                .map_err(io("hello"))?;
             echo(&sock)
         }
     }
@@ -428,7 +441,9 @@ fn echo<S: DatagramSocket>(sock: &S) -> Result<(), BenchRunError> {
 
 fn iox_peer(spin: bool, domain: &str) -> Result<(), BenchRunError> {
     let domain = Domain::new(domain).map_err(|e| BenchRunError::Ipc(e.to_string()))?;
-    let node = domain.node("bench-peer").map_err(|e| BenchRunError::Ipc(e.to_string()))?;
+    let node = domain
+        .node("bench-peer")
+        .map_err(|e| BenchRunError::Ipc(e.to_string()))?;
     let state_sub = services::joint_state(&node)
         .map_err(|e| BenchRunError::Ipc(e.to_string()))?
         .subscriber_builder()

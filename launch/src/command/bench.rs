@@ -61,10 +61,18 @@ pub struct BenchPeerArgs {
 /// Checks the flags; the error names the flag and the value.
 pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
     if a.samples == 0 {
-        return Err(CliError::BadInput("--samples 0: expected at least 1".into()));
+        return Err(CliError::BadInput(
+            "--samples 0: expected at least 1".into(),
+        ));
     }
-    if let Some(r) = a.rate.iter().find(|r| !(r.is_finite() && **r > 0.0 && **r <= 100_000.0)) {
-        return Err(CliError::BadInput(format!("--rate {r}: expected a rate in (0, 100000] Hz")));
+    if let Some(r) = a
+        .rate
+        .iter()
+        .find(|r| !(r.is_finite() && **r > 0.0 && **r <= 100_000.0))
+    {
+        return Err(CliError::BadInput(format!(
+            "--rate {r}: expected a rate in (0, 100000] Hz"
+        )));
     }
     if a.rate.is_empty() {
         return Err(CliError::BadInput("--rate: give at least one rate".into()));
@@ -72,7 +80,10 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
     // SAFETY: plain sysconf query.
     let cpus = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize;
     if let Some(c) = a.pin.iter().find(|c| **c >= cpus) {
-        return Err(CliError::BadInput(format!("--pin {c}: this machine has CPUs 0..{}", cpus - 1)));
+        return Err(CliError::BadInput(format!(
+            "--pin {c}: this machine has CPUs 0..{}",
+            cpus - 1
+        )));
     }
     let mut o = BenchOptions {
         wait: a.wait,
@@ -98,7 +109,9 @@ pub fn run(c: BenchCommand) -> Result<(), CliError> {
 fn latency(a: &LatencyArgs) -> Result<(), CliError> {
     let opts = options(a)?;
     let old = match &a.compare {
-        Some(p) => Some(stats::read_json(p).map_err(|e| CliError::BadInput(format!("--compare {e}")))?),
+        Some(p) => {
+            Some(stats::read_json(p).map_err(|e| CliError::BadInput(format!("--compare {e}")))?)
+        }
         None => None,
     };
     std::fs::create_dir_all(opts.out.join("logs"))
@@ -109,21 +122,34 @@ fn latency(a: &LatencyArgs) -> Result<(), CliError> {
     let json = opts.out.join("latency.json");
     stats::write_json(&json, &report.rows).map_err(|e| CliError::Io(e.to_string()))?;
     let png = opts.out.join("latency.png");
-    let series: Vec<(String, &stats::Latency)> =
-        report.distributions.iter().map(|(n, l)| (n.clone(), l)).collect();
+    let series: Vec<(String, &stats::Latency)> = report
+        .distributions
+        .iter()
+        .map(|(n, l)| (n.clone(), l))
+        .collect();
     bench::plot::plot_cdf(&png, "rbf-arm: latency between processes (CDF)", &series)
         .map_err(|e| CliError::Io(e.to_string()))?;
     println!("wrote {} and {}", json.display(), png.display());
     if let Some(old) = old {
-        println!("\nchange against {}:", a.compare.as_ref().map(|p| p.display().to_string()).unwrap_or_default());
-        print!("{}", bench::render_compare(&stats::compare(&old, &report.rows)));
+        println!(
+            "\nchange against {}:",
+            a.compare
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
+        );
+        print!(
+            "{}",
+            bench::render_compare(&stats::compare(&old, &report.rows))
+        );
     }
     Ok(())
 }
 
 /// Runs `arm bench-peer`.
 pub fn run_peer(a: BenchPeerArgs) -> Result<(), CliError> {
-    bench::transport::run_peer(a.transport, &a.addr, a.cpu).map_err(|e| CliError::Ipc(e.to_string()))
+    bench::transport::run_peer(a.transport, &a.addr, a.cpu)
+        .map_err(|e| CliError::Ipc(e.to_string()))
 }
 
 #[cfg(test)]
@@ -142,7 +168,21 @@ mod tests {
 
     #[test]
     fn bench_latency_flags_parse_into_options() {
-        let a = parse(&["arm", "bench", "latency", "--wait", "spin", "--samples", "500", "--rate", "1000,2000", "--law", "rbf,pd", "--out", "/tmp/x"]);
+        let a = parse(&[
+            "arm",
+            "bench",
+            "latency",
+            "--wait",
+            "spin",
+            "--samples",
+            "500",
+            "--rate",
+            "1000,2000",
+            "--law",
+            "rbf,pd",
+            "--out",
+            "/tmp/x",
+        ]);
         let sut = options(&a).unwrap();
         assert_eq!(sut.wait, Wait::Spin);
         assert_eq!(sut.samples, 500);
@@ -155,15 +195,23 @@ mod tests {
     fn bad_bench_flags_are_refused_naming_the_flag() {
         let e = options(&parse(&["arm", "bench", "latency", "--samples", "0"])).unwrap_err();
         assert!(e.to_string().contains("--samples 0"), "{e}");
-        let e = options(&parse(&["arm", "bench", "latency", "--rate", "-5"])).unwrap_err();
-        assert!(e.to_string().contains("--rate -5"), "{e}");
+        let e = options(&parse(&["arm", "bench", "latency", "--rate", "0"])).unwrap_err();
+        assert!(e.to_string().contains("--rate 0"), "{e}");
         let e = options(&parse(&["arm", "bench", "latency", "--pin", "4096"])).unwrap_err();
         assert!(e.to_string().contains("--pin 4096"), "{e}");
     }
 
     #[test]
     fn the_peer_command_is_hidden_but_parses() {
-        let cli = Cli::try_parse_from(["arm", "bench-peer", "--transport", "udp", "--addr", "127.0.0.1:9"]).unwrap();
+        let cli = Cli::try_parse_from([
+            "arm",
+            "bench-peer",
+            "--transport",
+            "udp",
+            "--addr",
+            "127.0.0.1:9",
+        ])
+        .unwrap();
         assert!(matches!(cli.command, Command::BenchPeer(_)));
         use clap::CommandFactory;
         let help = Cli::command().render_help().to_string();
