@@ -31,8 +31,10 @@
 //! let units = AxisUnits { rated_torque_nm: 1.0, gear_ratio: 100.0, counts_per_rev: 4096, direction: 1 };
 //! let mut drive = DriveModel::new(DriveParams::new(units, 80.0));
 //! drive.write_object(0x6060, 0, ObjectValue::I8(10)).unwrap();
-//! drive.on_outputs(&AxisOutputs { controlword: 0x06, mode_of_operation: 10, target_torque: 0 });
-//! let _tau = drive.tick(0.001, 0.0, 0.0, 1.0);
+//! for cw in [0x00, 0x00, 0x00, 0x06] {
+//!     drive.on_outputs(&AxisOutputs { controlword: cw, mode_of_operation: 10, target_torque: 0 });
+//!     let _tau_nm = drive.tick(0.001, 0.0, 0.0, 1.0); // joint at 0 rad, at rest, 1 kg·m²
+//! }
 //! assert_eq!(drive.inputs().statusword & 0x6F, 0x21); // ready to switch on
 //! ```
 

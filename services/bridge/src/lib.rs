@@ -15,6 +15,7 @@
 //!   them and fault injection, behind the same transport trait.
 //! - [`supervisor`]: [`supervisor::Supervisor`], the pure core: gate, watchdog, safety
 //!   reactions, enabling, the drive commands and the `JointState` of every cycle.
+//! - [`service`]: the `arm-bridge` process (ports, bus-cycle clock, signals, diagnostics).
 #![warn(missing_docs)]
 
 pub mod cabinet;
@@ -23,6 +24,7 @@ pub mod drive;
 pub mod emulated;
 pub mod enable;
 pub mod gate;
+pub mod service;
 pub mod supervisor;
 pub mod transport;
 pub mod units;
