@@ -86,7 +86,13 @@ impl Proc {
             .unwrap_or_default();
         let slug: String = tag
             .chars()
-            .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
             .collect();
         let log = log_dir.join(format!("{slug}-{name}.log"));
         let file = std::fs::File::create(&log)
@@ -111,7 +117,11 @@ impl Proc {
         match self.child.try_wait() {
             Ok(Some(status)) => {
                 let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-                let last = text.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("");
+                let last = text
+                    .lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .unwrap_or("");
                 Some(format!("{} exited ({status}): {}", self.name, last.trim()))
             }
             _ => None,
@@ -286,7 +296,7 @@ pub fn run_loop(spec: &LoopSpec) -> Result<LoopMeasurement, BenchRunError> {
     let controller_exe = find_binary("arm-controller").map_err(BenchRunError::Skipped)?;
     std::fs::create_dir_all(&spec.log_dir)
         .map_err(|e| BenchRunError::Io(format!("{}: {e}", spec.log_dir.display())))?;
-    let domain = Domain::unique("bench-loop");
+    let domain = Domain::unique("bench-lp");
     let result = run_loop_in(spec, &domain, &plant_exe, &controller_exe);
     domain.remove_leftovers();
     result
@@ -328,15 +338,25 @@ fn run_loop_in(
         LoopMode::Lockstep => ("lockstep", spec.lockstep_rate_hz),
         LoopMode::Realtime(hz) => ("realtime", hz),
     };
-    let scenario = spec.log_dir.join(format!("{}-scenario.toml", spec.tag.replace('/', "_")));
-    std::fs::write(&scenario, format!("rate_hz = {rate:?}\nmode = \"{mode_name}\"\n"))
-        .map_err(|e| BenchRunError::Io(format!("{}: {e}", scenario.display())))?;
+    let scenario = spec
+        .log_dir
+        .join(format!("{}-scenario.toml", spec.tag.replace('/', "_")));
+    std::fs::write(
+        &scenario,
+        format!("rate_hz = {rate:?}\nmode = \"{mode_name}\"\n"),
+    )
+    .map_err(|e| BenchRunError::Io(format!("{}: {e}", scenario.display())))?;
     let scenario_arg = scenario.display().to_string();
     let d = domain.name().to_string();
     let task = paper_task();
 
     let mut plant_args = to_args(&["--domain", &d, "--scenario", &scenario_arg]);
-    plant_args.extend(to_args(&["--mode", mode_name, "--rate-hz", &rate.to_string()]));
+    plant_args.extend(to_args(&[
+        "--mode",
+        mode_name,
+        "--rate-hz",
+        &rate.to_string(),
+    ]));
     if let Some(q0) = task.as_deref().and_then(|t| task_first_node_rad(t).ok()) {
         let q0: Vec<String> = q0.iter().map(|q| format!("{q}")).collect();
         plant_args.push(format!("--q0={}", q0.join(",")));
@@ -352,7 +372,9 @@ fn run_loop_in(
     if spec.readers {
         match find_binary("arm-recorder") {
             Ok(exe) => {
-                let out = spec.log_dir.join(format!("{}-recording", spec.tag.replace('/', "_")));
+                let out = spec
+                    .log_dir
+                    .join(format!("{}-recording", spec.tag.replace('/', "_")));
                 let args = to_args(&["--domain", &d, "--out", &out.display().to_string()]);
                 procs.push(Proc::spawn(&exe, &args, &spec.log_dir, &spec.tag)?);
                 m.readers.push("recorder".into());
@@ -381,9 +403,19 @@ fn run_loop_in(
                 .map_err(ipc("trajectory publisher"))?,
         )
     };
-    procs.push(Proc::spawn(controller_exe, &ctrl_args, &spec.log_dir, &spec.tag)?);
+    procs.push(Proc::spawn(
+        controller_exe,
+        &ctrl_args,
+        &spec.log_dir,
+        &spec.tag,
+    )?);
     let ctrl_pid = procs.last().map(|p| p.pid());
-    procs.push(Proc::spawn(plant_exe, &plant_args, &spec.log_dir, &spec.tag)?);
+    procs.push(Proc::spawn(
+        plant_exe,
+        &plant_args,
+        &spec.log_dir,
+        &spec.tag,
+    )?);
     let plant_pid = procs.last().map(|p| p.pid());
     if let (Some(&a), Some(c), Some(p)) = (spec.pin.first(), ctrl_pid, plant_pid) {
         let b = spec.pin.get(1).copied().unwrap_or(a);
@@ -463,7 +495,8 @@ fn run_loop_in(
         if let Some(c) = newest {
             if commands > spec.warmup && c.state_publish_mono_ns > 0 {
                 if fresh == 1 {
-                    m.latency.record_ns(t_recv.saturating_sub(c.state_publish_mono_ns));
+                    m.latency
+                        .record_ns(t_recv.saturating_sub(c.state_publish_mono_ns));
                 } else {
                     m.late_wakeups += 1;
                 }
@@ -551,7 +584,7 @@ pub fn run_full_stack(
         .ok_or_else(|| BenchRunError::Skipped("launch/tasks/paper-table2.toml missing".into()))?;
     std::fs::create_dir_all(log_dir)
         .map_err(|e| BenchRunError::Io(format!("{}: {e}", log_dir.display())))?;
-    let domain = Domain::unique("bench-stack");
+    let domain = Domain::unique("bench-st");
     let r = (|| {
         let mut m = StackMeasurement::default();
         let node = domain.node("bench").map_err(ipc("node"))?;
@@ -576,7 +609,10 @@ pub fn run_full_stack(
         match find_binary("arm-recorder") {
             Ok(exe) => {
                 let mut a = common.clone();
-                a.extend(to_args(&["--out", &log_dir.join("stack-recording").display().to_string()]));
+                a.extend(to_args(&[
+                    "--out",
+                    &log_dir.join("stack-recording").display().to_string(),
+                ]));
                 procs.push(Proc::spawn(&exe, &a, log_dir, "stack")?);
                 m.processes.push("recorder".into());
             }
@@ -587,10 +623,16 @@ pub fn run_full_stack(
         let mut planner = Proc::spawn(&planner_exe, &a, log_dir, "stack")?;
         procs.push(Proc::spawn(&controller_exe, &common, log_dir, "stack")?);
         let mut a = common.clone();
-        a.extend(to_args(&["--mode", "lockstep", "--rate-hz", &rate_hz.to_string()]));
+        a.extend(to_args(&[
+            "--mode",
+            "lockstep",
+            "--rate-hz",
+            &rate_hz.to_string(),
+        ]));
         a.push(format!("--q0={}", q0.join(",")));
         procs.push(Proc::spawn(&plant_exe, &a, log_dir, "stack")?);
-        m.processes.extend(["planner", "controller", "plant"].map(String::from));
+        m.processes
+            .extend(["planner", "controller", "plant"].map(String::from));
 
         let deadline = monotonic_ns() + timeout.as_nanos() as u64;
         let mut first: Option<JointState> = None;
@@ -608,7 +650,8 @@ pub fn run_full_stack(
                 }
                 if let Some(p) = last {
                     if s.seq == p.seq + 1 && moving.is_some() {
-                        m.period.record_ns(s.publish_mono_ns.saturating_sub(p.publish_mono_ns));
+                        m.period
+                            .record_ns(s.publish_mono_ns.saturating_sub(p.publish_mono_ns));
                     }
                 }
                 last = Some(s);
@@ -636,7 +679,11 @@ pub fn run_full_stack(
         };
         m.sim_s = (b.stamp_ns - a.stamp_ns) as f64 * 1e-9;
         m.wall_s = b.publish_mono_ns.saturating_sub(a.publish_mono_ns) as f64 * 1e-9;
-        m.sim_speed = if m.wall_s > 0.0 { m.sim_s / m.wall_s } else { 0.0 };
+        m.sim_speed = if m.wall_s > 0.0 {
+            m.sim_s / m.wall_s
+        } else {
+            0.0
+        };
         for p in procs.iter_mut().rev() {
             p.stop();
         }
@@ -679,6 +726,9 @@ mod tests {
     #[test]
     fn a_missing_binary_is_reported_with_where_it_was_looked_for() {
         let err = find_binary("arm-no-such-binary").unwrap_err();
-        assert!(err.contains("arm-no-such-binary") && err.contains("PATH"), "{err}");
+        assert!(
+            err.contains("arm-no-such-binary") && err.contains("PATH"),
+            "{err}"
+        );
     }
 }
