@@ -22,7 +22,17 @@ fn scratch(tag: &str) -> PathBuf {
 fn a_short_bench_run_writes_its_json_and_png() {
     let out = scratch("short");
     let status = Command::new(ARM)
-        .args(["bench", "latency", "--samples", "200", "--law", "rbf", "--rate", "1000", "--out"])
+        .args([
+            "bench",
+            "latency",
+            "--samples",
+            "200",
+            "--law",
+            "rbf",
+            "--rate",
+            "1000",
+            "--out",
+        ])
         .arg(&out)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -30,15 +40,28 @@ fn a_short_bench_run_writes_its_json_and_png() {
         .unwrap();
     assert!(status.success(), "arm bench latency failed: {status}");
     let rows = read_json(&out.join("latency.json")).unwrap();
-    for path in ["iox/event", "iox/spin", "uds", "udp", "loop/lockstep/rbf", "stack/lockstep"] {
-        let row = rows.iter().find(|r| r.path == path).unwrap_or_else(|| panic!("no row {path}"));
+    for path in [
+        "iox/event",
+        "iox/spin",
+        "uds",
+        "udp",
+        "loop/lockstep/rbf",
+        "stack/lockstep",
+    ] {
+        let row = rows
+            .iter()
+            .find(|r| r.path == path)
+            .unwrap_or_else(|| panic!("no row {path}"));
         assert!(
             row.samples == 200 || row.skipped.is_some() || path.starts_with("stack"),
             "{path}: neither measured nor skipped: {row:?}"
         );
     }
     let iox = rows.iter().find(|r| r.path == "iox/event").unwrap();
-    assert_eq!(iox.samples, 200, "the iceoryx2 baseline must always run: {iox:?}");
+    assert_eq!(
+        iox.samples, 200,
+        "the iceoryx2 baseline must always run: {iox:?}"
+    );
     assert!(iox.p50_us > 0.0 && iox.p50_us <= iox.p99_us && iox.p99_us <= iox.max_us);
     let png = std::fs::metadata(out.join("latency.png")).unwrap();
     assert!(png.len() > 1000, "latency.png is {} bytes", png.len());
@@ -70,7 +93,12 @@ fn arm_top_once_shows_the_row_of_a_fake_publisher() {
     };
     let mut text = String::new();
     use std::io::Read;
-    child.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
     drop(sut);
     drop(node);
     domain.remove_leftovers();

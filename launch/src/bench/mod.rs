@@ -171,8 +171,17 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         .map(|&a| (a, opts.pin.get(1).copied().unwrap_or(a)));
 
     // 1. Transport baselines.
-    for t in [Transport::IoxEvent, Transport::IoxSpin, Transport::Uds, Transport::Udp] {
-        progress(&format!("measuring {} ({} round trips)", t.path(), opts.samples));
+    for t in [
+        Transport::IoxEvent,
+        Transport::IoxSpin,
+        Transport::Uds,
+        Transport::Udp,
+    ] {
+        progress(&format!(
+            "measuring {} ({} round trips)",
+            t.path(),
+            opts.samples
+        ));
         let o = PingPongOptions {
             samples: opts.samples,
             warmup,
@@ -181,25 +190,29 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         };
         match transport::ping_pong(t, &o) {
             Ok(l) => rep.push(PathResult::from_latency(t.path(), t.wait(), &l), Some(l)),
-            Err(e) => rep.push(PathResult::skipped(t.path(), t.wait(), skip_reason(&e)), None),
+            Err(e) => rep.push(
+                PathResult::skipped(t.path(), t.wait(), skip_reason(&e)),
+                None,
+            ),
         }
     }
 
     let wait = opts.wait.name();
     let base = opts.wait.baseline();
     let lockstep_rate = opts.rates_hz.first().copied().unwrap_or(1000.0);
-    let spec = |law: ControlLaw, mode: system::LoopMode, readers: bool, tag: String| system::LoopSpec {
-        law,
-        mode,
-        spin: opts.wait == Wait::Spin,
-        readers,
-        samples: opts.samples,
-        warmup,
-        lockstep_rate_hz: lockstep_rate,
-        pin: opts.pin.clone(),
-        log_dir: logs.clone(),
-        tag,
-    };
+    let spec =
+        |law: ControlLaw, mode: system::LoopMode, readers: bool, tag: String| system::LoopSpec {
+            law,
+            mode,
+            spin: opts.wait == Wait::Spin,
+            readers,
+            samples: opts.samples,
+            warmup,
+            lockstep_rate_hz: lockstep_rate,
+            pin: opts.pin.clone(),
+            log_dir: logs.clone(),
+            tag,
+        };
 
     // 2. The real loop, each law, lockstep.
     for &law in &opts.laws {
@@ -214,16 +227,22 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
                 if let Some(s) = m.sim_speed {
                     row.extra.insert("sim_speed".into(), s);
                 }
-                row.extra.insert("late_wakeups".into(), m.late_wakeups as f64);
-                row.extra.insert("compute_p50_us".into(), m.compute.quantile_us(0.5));
+                row.extra
+                    .insert("late_wakeups".into(), m.late_wakeups as f64);
+                row.extra
+                    .insert("compute_p50_us".into(), m.compute.quantile_us(0.5));
                 rep.push(row, Some(m.latency));
-                let crow = PathResult::from_latency(&cpath, "-", &m.compute)
-                    .with_note("JointCommand::compute_ns: sample the trajectory + control law + saturation");
+                let crow = PathResult::from_latency(&cpath, "-", &m.compute).with_note(
+                    "JointCommand::compute_ns: sample the trajectory + control law + saturation",
+                );
                 rep.push(crow, Some(m.compute));
             }
             Err(e) => {
                 let why = skip_reason(&e);
-                rep.push(PathResult::skipped(&path, wait, why.clone()).with_baseline(base), None);
+                rep.push(
+                    PathResult::skipped(&path, wait, why.clone()).with_baseline(base),
+                    None,
+                );
                 rep.push(PathResult::skipped(&cpath, "-", why), None);
             }
         }
@@ -233,32 +252,50 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
     for &hz in &opts.rates_hz {
         let path = format!("loop/realtime-{hz:.0}hz/rbf");
         progress(&format!("measuring {path}"));
-        let mut s = spec(ControlLaw::Rbf, system::LoopMode::Realtime(hz), false, path.clone());
+        let mut s = spec(
+            ControlLaw::Rbf,
+            system::LoopMode::Realtime(hz),
+            false,
+            path.clone(),
+        );
         // Realtime runs take samples / rate of wall time: keep them to at most 20 s.
         s.samples = s.samples.min((hz * 20.0) as usize).max(1);
         match system::run_loop(&s) {
             Ok(m) => {
                 let mut row = PathResult::from_latency(&path, wait, &m.latency)
                     .with_baseline(base)
-                    .with_note("realtime: loop latency per tick; jitter = |state spacing - period|");
+                    .with_note(
+                        "realtime: loop latency per tick; jitter = |state spacing - period|",
+                    );
                 if let Some(j) = &m.jitter {
                     row.extra.insert("jitter_p50_us".into(), j.quantile_us(0.5));
-                    row.extra.insert("jitter_p99_us".into(), j.quantile_us(0.99));
+                    row.extra
+                        .insert("jitter_p99_us".into(), j.quantile_us(0.99));
                     row.extra.insert("jitter_max_us".into(), j.max_us());
                 }
-                row.extra.insert("deadline_misses".into(), m.deadline_misses as f64);
+                row.extra
+                    .insert("deadline_misses".into(), m.deadline_misses as f64);
                 row.extra.insert("ticks".into(), m.ticks as f64);
-                row.extra.insert("compute_p99_us".into(), m.compute.quantile_us(0.99));
+                row.extra
+                    .insert("compute_p99_us".into(), m.compute.quantile_us(0.99));
                 rep.push(row, Some(m.latency));
             }
-            Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)).with_baseline(base), None),
+            Err(e) => rep.push(
+                PathResult::skipped(&path, wait, skip_reason(&e)).with_baseline(base),
+                None,
+            ),
         }
     }
 
     // 3. Fan-out.
     let path = "fanout/lockstep/rbf".to_string();
     progress(&format!("measuring {path}"));
-    match system::run_loop(&spec(ControlLaw::Rbf, system::LoopMode::Lockstep, true, path.clone())) {
+    match system::run_loop(&spec(
+        ControlLaw::Rbf,
+        system::LoopMode::Lockstep,
+        true,
+        path.clone(),
+    )) {
         Ok(m) if m.readers.iter().any(|r| r == "recorder" || r == "planner") => {
             let mut row = PathResult::from_latency(&path, wait, &m.latency)
                 .with_baseline("loop/lockstep/rbf")
@@ -269,7 +306,11 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             rep.push(row, Some(m.latency));
         }
         Ok(m) => rep.push(
-            PathResult::skipped(&path, wait, format!("no extra reader could run: {}", m.readers.join("; "))),
+            PathResult::skipped(
+                &path,
+                wait,
+                format!("no extra reader could run: {}", m.readers.join("; ")),
+            ),
             None,
         ),
         Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)), None),
@@ -277,7 +318,9 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
 
     // 4. Full stack.
     let path = "stack/lockstep".to_string();
-    progress(&format!("measuring {path} (the paper task until the planner's verdict)"));
+    progress(&format!(
+        "measuring {path} (the paper task until the planner's verdict)"
+    ));
     match system::run_full_stack(&logs, lockstep_rate, Duration::from_secs(180)) {
         Ok(m) => {
             let mut row = PathResult::from_latency(&path, "event", &m.period).with_note(format!(
@@ -315,7 +358,16 @@ pub fn render_table(rows: &[PathResult]) -> String {
     let _ = writeln!(
         s,
         "{:<30} {:<8} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  {:<20} {:>6}",
-        "path", "wait", "samples", "p50 µs", "p90 µs", "p99 µs", "p99.9 µs", "max µs", "baseline", "×p50"
+        "path",
+        "wait",
+        "samples",
+        "p50 µs",
+        "p90 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs",
+        "baseline",
+        "×p50"
     );
     for r in rows {
         if let Some(why) = &r.skipped {
@@ -334,7 +386,9 @@ pub fn render_table(rows: &[PathResult]) -> String {
             fmt_us(r.p999_us),
             fmt_us(r.max_us),
             r.baseline.as_deref().unwrap_or("-"),
-            r.ratio_p50.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into()),
+            r.ratio_p50
+                .map(|x| format!("{x:.2}"))
+                .unwrap_or_else(|| "-".into()),
         );
         if !r.extra.is_empty() {
             let extra: Vec<String> = r
@@ -356,23 +410,39 @@ pub fn render_table(rows: &[PathResult]) -> String {
 
 /// The floors of issue 10, checked against a run: one line each, `ok`, `MISSED` or `n/a`.
 pub fn render_floors(rows: &[PathResult], wait: Wait) -> String {
-    let get = |p: &str| rows.iter().find(|r| r.path == p && r.skipped.is_none() && r.samples > 0);
+    let get = |p: &str| {
+        rows.iter()
+            .find(|r| r.path == p && r.skipped.is_none() && r.samples > 0)
+    };
     let mut out = String::new();
     let verdict = |ok: bool| if ok { "ok" } else { "MISSED" };
     match get("loop/lockstep/rbf").and_then(|r| r.ratio_p50) {
-        Some(x) => out += &format!(
-            "floor: real loop p50 <= 1.3x {} p50: {x:.2}x {}\n",
-            wait.baseline(),
-            verdict(x <= 1.3)
-        ),
+        Some(x) => {
+            out += &format!(
+                "floor: real loop p50 <= 1.3x {} p50: {x:.2}x {}\n",
+                wait.baseline(),
+                verdict(x <= 1.3)
+            )
+        }
         None => out += "floor: real loop p50 <= 1.3x baseline: n/a\n",
     }
     match get("compute/rbf") {
-        Some(r) => out += &format!("floor: rbf compute p99 <= 5 µs: {:.2} µs {}\n", r.p99_us, verdict(r.p99_us <= 5.0)),
+        Some(r) => {
+            out += &format!(
+                "floor: rbf compute p99 <= 5 µs: {:.2} µs {}\n",
+                r.p99_us,
+                verdict(r.p99_us <= 5.0)
+            )
+        }
         None => out += "floor: rbf compute p99 <= 5 µs: n/a\n",
     }
     match get("stack/lockstep").and_then(|r| r.extra.get("sim_speed").copied()) {
-        Some(x) => out += &format!("floor: full stack >= 40x real time: {x:.1}x {}\n", verdict(x >= 40.0)),
+        Some(x) => {
+            out += &format!(
+                "floor: full stack >= 40x real time: {x:.1}x {}\n",
+                verdict(x >= 40.0)
+            )
+        }
         None => out += "floor: full stack >= 40x real time: n/a\n",
     }
     out
@@ -381,7 +451,10 @@ pub fn render_floors(rows: &[PathResult], wait: Wait) -> String {
 /// The change per path against an older run (`--compare OLD.json`).
 pub fn render_compare(changes: &[PathChange]) -> String {
     use std::fmt::Write;
-    let pct = |x: Option<f64>| x.map(|v| format!("{:+.1}%", v * 100.0)).unwrap_or_else(|| "-".into());
+    let pct = |x: Option<f64>| {
+        x.map(|v| format!("{:+.1}%", v * 100.0))
+            .unwrap_or_else(|| "-".into())
+    };
     let val = |x: Option<f64>| x.map(fmt_us).unwrap_or_else(|| "-".into());
     let mut s = String::new();
     let _ = writeln!(

@@ -17,7 +17,11 @@ pub struct CdfPlotError {
 
 /// Draws the CDF of every non-empty distribution in `series` (label, distribution) into
 /// `path` (PNG, 1400×900).
-pub fn plot_cdf(path: &Path, title: &str, series: &[(String, &Latency)]) -> Result<(), CdfPlotError> {
+pub fn plot_cdf(
+    path: &Path,
+    title: &str,
+    series: &[(String, &Latency)],
+) -> Result<(), CdfPlotError> {
     let err = |e: String| CdfPlotError {
         path: path.display().to_string(),
         reason: e,
@@ -77,7 +81,9 @@ pub fn plot_cdf(path: &Path, title: &str, series: &[(String, &Latency)]) -> Resu
             .draw_series(LineSeries::new(pts, color.stroke_width(2)))
             .map_err(|e| err(e.to_string()))?
             .label(name.to_string())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()

@@ -284,9 +284,7 @@ fn rel((old, new): (Option<f64>, Option<f64>)) -> Option<f64> {
 pub fn compare(old: &[PathResult], new: &[PathResult]) -> Vec<PathChange> {
     let measured = |r: &PathResult| r.samples > 0 && r.skipped.is_none();
     let pick = |rows: &[PathResult], path: &str, f: fn(&PathResult) -> f64| {
-        rows.iter()
-            .find(|r| r.path == path && measured(r))
-            .map(f)
+        rows.iter().find(|r| r.path == path && measured(r)).map(f)
     };
     let mut paths: Vec<String> = new.iter().map(|r| r.path.clone()).collect();
     for r in old {
@@ -321,7 +319,11 @@ mod tests {
     fn percentiles_of_a_uniform_distribution_are_its_quantiles() {
         let sut = uniform(10_000, 1_000); // 1 µs .. 10 ms
         let close = |a: f64, b: f64| (a - b).abs() <= b * 0.002;
-        assert!(close(sut.quantile_us(0.5), 5_000.0), "{}", sut.quantile_us(0.5));
+        assert!(
+            close(sut.quantile_us(0.5), 5_000.0),
+            "{}",
+            sut.quantile_us(0.5)
+        );
         assert!(close(sut.quantile_us(0.9), 9_000.0));
         assert!(close(sut.quantile_us(0.99), 9_900.0));
         assert!(close(sut.quantile_us(0.999), 9_990.0));
@@ -350,8 +352,7 @@ mod tests {
         let mut rows = vec![
             PathResult::from_latency("base", "event", &uniform(100, 100)),
             PathResult::from_latency("loop", "event", &uniform(100, 200)).with_baseline("base"),
-            PathResult::from_latency("orphan", "event", &uniform(100, 200))
-                .with_baseline("absent"),
+            PathResult::from_latency("orphan", "event", &uniform(100, 200)).with_baseline("absent"),
             PathResult::skipped("skipped", "event", "no binary").with_baseline("base"),
         ];
         fill_ratios(&mut rows);
@@ -369,10 +370,27 @@ mod tests {
             .with_baseline("iox/event")
             .with_note("bench-side receipt");
         row.extra.insert("sim_speed".into(), 42.5);
-        let rows = vec![row, PathResult::skipped("fan-out", "event", "arm-recorder missing")];
+        let rows = vec![
+            row,
+            PathResult::skipped("fan-out", "event", "arm-recorder missing"),
+        ];
         let text = to_json(&rows);
-        for key in ["path", "wait", "samples", "p50_us", "p90_us", "p99_us", "p999_us", "max_us", "baseline", "ratio_p50"] {
-            assert!(text.contains(&format!("\"{key}\"")), "key {key} missing in {text}");
+        for key in [
+            "path",
+            "wait",
+            "samples",
+            "p50_us",
+            "p90_us",
+            "p99_us",
+            "p999_us",
+            "max_us",
+            "baseline",
+            "ratio_p50",
+        ] {
+            assert!(
+                text.contains(&format!("\"{key}\"")),
+                "key {key} missing in {text}"
+            );
         }
         assert_eq!(from_json(&text, "mem").unwrap(), rows);
     }

@@ -62,7 +62,8 @@ impl TopView {
 
     /// Takes a report received at `now_ns` (`CLOCK_MONOTONIC`).
     pub fn update(&mut self, d: &Diagnostics, now_ns: u64) {
-        self.rows.insert((d.pid, d.name().to_string()), (*d, now_ns));
+        self.rows
+            .insert((d.pid, d.name().to_string()), (*d, now_ns));
     }
 
     /// Number of processes seen.
@@ -103,19 +104,32 @@ impl TopView {
         let _ = writeln!(
             s,
             "{:<12} {:>7} {:<10} {:>10} {:>23} {:>23} {:>23} {:>8} {:>6}  {:<10} counters",
-            "name", "pid", "role", "cycles", "period ms mean/p99/max", "exec µs mean/p99/max",
-            "latency µs p50/p99/max", "overruns", "faults", "state"
+            "name",
+            "pid",
+            "role",
+            "cycles",
+            "period ms mean/p99/max",
+            "exec µs mean/p99/max",
+            "latency µs p50/p99/max",
+            "overruns",
+            "faults",
+            "state"
         );
         let ms = |v: f64| format!("{:.3}", v * 1e3);
         let us = |v: f64| format!("{:.1}", v * 1e6);
         for ((pid, name), (d, seen)) in &self.rows {
-            let role = ProcessRole::from_u32(d.role).map(|r| r.name()).unwrap_or("?");
+            let role = ProcessRole::from_u32(d.role)
+                .map(|r| r.name())
+                .unwrap_or("?");
             let state = match Self::liveness(*pid, *seen, now_ns, nodes) {
                 Liveness::Ok => "ok".to_string(),
                 Liveness::Silent(age) => format!("silent {age:.1}s"),
                 Liveness::Dead => "dead".to_string(),
             };
-            let counters: Vec<String> = d.counters().map(|c| format!("{}={}", c.name(), c.value)).collect();
+            let counters: Vec<String> = d
+                .counters()
+                .map(|c| format!("{}={}", c.name(), c.value))
+                .collect();
             let _ = writeln!(
                 s,
                 "{:<12} {:>7} {:<10} {:>10} {:>23} {:>23} {:>23} {:>8} {:>6}  {:<10} {}",
@@ -123,9 +137,24 @@ impl TopView {
                 pid,
                 role,
                 d.cycles,
-                format!("{}/{}/{}", ms(d.period_mean_s), ms(d.period_p99_s), ms(d.period_max_s)),
-                format!("{}/{}/{}", us(d.exec_mean_s), us(d.exec_p99_s), us(d.exec_max_s)),
-                format!("{}/{}/{}", us(d.latency_p50_s), us(d.latency_p99_s), us(d.latency_max_s)),
+                format!(
+                    "{}/{}/{}",
+                    ms(d.period_mean_s),
+                    ms(d.period_p99_s),
+                    ms(d.period_max_s)
+                ),
+                format!(
+                    "{}/{}/{}",
+                    us(d.exec_mean_s),
+                    us(d.exec_p99_s),
+                    us(d.exec_max_s)
+                ),
+                format!(
+                    "{}/{}/{}",
+                    us(d.latency_p50_s),
+                    us(d.latency_p99_s),
+                    us(d.latency_max_s)
+                ),
                 d.overruns,
                 d.faults,
                 state,
@@ -142,10 +171,16 @@ impl TopView {
 /// Runs `arm top`.
 pub fn run(a: TopArgs) -> Result<(), CliError> {
     if !(a.interval_s.is_finite() && a.interval_s >= 0.05) {
-        return Err(CliError::BadInput(format!("--interval-s {}: expected at least 0.05 s", a.interval_s)));
+        return Err(CliError::BadInput(format!(
+            "--interval-s {}: expected at least 0.05 s",
+            a.interval_s
+        )));
     }
-    let domain = Domain::new(&a.domain).map_err(|e| CliError::BadInput(format!("--domain: {e}")))?;
-    let node = domain.node("arm-top").map_err(|e| CliError::Ipc(e.to_string()))?;
+    let domain =
+        Domain::new(&a.domain).map_err(|e| CliError::BadInput(format!("--domain: {e}")))?;
+    let node = domain
+        .node("arm-top")
+        .map_err(|e| CliError::Ipc(e.to_string()))?;
     let svc = services::diagnostics(&node).map_err(|e| CliError::Ipc(e.to_string()))?;
     let sub = svc
         .subscriber_builder()
@@ -169,7 +204,10 @@ pub fn run(a: TopArgs) -> Result<(), CliError> {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        print!("{}", view.render(domain.name(), monotonic_ns(), &domain.nodes()));
+        print!(
+            "{}",
+            view.render(domain.name(), monotonic_ns(), &domain.nodes())
+        );
         return Ok(());
     }
 
@@ -202,7 +240,11 @@ mod tests {
     use super::*;
 
     fn node(pid: i32, alive: bool) -> NodeInfo {
-        NodeInfo { name: "plant".into(), pid: Some(pid), alive }
+        NodeInfo {
+            name: "plant".into(),
+            pid: Some(pid),
+            alive,
+        }
     }
 
     fn report(pid: u32) -> Diagnostics {
@@ -230,13 +272,21 @@ mod tests {
     #[test]
     fn a_process_without_a_report_for_over_2_5_s_is_silent() {
         let now = 10_000_000_000;
-        assert_eq!(TopView::liveness(7, now - 2_000_000_000, now, &[node(7, true)]), Liveness::Ok);
-        assert!(matches!(TopView::liveness(7, now - 3_000_000_000, now, &[node(7, true)]), Liveness::Silent(a) if (a - 3.0).abs() < 1e-9));
+        assert_eq!(
+            TopView::liveness(7, now - 2_000_000_000, now, &[node(7, true)]),
+            Liveness::Ok
+        );
+        assert!(
+            matches!(TopView::liveness(7, now - 3_000_000_000, now, &[node(7, true)]), Liveness::Silent(a) if (a - 3.0).abs() < 1e-9)
+        );
     }
 
     #[test]
     fn a_process_whose_node_is_dead_or_gone_is_dead() {
-        assert_eq!(TopView::liveness(7, 0, 0, &[node(7, false)]), Liveness::Dead);
+        assert_eq!(
+            TopView::liveness(7, 0, 0, &[node(7, false)]),
+            Liveness::Dead
+        );
         assert_eq!(TopView::liveness(7, 0, 0, &[node(8, true)]), Liveness::Dead);
         let mut sut = TopView::new();
         sut.update(&report(7), 0);
