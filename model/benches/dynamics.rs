@@ -1,1 +1,97 @@
-fn main() {}
+//! Kinematics and dynamics timings for `puma560` and `ur5` (criterion).
+//!
+//! ```sh
+//! cargo bench -p arm-model -- --warm-up-time 1 --measurement-time 2
+//! cargo bench -p arm-model -- ur5/rnea        # one algorithm (criterion filter)
+//! ```
+//!
+//! The fixture (robot, random q, q̇, q̈, τ from a fixed seed) is built outside the timed loop;
+//! every input and result goes through `black_box`. Reference, Pinocchio 4.1 (C++, -O3) on
+//! this kind of machine, UR5, per call: FK 0.14–0.26 µs, RNEA ~0.7 µs, CRBA 0.31–0.42 µs,
+//! ABA 1.4–1.6 µs. Pin the CPU (`taskset -c 1`) for steadier figures.
+
+use arm_model::rnea::{rnea, Terms};
+use arm_model::{crba, dynamics, jacobian, kinematics, JointVector, Robot};
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use rand::{Rng, SeedableRng};
+
+struct Fixture {
+    robot: Robot,
+    q: JointVector,
+    qd: JointVector,
+    qdd: JointVector,
+    tau: JointVector,
+}
+
+fn fixture(name: &str) -> Fixture {
+    let robot = Robot::builtin(name).expect("built-in robot");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut v = |scale: f64| {
+        let mut x = JointVector::zeros();
+        for i in 0..robot.n() {
+            x[i] = rng.gen_range(-scale..scale);
+        }
+        x
+    };
+    let (q, qd, qdd, tau) = (v(1.5), v(1.0), v(2.0), v(10.0));
+    Fixture {
+        robot,
+        q,
+        qd,
+        qdd,
+        tau,
+    }
+}
+
+fn bench_robot(c: &mut Criterion, name: &str) {
+    let f = fixture(name);
+    let mut g = c.benchmark_group(name);
+    g.bench_function("fk", |b| {
+        b.iter(|| kinematics::fk(black_box(&f.robot), black_box(&f.q)))
+    });
+    g.bench_function("fk_frames", |b| {
+        b.iter(|| kinematics::fk_frames(black_box(&f.robot), black_box(&f.q)))
+    });
+    g.bench_function("jacobian", |b| {
+        b.iter(|| jacobian::jacobian(black_box(&f.robot), black_box(&f.q)))
+    });
+    g.bench_function("rnea", |b| {
+        b.iter(|| {
+            rnea(
+                black_box(&f.robot),
+                black_box(&f.q),
+                black_box(&f.qd),
+                black_box(&f.qdd),
+            )
+        })
+    });
+    g.bench_function("mass_matrix", |b| {
+        b.iter(|| crba::mass_matrix(black_box(&f.robot), black_box(&f.q)))
+    });
+    g.bench_function("gravity", |b| {
+        b.iter(|| dynamics::gravity(black_box(&f.robot), black_box(&f.q)))
+    });
+    g.bench_function("coriolis_matrix", |b| {
+        b.iter(|| dynamics::coriolis_matrix(black_box(&f.robot), black_box(&f.q), black_box(&f.qd)))
+    });
+    g.bench_function("forward_dynamics", |b| {
+        b.iter(|| {
+            dynamics::forward_dynamics(
+                black_box(&f.robot),
+                black_box(&f.q),
+                black_box(&f.qd),
+                black_box(&f.tau),
+                Terms::ALL,
+            )
+        })
+    });
+    g.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    bench_robot(c, "puma560");
+    bench_robot(c, "ur5");
+}
+
+criterion_group!(dynamics_benches, benches);
+criterion_main!(dynamics_benches);
