@@ -93,13 +93,18 @@ pub struct Tracking {
 /// Rebuilds the [`TrackingLog`] of a recording: every state stamped on or after the last
 /// trajectory's start, with q_d and q̇_d sampled from it at the state's stamp, τ from the
 /// command answering the state (the previous command's τ if none did: the plant holds it) and
-/// compute time and latency (state publish → command publish) from that command.
+/// compute time and latency (state publish → command publish) from that command. States
+/// published before the trajectory was recorded (the lockstep start waits for the plan) add no
+/// latency sample.
 pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
-    let trajectory = run
+    let last = run
         .trajectories
         .last()
-        .map(|t| t.msg)
         .ok_or_else(|| ReportError::NoTrajectory(origin.to_path_buf()))?;
+    let trajectory = last.msg;
+    // A state published before the plan arrived waited for it (lockstep start): its latency
+    // measures the planner's start-up, not the loop.
+    let plan_received_ns = last.log_time_ns;
     let answers: HashMap<u64, &JointCommand> = run
         .commands
         .iter()
@@ -121,9 +126,11 @@ pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
         if let Some(cmd) = answers.get(&state.seq) {
             tau = cmd.tau;
             log.compute_s.push(clock::ns_to_s(cmd.compute_ns));
-            log.loop_latency_s.push(clock::ns_to_s(
-                cmd.publish_mono_ns.saturating_sub(state.publish_mono_ns),
-            ));
+            if state.publish_mono_ns >= plan_received_ns {
+                log.loop_latency_s.push(clock::ns_to_s(
+                    cmd.publish_mono_ns.saturating_sub(state.publish_mono_ns),
+                ));
+            }
         }
         log.t
             .push(clock::ns_to_s(state.stamp_ns - trajectory.start_ns));

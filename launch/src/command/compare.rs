@@ -178,7 +178,12 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         eprintln!("arm compare: running {} ...", plan.law);
         match launch::launch_run(plan, &stop) {
             Ok(outcome) => match report_one(plan.law, &outcome.run_dir) {
-                Ok(r) => runs.push(r),
+                Ok(mut r) => {
+                    // The supervisor saw the planner's verdict for sure; the recording may miss
+                    // it when the planner exits before the recorder drains its last report.
+                    r.metrics.reached = Some(outcome.verdict == launch::Verdict::Reached);
+                    runs.push(r)
+                }
                 Err(e) => failures.push(format!("{}: report failed: {e}", plan.law)),
             },
             Err(e @ CliError::Interrupted(_)) => return Err(e),
