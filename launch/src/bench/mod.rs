@@ -231,6 +231,10 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
                     .insert("late_wakeups".into(), m.late_wakeups as f64);
                 row.extra
                     .insert("compute_p50_us".into(), m.compute.quantile_us(0.5));
+                row.extra
+                    .insert("reaction_p50_us".into(), m.reaction.quantile_us(0.5));
+                row.extra
+                    .insert("reaction_p99_us".into(), m.reaction.quantile_us(0.99));
                 rep.push(row, Some(m.latency));
                 let crow = PathResult::from_latency(&cpath, "-", &m.compute).with_note(
                     "JointCommand::compute_ns: sample the trajectory + control law + saturation",
@@ -278,6 +282,8 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
                 row.extra.insert("ticks".into(), m.ticks as f64);
                 row.extra
                     .insert("compute_p99_us".into(), m.compute.quantile_us(0.99));
+                row.extra
+                    .insert("reaction_p50_us".into(), m.reaction.quantile_us(0.5));
                 rep.push(row, Some(m.latency));
             }
             Err(e) => rep.push(

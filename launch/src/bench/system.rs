@@ -200,6 +200,9 @@ pub struct LoopMeasurement {
     pub latency: Latency,
     /// The controller's compute time per command (`compute_ns`).
     pub compute: Latency,
+    /// Controller reaction: command `publish_mono_ns` − the state's `publish_mono_ns` (one hop
+    /// plus the control law, stamped by plant and controller only: this process plays no part).
+    pub reaction: Latency,
     /// Realtime only: |state spacing − period|.
     pub jitter: Option<Latency>,
     /// Realtime only: ticks late by more than half a period, plus lost ticks.
@@ -489,6 +492,10 @@ fn run_loop_in(
             commands += 1;
             if commands > spec.warmup {
                 m.compute.record_ns(c.compute_ns);
+                if c.state_publish_mono_ns > 0 {
+                    m.reaction
+                        .record_ns(c.publish_mono_ns.saturating_sub(c.state_publish_mono_ns));
+                }
             }
             newest = Some(c);
         }
