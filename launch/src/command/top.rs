@@ -20,6 +20,8 @@ use std::time::Duration;
 
 /// A process without a report for longer than this (s) is shown as silent.
 pub const SILENT_AFTER_S: f64 = 2.5;
+/// The node name `arm top` itself uses (not shown as a process).
+pub const TOP_NODE: &str = "arm-top";
 /// `--once` waits at most this long (s) for every publisher's report.
 pub const ONCE_WAIT_S: f64 = 2.5;
 
@@ -161,6 +163,17 @@ impl TopView {
                 counters.join(" ")
             );
         }
+        // Nodes of the domain that sent nothing yet (or died before we heard from them).
+        for n in nodes {
+            let reported = self.rows.keys().any(|(pid, _)| Some(*pid as i32) == n.pid);
+            if reported || n.name == TOP_NODE || (n.alive && n.pid == Some(std::process::id() as i32)) {
+                continue;
+            }
+            let pid = n.pid.map(|p| p.to_string()).unwrap_or_else(|| "?".into());
+            let state = if n.alive { "no report" } else { "dead" };
+            let name = if n.name.is_empty() { "?" } else { n.name.as_str() };
+            let _ = writeln!(s, "{name:<12} {pid:>7} {:<10} {:>10} {state}", "-", "-");
+        }
         if self.rows.is_empty() {
             let _ = writeln!(s, "(no diagnostics received yet)");
         }
@@ -291,6 +304,17 @@ mod tests {
         let mut sut = TopView::new();
         sut.update(&report(7), 0);
         assert!(sut.render("d", 0, &[]).contains("dead"));
+    }
+
+    #[test]
+    fn a_node_that_never_reported_is_listed_with_its_state() {
+        let sut = TopView::new();
+        let mut dead = node(11, false);
+        dead.name = "controller".into();
+        let text = sut.render("d", 0, &[node(10, true), dead]);
+        let row = |name: &str| text.lines().find(|l| l.starts_with(name)).unwrap().to_string();
+        assert!(row("plant").ends_with("no report"), "{text}");
+        assert!(row("controller").ends_with("dead"), "{text}");
     }
 
     #[test]
