@@ -59,12 +59,9 @@ pub fn handle_request(
                 if request.len() < 16 {
                     Err(AbortCode::LENGTH_MISMATCH)
                 } else {
-                    let size = u32::from_le_bytes([
-                        request[12],
-                        request[13],
-                        request[14],
-                        request[15],
-                    ]) as usize;
+                    let size =
+                        u32::from_le_bytes([request[12], request[13], request[14], request[15]])
+                            as usize;
                     if size + 10 > length || 16 + size > request.len() {
                         Err(AbortCode::LENGTH_MISMATCH)
                     } else {
@@ -84,7 +81,13 @@ pub fn handle_request(
                 let mut payload = [0u8; 4];
                 payload[..data.len()].copy_from_slice(&data);
                 let unused = (4 - data.len()) as u8;
-                response(counter, 0x40 | 0x02 | 0x01 | (unused << 2), index, sub, &payload)
+                response(
+                    counter,
+                    0x40 | 0x02 | 0x01 | (unused << 2),
+                    index,
+                    sub,
+                    &payload,
+                )
             }
             Ok(data) if data.len() + 16 <= mailbox_size => {
                 let mut payload = Vec::with_capacity(4 + data.len());

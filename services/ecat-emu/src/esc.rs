@@ -329,7 +329,9 @@ impl<A: Application> Esc<A> {
     }
 
     fn watchdog_ns(&self) -> u64 {
-        (u64::from(self.r16(reg::WATCHDOG_DIVIDER)) + 2) * 40 * u64::from(self.r16(reg::WATCHDOG_SM))
+        (u64::from(self.r16(reg::WATCHDOG_DIVIDER)) + 2)
+            * 40
+            * u64::from(self.r16(reg::WATCHDOG_SM))
     }
 
     fn local_time(&self, now_ns: u64) -> u64 {
@@ -509,10 +511,16 @@ impl<A: Application> Esc<A> {
         let own = self.system_time(now_ns);
         let diff = own.wrapping_sub(written) as i64;
         // An ideal time-control loop: adopt the written time at once, report the deviation.
-        let offset = self.r64(reg::DC_SYSTEM_TIME_OFFSET).wrapping_sub(diff as u64);
+        let offset = self
+            .r64(reg::DC_SYSTEM_TIME_OFFSET)
+            .wrapping_sub(diff as u64);
         self.w64(reg::DC_SYSTEM_TIME_OFFSET, offset);
         let magnitude = diff.unsigned_abs().min(0x7fff_ffff) as u32;
-        let encoded = if diff < 0 { magnitude | 0x8000_0000 } else { magnitude };
+        let encoded = if diff < 0 {
+            magnitude | 0x8000_0000
+        } else {
+            magnitude
+        };
         let a = reg::DC_SYSTEM_TIME_DIFFERENCE as usize;
         self.mem[a..a + 4].copy_from_slice(&encoded.to_le_bytes());
     }
@@ -714,14 +722,14 @@ impl<A: Application> Esc<A> {
             }
             let d = (lo - l0) as usize..(hi - l0) as usize;
             let p = phys + (lo - log_start) as usize;
-            if readable && matches!(cmd, 10 | 12) && self.read(p, &mut data[d.clone()], false, now_ns)
+            if readable
+                && matches!(cmd, 10 | 12)
+                && self.read(p, &mut data[d.clone()], false, now_ns)
             {
                 did_read = true;
             }
-            if writable && matches!(cmd, 11 | 12) {
-                if self.write(p, &data[d], now_ns) {
-                    did_write = true;
-                }
+            if writable && matches!(cmd, 11 | 12) && self.write(p, &data[d], now_ns) {
+                did_write = true;
             }
         }
         let mut wkc = 0;

@@ -122,7 +122,10 @@ impl PdoMap {
             rx_layout: Vec::new(),
             tx_layout: Vec::new(),
         };
-        for (dir, list) in [(PdoDirection::Rx, default_rx), (PdoDirection::Tx, default_tx)] {
+        for (dir, list) in [
+            (PdoDirection::Rx, default_rx),
+            (PdoDirection::Tx, default_tx),
+        ] {
             let mut pdo = Pdo::default();
             for &(index, sub) in list.iter().take(ENTRIES_PER_PDO) {
                 let bits = map.find(index, sub, dir).map_or(0, |o| o.bits);
@@ -403,9 +406,24 @@ mod tests {
 
     fn sut() -> PdoMap {
         let catalogue = vec![
-            MappableObject { index: 0x7000, sub: 1, bits: 16, direction: PdoDirection::Rx },
-            MappableObject { index: 0x7000, sub: 2, bits: 32, direction: PdoDirection::Rx },
-            MappableObject { index: 0x6000, sub: 1, bits: 16, direction: PdoDirection::Tx },
+            MappableObject {
+                index: 0x7000,
+                sub: 1,
+                bits: 16,
+                direction: PdoDirection::Rx,
+            },
+            MappableObject {
+                index: 0x7000,
+                sub: 2,
+                bits: 32,
+                direction: PdoDirection::Rx,
+            },
+            MappableObject {
+                index: 0x6000,
+                sub: 1,
+                bits: 16,
+                direction: PdoDirection::Tx,
+            },
         ];
         PdoMap::new(catalogue, &[(0x7000, 1)], &[(0x6000, 1)])
     }
@@ -421,11 +439,21 @@ mod tests {
         let mut sut = sut();
         sut.set_editable(true);
         sut.sdo_write(0x1600, 0, &[0]).unwrap();
-        sut.sdo_write(0x1600, 1, &0x7000_0220u32.to_le_bytes()).unwrap();
-        sut.sdo_write(0x1600, 2, &0x7000_0110u32.to_le_bytes()).unwrap();
+        sut.sdo_write(0x1600, 1, &0x7000_0220u32.to_le_bytes())
+            .unwrap();
+        sut.sdo_write(0x1600, 2, &0x7000_0110u32.to_le_bytes())
+            .unwrap();
         sut.sdo_write(0x1600, 0, &[2]).unwrap();
         assert_eq!(sut.sizes(), (6, 2));
-        assert_eq!(sut.rx_layout()[1], MappedEntry { index: 0x7000, sub: 1, offset: 4, len: 2 });
+        assert_eq!(
+            sut.rx_layout()[1],
+            MappedEntry {
+                index: 0x7000,
+                sub: 1,
+                offset: 4,
+                len: 2
+            }
+        );
     }
 
     #[test]
@@ -433,7 +461,8 @@ mod tests {
         let mut sut = sut();
         sut.set_editable(true);
         sut.sdo_write(0x1600, 0, &[0]).unwrap();
-        sut.sdo_write(0x1600, 1, &0x6000_0110u32.to_le_bytes()).unwrap();
+        sut.sdo_write(0x1600, 1, &0x6000_0110u32.to_le_bytes())
+            .unwrap();
         assert_eq!(sut.sdo_write(0x1600, 0, &[1]), Err(AbortCode::NOT_MAPPABLE));
     }
 

@@ -116,36 +116,38 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);
-    let thread = thread::Builder::new().name("ecat-emu".into()).spawn(move || {
-        let waker = Waker::from(Arc::new(ThreadWaker(thread::current())));
-        let mut buf = [0u8; MAX_FRAME];
-        while !s.stop.load(Ordering::Acquire) && !tx.should_exit() {
-            tx.replace_waker(&waker);
-            let mut worked = false;
-            while let Some(frame) = tx.next_sendable_frame() {
-                let mut n = 0;
-                let sent = frame.send_blocking(|data| {
-                    n = data.len().min(MAX_FRAME);
-                    buf[..n].copy_from_slice(&data[..n]);
-                    Ok(data.len())
-                });
-                worked = true;
-                if sent.is_err() || !s.link_up.load(Ordering::Acquire) {
-                    continue;
+    let thread = thread::Builder::new()
+        .name("ecat-emu".into())
+        .spawn(move || {
+            let waker = Waker::from(Arc::new(ThreadWaker(thread::current())));
+            let mut buf = [0u8; MAX_FRAME];
+            while !s.stop.load(Ordering::Acquire) && !tx.should_exit() {
+                tx.replace_waker(&waker);
+                let mut worked = false;
+                while let Some(frame) = tx.next_sendable_frame() {
+                    let mut n = 0;
+                    let sent = frame.send_blocking(|data| {
+                        n = data.len().min(MAX_FRAME);
+                        buf[..n].copy_from_slice(&data[..n]);
+                        Ok(data.len())
+                    });
+                    worked = true;
+                    if sent.is_err() || !s.link_up.load(Ordering::Acquire) {
+                        continue;
+                    }
+                    let now = s.now_ns();
+                    let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
+                    if ok {
+                        let _ = rx.receive_frame(&buf[..n]);
+                    }
                 }
                 let now = s.now_ns();
-                let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
-                if ok {
-                    let _ = rx.receive_frame(&buf[..n]);
+                s.lock().poll(now);
+                if !worked {
+                    thread::park_timeout(POLL_INTERVAL);
                 }
             }
-            let now = s.now_ns();
-            s.lock().poll(now);
-            if !worked {
-                thread::park_timeout(POLL_INTERVAL);
-            }
-        }
-    })?;
+        })?;
     Ok(EmulatorHandle {
         shared,
         thread: Some(thread),
@@ -203,9 +205,10 @@ mod raw {
                 interface: interface.into(),
                 source,
             };
-            let name = CString::new(interface).map_err(|_| RawSocketOpenError::NoSuchInterface {
-                interface: interface.into(),
-            })?;
+            let name =
+                CString::new(interface).map_err(|_| RawSocketOpenError::NoSuchInterface {
+                    interface: interface.into(),
+                })?;
             // SAFETY: plain FFI calls with valid arguments; results are checked.
             let index = unsafe { libc::if_nametoindex(name.as_ptr()) };
             if index == 0 {
@@ -280,13 +283,13 @@ mod raw {
             if n < 0 {
                 let e = io::Error::last_os_error();
                 return match e.kind() {
-                    io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted => {
-                        Ok(None)
-                    }
+                    io::ErrorKind::WouldBlock
+                    | io::ErrorKind::TimedOut
+                    | io::ErrorKind::Interrupted => Ok(None),
                     _ => Err(e),
                 };
             }
-            if from.sll_pkttype == libc::PACKET_OUTGOING as u8 {
+            if from.sll_pkttype == libc::PACKET_OUTGOING {
                 return Ok(None);
             }
             Ok(Some(n as usize))
@@ -295,7 +298,12 @@ mod raw {
         pub fn send(&self, frame: &[u8]) -> io::Result<()> {
             // SAFETY: frame is valid for its length.
             let n = unsafe {
-                libc::send(self.0, frame.as_ptr() as *const libc::c_void, frame.len(), 0)
+                libc::send(
+                    self.0,
+                    frame.as_ptr() as *const libc::c_void,
+                    frame.len(),
+                    0,
+                )
             };
             if n < 0 {
                 Err(io::Error::last_os_error())

@@ -114,7 +114,11 @@ impl<A: Application> EmulatedSegment<A> {
 
     /// Processes one Ethernet frame in place, as it would come back from the end of the line,
     /// at host time `now_ns`.
-    pub fn process_frame(&mut self, frame: &mut [u8], now_ns: u64) -> Result<(), FrameProcessError> {
+    pub fn process_frame(
+        &mut self,
+        frame: &mut [u8],
+        now_ns: u64,
+    ) -> Result<(), FrameProcessError> {
         let len = frame.len();
         if len < 16 {
             return Err(FrameProcessError::Truncated { offset: 0, len });
@@ -193,10 +197,8 @@ fn process_datagram<A: Application>(esc: &mut Esc<A>, d: &mut [u8], now_ns: u64)
             bump_adp(head);
         }
         // FPRD, FPWR, FPRW
-        4..=6 => {
-            if adp == esc.station_address() {
-                wkc += register_access(esc, cmd, ado, data, false, now_ns);
-            }
+        4..=6 if adp == esc.station_address() => {
+            wkc += register_access(esc, cmd, ado, data, false, now_ns);
         }
         // BRD, BWR, BRW
         7..=9 => {
@@ -247,5 +249,139 @@ fn register_access<A: Application>(
             }
             wkc
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::{al_code, AlState};
+    use crate::SimpleAxis;
+
+    fn sut(n: u32) -> EmulatedSegment<SimpleAxis> {
+        EmulatedSegment::new((0..n).map(|i| (EscConfig::default(), SimpleAxis::new(i))))
+    }
+
+    /// One frame with one datagram; returns (data, wkc, frame) after the line processed it.
+    fn exchange(
+        seg: &mut EmulatedSegment<SimpleAxis>,
+        cmd: u8,
+        adp: u16,
+        ado: u16,
+        data: &[u8],
+    ) -> (Vec<u8>, u16, Vec<u8>) {
+        let mut f = vec![0xffu8; 6];
+        f.extend_from_slice(&[0x10; 6]);
+        f.extend_from_slice(&ETHERTYPE_ETHERCAT.to_be_bytes());
+        let payload = (10 + data.len() + 2) as u16;
+        f.extend_from_slice(&(payload | 0x1000).to_le_bytes());
+        f.extend_from_slice(&[cmd, 0x01]);
+        f.extend_from_slice(&adp.to_le_bytes());
+        f.extend_from_slice(&ado.to_le_bytes());
+        f.extend_from_slice(&(data.len() as u16).to_le_bytes());
+        f.extend_from_slice(&[0, 0]);
+        f.extend_from_slice(data);
+        f.extend_from_slice(&[0, 0]);
+        seg.process_frame(&mut f, 1_000_000).expect("valid frame");
+        let d = f[26..26 + data.len()].to_vec();
+        let w = u16::from_le_bytes([f[26 + data.len()], f[27 + data.len()]]);
+        (d, w, f)
+    }
+
+    #[test]
+    fn a_broadcast_read_counts_every_subdevice_and_marks_the_frame_as_returned() {
+        let mut sut = sut(3);
+        let (data, wkc, frame) = exchange(&mut sut, 7, 0, 0x0000, &[0]);
+        assert_eq!(wkc, 3);
+        assert_eq!(data, vec![0x11], "ESC type, OR-ed");
+        assert_eq!(frame[6], 0x12, "locally administered source address");
+        assert_eq!(
+            u16::from_le_bytes([frame[18], frame[19]]),
+            3,
+            "position field incremented"
+        );
+    }
+
+    #[test]
+    fn auto_increment_addresses_the_subdevice_at_that_position_only() {
+        let mut sut = sut(3);
+        let (_, wkc, _) = exchange(
+            &mut sut,
+            2,
+            0u16.wrapping_sub(1),
+            0x0010,
+            &0x1001u16.to_le_bytes(),
+        );
+        assert_eq!(wkc, 1);
+        assert_eq!(sut.esc(1).station_address(), 0x1001);
+        assert_eq!(sut.esc(0).station_address(), 0);
+        let (data, wkc, _) = exchange(&mut sut, 4, 0x1001, 0x0130, &[0, 0]);
+        assert_eq!((data, wkc), (vec![1, 0], 1), "FPRD of AL status: INIT");
+    }
+
+    #[test]
+    fn a_pre_op_request_without_mailbox_sync_managers_is_refused() {
+        let mut sut = sut(1);
+        let (_, wkc, _) = exchange(&mut sut, 8, 0, 0x0120, &[0x02, 0]);
+        assert_eq!(wkc, 1);
+        assert_eq!(sut.esc(0).al_state(), AlState::Init);
+        assert!(sut.esc(0).al_error());
+        assert_eq!(sut.esc(0).al_status_code(), al_code::INVALID_MAILBOX_CONFIG);
+        // Going up is blocked until the error is acknowledged; INIT + ack clears it.
+        exchange(&mut sut, 8, 0, 0x0120, &[0x11, 0]);
+        assert!(!sut.esc(0).al_error());
+    }
+
+    fn sm(start: u16, len: u16, control: u8) -> Vec<u8> {
+        let mut v = start.to_le_bytes().to_vec();
+        v.extend_from_slice(&len.to_le_bytes());
+        v.extend_from_slice(&[control, 0, 1, 0]);
+        v
+    }
+
+    #[test]
+    fn a_safe_op_request_with_an_outputs_length_unlike_the_mapping_is_refused_with_0x001d() {
+        let mut sut = sut(1);
+        let c = EscConfig::default();
+        exchange(
+            &mut sut,
+            8,
+            0,
+            0x0800,
+            &sm(c.mailbox_out_start, c.mailbox_size, 0x26),
+        );
+        exchange(
+            &mut sut,
+            8,
+            0,
+            0x0808,
+            &sm(c.mailbox_in_start, c.mailbox_size, 0x22),
+        );
+        exchange(&mut sut, 8, 0, 0x0120, &[0x02, 0]);
+        assert_eq!(sut.esc(0).al_state(), AlState::PreOp);
+        // SimpleAxis maps 6 output bytes and 10 input bytes by default; give SM2 5.
+        exchange(&mut sut, 8, 0, 0x0810, &sm(c.outputs_start, 5, 0x64));
+        exchange(&mut sut, 8, 0, 0x0818, &sm(c.inputs_start, 10, 0x20));
+        exchange(&mut sut, 8, 0, 0x0120, &[0x04, 0]);
+        assert_eq!(sut.esc(0).al_state(), AlState::PreOp);
+        assert_eq!(sut.esc(0).al_status_code(), al_code::INVALID_OUTPUT_CONFIG);
+        // With the right length it goes.
+        exchange(&mut sut, 8, 0, 0x0810, &sm(c.outputs_start, 6, 0x64));
+        exchange(&mut sut, 8, 0, 0x0120, &[0x14, 0]);
+        assert_eq!(sut.esc(0).al_state(), AlState::SafeOp);
+        assert!(!sut.esc(0).al_error());
+    }
+
+    #[test]
+    fn a_truncated_frame_is_rejected_without_touching_the_line() {
+        let mut sut = sut(1);
+        let mut f = vec![0u8; 20];
+        f[12..14].copy_from_slice(&ETHERTYPE_ETHERCAT.to_be_bytes());
+        f[14..16].copy_from_slice(&(0x1000u16 | 40).to_le_bytes());
+        assert!(matches!(
+            sut.process_frame(&mut f, 0),
+            Err(FrameProcessError::Truncated { .. })
+        ));
+        assert_eq!(sut.frames_processed(), 0);
     }
 }

@@ -165,7 +165,13 @@ mod tests {
         }
         assert_eq!(
             kinds,
-            vec![CAT_STRINGS, CAT_GENERAL, CAT_FMMU, CAT_SYNC_MANAGER, CAT_END]
+            vec![
+                CAT_STRINGS,
+                CAT_GENERAL,
+                CAT_FMMU,
+                CAT_SYNC_MANAGER,
+                CAT_END
+            ]
         );
     }
 }

@@ -42,11 +42,36 @@ impl SimpleAxis {
     /// counts/s.
     pub fn new(serial: u32) -> Self {
         let catalogue = vec![
-            MappableObject { index: 0x7000, sub: 1, bits: 16, direction: PdoDirection::Rx },
-            MappableObject { index: 0x7000, sub: 2, bits: 32, direction: PdoDirection::Rx },
-            MappableObject { index: 0x6000, sub: 1, bits: 16, direction: PdoDirection::Tx },
-            MappableObject { index: 0x6000, sub: 2, bits: 32, direction: PdoDirection::Tx },
-            MappableObject { index: 0x6000, sub: 3, bits: 32, direction: PdoDirection::Tx },
+            MappableObject {
+                index: 0x7000,
+                sub: 1,
+                bits: 16,
+                direction: PdoDirection::Rx,
+            },
+            MappableObject {
+                index: 0x7000,
+                sub: 2,
+                bits: 32,
+                direction: PdoDirection::Rx,
+            },
+            MappableObject {
+                index: 0x6000,
+                sub: 1,
+                bits: 16,
+                direction: PdoDirection::Tx,
+            },
+            MappableObject {
+                index: 0x6000,
+                sub: 2,
+                bits: 32,
+                direction: PdoDirection::Tx,
+            },
+            MappableObject {
+                index: 0x6000,
+                sub: 3,
+                bits: 32,
+                direction: PdoDirection::Tx,
+            },
         ];
         Self {
             serial,
@@ -130,11 +155,12 @@ impl Application for SimpleAxis {
     fn process_outputs(&mut self, rx: &[u8]) {
         self.outputs_received = self.outputs_received.wrapping_add(1);
         let (control, velocity) = (&mut self.control, &mut self.velocity_set);
-        self.pdo.unpack_outputs(rx, |index, sub, b| match (index, sub) {
-            (0x7000, 1) => *control = u16::from_le_bytes([b[0], b[1]]),
-            (0x7000, 2) => *velocity = i32::from_le_bytes([b[0], b[1], b[2], b[3]]),
-            _ => {}
-        });
+        self.pdo
+            .unpack_outputs(rx, |index, sub, b| match (index, sub) {
+                (0x7000, 1) => *control = u16::from_le_bytes([b[0], b[1]]),
+                (0x7000, 2) => *velocity = i32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                _ => {}
+            });
     }
 
     fn process_inputs(&mut self, tx: &mut [u8]) {
@@ -143,12 +169,13 @@ impl Application for SimpleAxis {
             | (u16::from(self.watchdog_tripped) << 15);
         let position = self.position.round() as i32;
         let received = self.outputs_received;
-        self.pdo.pack_inputs(tx, |index, sub, b| match (index, sub) {
-            (0x6000, 1) => b.copy_from_slice(&status.to_le_bytes()),
-            (0x6000, 2) => b.copy_from_slice(&position.to_le_bytes()),
-            (0x6000, 3) => b.copy_from_slice(&received.to_le_bytes()),
-            _ => {}
-        });
+        self.pdo
+            .pack_inputs(tx, |index, sub, b| match (index, sub) {
+                (0x6000, 1) => b.copy_from_slice(&status.to_le_bytes()),
+                (0x6000, 2) => b.copy_from_slice(&position.to_le_bytes()),
+                (0x6000, 3) => b.copy_from_slice(&received.to_le_bytes()),
+                _ => {}
+            });
     }
 
     fn tick(&mut self, dt: Duration) {

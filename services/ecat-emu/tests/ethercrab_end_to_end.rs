@@ -92,8 +92,8 @@ fn ethercrab_discovers_every_emulated_subdevice_and_reads_its_eeprom() {
 fn sdo_reads_and_writes_reach_the_application_in_pre_op() {
     let (md, _emulator) = maindevice_with(segment(2));
     let md: &'static MainDevice<'static> = Box::leak(Box::new(md));
-    let group = block_on(md.init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now))
-        .expect("init");
+    let group =
+        block_on(md.init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)).expect("init");
     block_on(async {
         let sd = group.subdevice(md, 1).expect("second SubDevice");
         assert_eq!(sd.sdo_read::<u32>(0x1018, 4).await.expect("serial"), 101);
@@ -130,11 +130,20 @@ fn pdos_mapped_by_sdo_in_pre_op_are_exchanged_in_op_with_the_right_working_count
         for sd in group.iter(md) {
             sd.sdo_write(0x1c13, 0, 0u8).await.expect("clear assign");
             sd.sdo_write(0x1a01, 0, 0u8).await.expect("clear 0x1A01");
-            sd.sdo_write(0x1a01, 1, 0x6000_0110u32).await.expect("status");
-            sd.sdo_write(0x1a01, 2, 0x6000_0220u32).await.expect("position");
+            sd.sdo_write(0x1a01, 1, 0x6000_0110u32)
+                .await
+                .expect("status");
+            sd.sdo_write(0x1a01, 2, 0x6000_0220u32)
+                .await
+                .expect("position");
             sd.sdo_write(0x1a01, 0, 2u8).await.expect("2 entries");
-            sd.sdo_write_array(0x1c13, [0x1a01u16]).await.expect("assign 0x1A01");
-            assert_eq!(sd.sdo_read::<u16>(0x1c13, 1).await.expect("read back"), 0x1a01);
+            sd.sdo_write_array(0x1c13, [0x1a01u16])
+                .await
+                .expect("assign 0x1A01");
+            assert_eq!(
+                sd.sdo_read::<u16>(0x1c13, 1).await.expect("read back"),
+                0x1a01
+            );
         }
         group.into_op(md).await.expect("OP")
     });
@@ -230,7 +239,10 @@ fn stopped_frames_let_the_emulated_watchdog_take_the_subdevices_out_of_op() {
     });
     // The MainDevice sees it in the next cycle's state checks and in AL status.
     let r = block_on(group.tx_rx(md)).expect("cycle");
-    assert!(r.subdevice_states.iter().all(|s| *s == SubDeviceState::SafeOp));
+    assert!(r
+        .subdevice_states
+        .iter()
+        .all(|s| *s == SubDeviceState::SafeOp));
     let sd = group.subdevice(md, 0).expect("first");
     let status = block_on(sd.status());
     assert!(
@@ -245,7 +257,9 @@ fn stopped_frames_let_the_emulated_watchdog_take_the_subdevices_out_of_op() {
 #[test]
 fn veth_raw_socket_attachment_is_discovered_by_ethercrab() {
     let (a, b) = ("ecemu0", "ecemu1");
-    let _ = std::process::Command::new("ip").args(["link", "del", a]).output();
+    let _ = std::process::Command::new("ip")
+        .args(["link", "del", a])
+        .output();
     let created = std::process::Command::new("ip")
         .args(["link", "add", a, "type", "veth", "peer", "name", b])
         .output()
@@ -258,12 +272,16 @@ fn veth_raw_socket_attachment_is_discovered_by_ethercrab() {
     struct Cleanup(&'static str);
     impl Drop for Cleanup {
         fn drop(&mut self) {
-            let _ = std::process::Command::new("ip").args(["link", "del", self.0]).output();
+            let _ = std::process::Command::new("ip")
+                .args(["link", "del", self.0])
+                .output();
         }
     }
     let _cleanup = Cleanup(a);
     for i in [a, b] {
-        let _ = std::process::Command::new("ip").args(["link", "set", i, "up"]).output();
+        let _ = std::process::Command::new("ip")
+            .args(["link", "set", i, "up"])
+            .output();
     }
     let emulator = match runner::spawn_raw_socket(segment(2), b) {
         Ok(e) => e,
