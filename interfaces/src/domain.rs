@@ -14,6 +14,10 @@ use std::path::PathBuf;
 /// Environment variable that moves the base directory of every domain (default `/dev/shm/rbf-arm`).
 pub const SHM_DIR_ENV: &str = "RBF_ARM_SHM_DIR";
 
+/// Longest domain name. iceoryx2 events use Unix datagram sockets whose path (at most 108
+/// bytes, `sun_path`) contains the root path and the prefix: longer names fail at run time.
+pub const MAX_DOMAIN_LEN: usize = 24;
+
 /// The domain used when none is given.
 pub const DEFAULT_DOMAIN: &str = "default";
 
@@ -21,7 +25,7 @@ pub const DEFAULT_DOMAIN: &str = "default";
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum DomainError {
     /// The name is empty, too long or has characters other than `[A-Za-z0-9_-]`.
-    #[error("invalid domain name '{0}': use 1 to 40 characters of A-Z, a-z, 0-9, '_' or '-'")]
+    #[error("invalid domain name '{0}': use 1 to {MAX_DOMAIN_LEN} characters of A-Z, a-z, 0-9, '_' or '-'")]
     InvalidName(String),
     /// iceoryx2 refused to create the node.
     #[error("cannot create iceoryx2 node '{node}' in domain '{domain}': {reason}")]
@@ -57,7 +61,7 @@ impl Domain {
     /// Validates `name` and builds the domain's iceoryx2 configuration.
     pub fn new(name: &str) -> Result<Self, DomainError> {
         let valid = !name.is_empty()
-            && name.len() <= 40
+            && name.len() <= MAX_DOMAIN_LEN
             && name
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
@@ -77,14 +81,19 @@ impl Domain {
         })
     }
 
-    /// A fresh domain with a unique name (`<tag>-<pid>-<n>`), for tests and benchmarks.
+    /// A fresh domain with a unique name (`<tag>-<pid>-<n><r>`, tag cut to 8 characters), for
+    /// tests and benchmarks.
     pub fn unique(tag: &str) -> Self {
         use std::sync::atomic::{AtomicU32, Ordering};
         static NEXT: AtomicU32 = AtomicU32::new(0);
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
-        let nanos = crate::clock::monotonic_ns() % 1_000_000;
-        let tag: String = tag.chars().take(16).collect();
-        Domain::new(&format!("{tag}-{}-{n}-{nanos}", std::process::id()))
+        let r = crate::clock::monotonic_ns() % 1000;
+        let tag: String = tag
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '_')
+            .take(8)
+            .collect();
+        Domain::new(&format!("{tag}-{}-{n}x{r}", std::process::id()))
             .expect("generated domain names are valid")
     }
 

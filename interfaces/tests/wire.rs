@@ -3,6 +3,7 @@
 //! A failing size, alignment or type name here means two binaries built from different versions
 //! would disagree about the bytes: bump the `/vN` suffix of the type name with the change.
 
+use arm_interfaces::domain::MAX_DOMAIN_LEN;
 use arm_interfaces::*;
 use iceoryx2::prelude::*;
 use std::mem::{align_of, size_of};
@@ -124,9 +125,12 @@ fn a_second_publisher_on_the_command_channel_is_refused() {
 
 #[test]
 fn bad_domain_names_are_refused_with_the_name_quoted() {
-    for bad in ["", "a/b", "with space", &"x".repeat(41)] {
+    for bad in ["", "a/b", "with space", &"x".repeat(MAX_DOMAIN_LEN + 1)] {
         let err = Domain::new(bad).unwrap_err();
         assert!(err.to_string().contains(&format!("'{bad}'")), "{err}");
     }
     assert!(Domain::new("cabinet-1_test").is_ok());
+    // The longest unique name still fits.
+    let d = Domain::unique("a-very-long-test-name");
+    assert!(d.name().len() <= MAX_DOMAIN_LEN, "{}", d.name());
 }
