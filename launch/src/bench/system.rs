@@ -289,6 +289,18 @@ fn pin(pid: i32, cpu: usize) {
     }
 }
 
+/// Lets this process run on every online CPU again (children inherit the mask, so a pinned
+/// baseline must not leave the system under test squeezed onto one CPU).
+pub fn unpin_self() {
+    // SAFETY: plain sysconf query.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize;
+    let _ = arm_runtime::realtime::apply(&arm_runtime::realtime::RtSettings {
+        fifo_priority: None,
+        cpus: (0..n).collect(),
+        mlockall: false,
+    });
+}
+
 fn to_args(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
@@ -299,6 +311,9 @@ pub fn run_loop(spec: &LoopSpec) -> Result<LoopMeasurement, BenchRunError> {
     let controller_exe = find_binary("arm-controller").map_err(BenchRunError::Skipped)?;
     std::fs::create_dir_all(&spec.log_dir)
         .map_err(|e| BenchRunError::Io(format!("{}: {e}", spec.log_dir.display())))?;
+    if !spec.pin.is_empty() {
+        unpin_self();
+    }
     let domain = Domain::unique("bench-lp");
     let result = run_loop_in(spec, &domain, &plant_exe, &controller_exe);
     domain.remove_leftovers();
@@ -591,6 +606,7 @@ pub fn run_full_stack(
         .ok_or_else(|| BenchRunError::Skipped("launch/tasks/paper-table2.toml missing".into()))?;
     std::fs::create_dir_all(log_dir)
         .map_err(|e| BenchRunError::Io(format!("{}: {e}", log_dir.display())))?;
+    unpin_self();
     let domain = Domain::unique("bench-st");
     let r = (|| {
         let mut m = StackMeasurement::default();
