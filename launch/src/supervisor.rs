@@ -26,6 +26,7 @@ pub struct ChildProc {
     child: Child,
     tail: Arc<Mutex<VecDeque<String>>>,
     status: Option<ExitStatus>,
+    streams: Vec<std::thread::JoinHandle<()>>,
 }
 
 impl ChildProc {
@@ -36,14 +37,21 @@ impl ChildProc {
 
     /// The last lines it printed.
     pub fn tail(&self) -> Vec<String> {
-        self.tail.lock().map(|t| t.iter().cloned().collect()).unwrap_or_default()
+        self.tail
+            .lock()
+            .map(|t| t.iter().cloned().collect())
+            .unwrap_or_default()
     }
 
-    /// The exit status, if it has exited (reaps it).
+    /// The exit status, if it has exited (reaps it, and waits for its last output lines).
     pub fn poll(&mut self) -> Option<ExitStatus> {
         if self.status.is_none() {
             if let Ok(Some(s)) = self.child.try_wait() {
                 self.status = Some(s);
+                // The pipes close with the process: collect what it printed last.
+                for h in self.streams.drain(..) {
+                    let _ = h.join();
+                }
             }
         }
         self.status
@@ -90,7 +98,10 @@ impl Supervisor {
     /// streams children's output to the terminal too.
     pub fn new(bin_dir: PathBuf, log_dir: PathBuf, echo: bool) -> Result<Self, CliError> {
         std::fs::create_dir_all(&log_dir).map_err(|e| {
-            CliError::Io(format!("cannot create log directory '{}': {e}", log_dir.display()))
+            CliError::Io(format!(
+                "cannot create log directory '{}': {e}",
+                log_dir.display()
+            ))
         })?;
         Ok(Supervisor {
             children: Vec::new(),
@@ -138,7 +149,11 @@ impl Supervisor {
             });
         }
         let mut child = cmd.spawn().map_err(|e| {
-            CliError::Failed(format!("cannot start '{}' ({}): {e}", spec.name, exe.display()))
+            CliError::Failed(format!(
+                "cannot start '{}' ({}): {e}",
+                spec.name,
+                exe.display()
+            ))
         })?;
         let pid = child.id();
         let tail = Arc::new(Mutex::new(VecDeque::with_capacity(TAIL_LINES)));
@@ -152,17 +167,25 @@ impl Supervisor {
                     CliError::Io(format!("cannot write log '{}': {e}", log_path.display()))
                 })?,
         ));
+        let mut streams = Vec::new();
         if let Some(out) = child.stdout.take() {
-            stream(out, &spec.name, tail.clone(), log.clone(), self.echo);
+            streams.push(stream(
+                out,
+                &spec.name,
+                tail.clone(),
+                log.clone(),
+                self.echo,
+            ));
         }
         if let Some(err) = child.stderr.take() {
-            stream(err, &spec.name, tail.clone(), log, self.echo);
+            streams.push(stream(err, &spec.name, tail.clone(), log, self.echo));
         }
         self.children.push(ChildProc {
             name: spec.name.clone(),
             child,
             tail,
             status: None,
+            streams,
         });
         Ok(pid)
     }
@@ -284,7 +307,7 @@ fn stream<R: std::io::Read + Send + 'static>(
     tail: Arc<Mutex<VecDeque<String>>>,
     log: Arc<Mutex<std::fs::File>>,
     echo: bool,
-) {
+) -> std::thread::JoinHandle<()> {
     let name = name.to_string();
     std::thread::spawn(move || {
         for line in BufReader::new(reader).lines().map_while(Result::ok) {
@@ -301,7 +324,7 @@ fn stream<R: std::io::Read + Send + 'static>(
                 t.push_back(line);
             }
         }
-    });
+    })
 }
 
 /// Indents log lines for an error message.

@@ -95,6 +95,11 @@ impl World {
         self.children.last_mut().unwrap()
     }
 
+    /// The children started with [`World::spawn`].
+    pub fn children_mut(&mut self) -> &mut Vec<Child> {
+        &mut self.children
+    }
+
     /// The run directories created under `<tmp>/runs`.
     pub fn run_dirs(&self) -> Vec<PathBuf> {
         let mut v: Vec<PathBuf> = std::fs::read_dir(self.dir.path().join("runs"))
@@ -153,4 +158,23 @@ pub fn process_alive(pid: i32) -> bool {
 pub fn signal(pid: i32, sig: i32) {
     // SAFETY: kill(2).
     unsafe { libc::kill(pid, sig) };
+}
+
+/// Waits for a spawned child with piped output and collects it.
+pub fn wait_output(child: &mut Child) -> Output {
+    use std::io::Read;
+    let mut stdout = Vec::new();
+    let mut stderr = Vec::new();
+    if let Some(mut o) = child.stdout.take() {
+        let _ = o.read_to_end(&mut stdout);
+    }
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_end(&mut stderr);
+    }
+    let status = child.wait().expect("wait");
+    Output {
+        status,
+        stdout,
+        stderr,
+    }
 }

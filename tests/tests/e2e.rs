@@ -3,4 +3,5 @@
 //! Each test has its own domain and temporary directory (`arm_tests::World`), so they run in
 //! parallel; nothing here asserts a duration.
 
+mod faults;
 mod launch;

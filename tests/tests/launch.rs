@@ -40,7 +40,11 @@ fn paper_scenario_in_lockstep_reaches_the_goal_within_the_floors() {
         .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
         .count();
     assert!(pngs >= 4, "expected the plots in {}", run.display());
-    assert!(text(&out).contains("approach"), "summary missing:\n{}", text(&out));
+    assert!(
+        text(&out).contains("approach"),
+        "summary missing:\n{}",
+        text(&out)
+    );
     assert!(w.domain.live_peers().is_empty());
 }
 
@@ -51,16 +55,25 @@ fn paper_scenario_in_lockstep_reaches_the_goal_within_the_floors() {
 fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
     let mut w = World::new("kill-ctl");
     let mut cmd = w.arm();
-    cmd.args(["launch", "sim", "--quiet", "--no-report", "--mode", "realtime"])
-        .args(w.launch_args())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
+    cmd.args([
+        "launch",
+        "sim",
+        "--quiet",
+        "--no-report",
+        "--mode",
+        "realtime",
+    ])
+    .args(w.launch_args())
+    .stdout(std::process::Stdio::piped())
+    .stderr(std::process::Stdio::piped());
     w.spawn(cmd);
 
     let ctl = w
         .wait_for_node("controller", Duration::from_secs(60))
         .expect("controller started");
-    assert!(w.wait_for_node("planner", Duration::from_secs(60)).is_some());
+    assert!(w
+        .wait_for_node("planner", Duration::from_secs(60))
+        .is_some());
     // Watch the joint state from here on.
     let node = w.domain.node("test-observer").unwrap();
     let sub = services::joint_state(&node)
@@ -78,7 +91,10 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
         while let Ok(Some(s)) = sub.receive() {
             states.push(*s);
         }
-        if states.iter().any(|s| s.is_holding() && s.last_command_seq != u64::MAX) {
+        if states
+            .iter()
+            .any(|s| s.is_holding() && s.last_command_seq != u64::MAX)
+        {
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
@@ -105,7 +121,10 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
     let out = wait_output(child);
     assert!(!out.status.success());
     let msg = text(&out);
-    assert!(msg.contains("'controller'") && msg.contains("SIGKILL"), "{msg}");
+    assert!(
+        msg.contains("'controller'") && msg.contains("SIGKILL"),
+        "{msg}"
+    );
 
     let again = w
         .arm()
@@ -122,12 +141,21 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
 fn sigint_to_the_supervisor_stops_everything_and_leaves_nothing() {
     let mut w = World::new("sigint");
     let mut cmd = w.arm();
-    cmd.args(["launch", "sim", "--quiet", "--no-report", "--mode", "realtime"])
-        .args(w.launch_args())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
+    cmd.args([
+        "launch",
+        "sim",
+        "--quiet",
+        "--no-report",
+        "--mode",
+        "realtime",
+    ])
+    .args(w.launch_args())
+    .stdout(std::process::Stdio::piped())
+    .stderr(std::process::Stdio::piped());
     let sup = w.spawn(cmd).id() as i32;
-    assert!(w.wait_for_node("planner", Duration::from_secs(60)).is_some());
+    assert!(w
+        .wait_for_node("planner", Duration::from_secs(60))
+        .is_some());
     let pids: Vec<i32> = w.domain.nodes().into_iter().filter_map(|n| n.pid).collect();
     assert!(pids.len() >= 4, "{pids:?}");
     signal(sup, libc::SIGINT);
@@ -138,7 +166,11 @@ fn sigint_to_the_supervisor_stops_everything_and_leaves_nothing() {
         assert!(!process_alive(pid), "process {pid} is still running");
     }
     assert!(w.domain.nodes().is_empty());
-    assert!(w.domain.leftovers().is_empty(), "{:?}", w.domain.leftovers());
+    assert!(
+        w.domain.leftovers().is_empty(),
+        "{:?}",
+        w.domain.leftovers()
+    );
 }
 
 /// A bad task file: an error naming the node, exit code 2, and nothing started.
