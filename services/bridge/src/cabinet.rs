@@ -338,14 +338,20 @@ impl Cabinet {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(bad(field.into(), format!("must be a finite number > 0, got {v}")))
+                Err(bad(
+                    field.into(),
+                    format!("must be a finite number > 0, got {v}"),
+                ))
             }
         };
         let non_negative = |field: &str, v: f64| {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(bad(field.into(), format!("must be a finite number ≥ 0, got {v}")))
+                Err(bad(
+                    field.into(),
+                    format!("must be a finite number ≥ 0, got {v}"),
+                ))
             }
         };
         if self.name.trim().is_empty() {
@@ -426,7 +432,11 @@ impl Cabinet {
             if !KINDS.contains(&f.kind.as_str()) {
                 return Err(bad(
                     format!("transport.fault[{i}].kind"),
-                    format!("unknown fault '{}', expected one of {}", f.kind, KINDS.join(", ")),
+                    format!(
+                        "unknown fault '{}', expected one of {}",
+                        f.kind,
+                        KINDS.join(", ")
+                    ),
                 ));
             }
             if f.axis >= n {
@@ -444,7 +454,10 @@ impl Cabinet {
             w.max_feedback_step_factor,
         )?;
         if w.bus_loss_cycles == 0 {
-            return Err(bad("watchdog.bus_loss_cycles".into(), "must be ≥ 1, got 0".into()));
+            return Err(bad(
+                "watchdog.bus_loss_cycles".into(),
+                "must be ≥ 1, got 0".into(),
+            ));
         }
         if w.drive_watchdog_cycles == 0 {
             return Err(bad(
@@ -486,7 +499,10 @@ impl Cabinet {
             positive(&f("rated_torque_nm"), a.rated_torque_nm)?;
             positive(&f("gear_ratio"), a.gear_ratio)?;
             if a.encoder_counts_per_rev == 0 {
-                return Err(bad(f("encoder_counts_per_rev"), "must be > 0, got 0".into()));
+                return Err(bad(
+                    f("encoder_counts_per_rev"),
+                    "must be > 0, got 0".into(),
+                ));
             }
             if a.direction != 1 && a.direction != -1 {
                 return Err(bad(
@@ -591,7 +607,10 @@ position_max_rad = 2.0
 
     #[test]
     fn the_shipped_emulated_cabinet_is_valid() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch/cabinets/emulated.toml");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../launch/cabinets/emulated.toml"
+        );
         let sut = Cabinet::load(path).unwrap();
         assert_eq!(sut.transport.kind, TransportKind::Emulated);
         assert_eq!(sut.n(), 6);
@@ -608,7 +627,9 @@ position_max_rad = 2.0
     fn a_bad_gear_ratio_is_refused_with_the_field_named() {
         let text = TWO_AXES.replace("gear_ratio = 80.0", "gear_ratio = -80.0");
         assert_eq!(err_field(&text), "axis[1].gear_ratio");
-        let msg = Cabinet::from_toml(&text, "cab.toml").unwrap_err().to_string();
+        let msg = Cabinet::from_toml(&text, "cab.toml")
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("cab.toml") && msg.contains("-80"), "{msg}");
     }
 

@@ -211,7 +211,7 @@ pub fn next_state(state: State, cw: u16, prev_cw: u16, auto_done: bool) -> State
             _ => state,
         },
         ReadyToSwitchOn => match c {
-            Decoded::SwitchOn => SwitchedOn,                                   // 3
+            Decoded::SwitchOn => SwitchedOn, // 3
             Decoded::DisableVoltage | Decoded::QuickStop => SwitchOnDisabled, // 7
             _ => state,
         },
@@ -300,9 +300,15 @@ mod tests {
 
     #[test]
     fn transitions_1_and_14_are_automatic() {
-        assert_eq!(next_state(NotReadyToSwitchOn, 0, 0, false), NotReadyToSwitchOn);
+        assert_eq!(
+            next_state(NotReadyToSwitchOn, 0, 0, false),
+            NotReadyToSwitchOn
+        );
         assert_eq!(next_state(NotReadyToSwitchOn, 0, 0, true), SwitchOnDisabled);
-        assert_eq!(next_state(FaultReactionActive, 0, 0, false), FaultReactionActive);
+        assert_eq!(
+            next_state(FaultReactionActive, 0, 0, false),
+            FaultReactionActive
+        );
         assert_eq!(next_state(FaultReactionActive, 0x0F, 0, true), Fault);
     }
 
@@ -310,13 +316,19 @@ mod tests {
     fn transition_2_shutdown_from_switch_on_disabled() {
         assert_eq!(step(SwitchOnDisabled, Command::Shutdown), ReadyToSwitchOn);
         assert_eq!(step(SwitchOnDisabled, Command::SwitchOn), SwitchOnDisabled);
-        assert_eq!(step(SwitchOnDisabled, Command::EnableOperation), SwitchOnDisabled);
+        assert_eq!(
+            step(SwitchOnDisabled, Command::EnableOperation),
+            SwitchOnDisabled
+        );
     }
 
     #[test]
     fn transitions_3_and_7_from_ready_to_switch_on() {
         assert_eq!(step(ReadyToSwitchOn, Command::SwitchOn), SwitchedOn);
-        assert_eq!(step(ReadyToSwitchOn, Command::DisableVoltage), SwitchOnDisabled);
+        assert_eq!(
+            step(ReadyToSwitchOn, Command::DisableVoltage),
+            SwitchOnDisabled
+        );
         assert_eq!(step(ReadyToSwitchOn, Command::QuickStop), SwitchOnDisabled);
         assert_eq!(step(ReadyToSwitchOn, Command::Shutdown), ReadyToSwitchOn);
     }
@@ -334,17 +346,31 @@ mod tests {
     fn transitions_5_8_9_and_11_from_operation_enabled() {
         assert_eq!(step(OperationEnabled, Command::SwitchOn), SwitchedOn);
         assert_eq!(step(OperationEnabled, Command::Shutdown), ReadyToSwitchOn);
-        assert_eq!(step(OperationEnabled, Command::DisableVoltage), SwitchOnDisabled);
+        assert_eq!(
+            step(OperationEnabled, Command::DisableVoltage),
+            SwitchOnDisabled
+        );
         assert_eq!(step(OperationEnabled, Command::QuickStop), QuickStopActive);
-        assert_eq!(step(OperationEnabled, Command::EnableOperation), OperationEnabled);
+        assert_eq!(
+            step(OperationEnabled, Command::EnableOperation),
+            OperationEnabled
+        );
     }
 
     #[test]
     fn transition_12_from_quick_stop_on_disable_or_completion() {
         assert_eq!(step(QuickStopActive, Command::QuickStop), QuickStopActive);
-        assert_eq!(step(QuickStopActive, Command::DisableVoltage), SwitchOnDisabled);
         assert_eq!(
-            next_state(QuickStopActive, Command::QuickStop.controlword(), 0x02, true),
+            step(QuickStopActive, Command::DisableVoltage),
+            SwitchOnDisabled
+        );
+        assert_eq!(
+            next_state(
+                QuickStopActive,
+                Command::QuickStop.controlword(),
+                0x02,
+                true
+            ),
             SwitchOnDisabled
         );
     }
@@ -373,6 +399,9 @@ mod tests {
 
     #[test]
     fn bit_7_high_outside_fault_blocks_other_commands() {
-        assert_eq!(next_state(SwitchOnDisabled, 0x86, 0x00, false), SwitchOnDisabled);
+        assert_eq!(
+            next_state(SwitchOnDisabled, 0x86, 0x00, false),
+            SwitchOnDisabled
+        );
     }
 }

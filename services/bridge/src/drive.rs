@@ -472,7 +472,12 @@ impl DriveModel {
                 _ => false,
             };
             let was_fault = self.state == State::Fault;
-            let next = next_state(self.state, self.controlword, self.prev_controlword, auto_done);
+            let next = next_state(
+                self.state,
+                self.controlword,
+                self.prev_controlword,
+                auto_done,
+            );
             self.enter(next, q);
             if was_fault && next == State::SwitchOnDisabled {
                 self.error_code = 0;
@@ -604,7 +609,8 @@ mod tests {
     #[test]
     fn the_drive_clamps_torque_at_its_max_torque_object() {
         let mut d = sut();
-        d.write_object(OBJ_MAX_TORQUE, 0, ObjectValue::U16(300)).unwrap();
+        d.write_object(OBJ_MAX_TORQUE, 0, ObjectValue::U16(300))
+            .unwrap();
         enable(&mut d);
         for _ in 0..60 {
             cycle(&mut d, 0x0F, 0);
@@ -700,19 +706,37 @@ mod tests {
     #[test]
     fn sdo_objects_read_back_what_was_written_and_refuse_bad_access() {
         let mut d = sut();
-        d.write_object(OBJ_QUICK_STOP_OPTION, 0, ObjectValue::I16(6)).unwrap();
-        d.write_object(OBJ_FAULT_REACTION_OPTION, 0, ObjectValue::I16(0)).unwrap();
-        d.write_object(OBJ_ABORT_CONNECTION_OPTION, 0, ObjectValue::I16(3)).unwrap();
-        assert_eq!(d.read_object(OBJ_QUICK_STOP_OPTION, 0), Ok(ObjectValue::I16(6)));
-        assert_eq!(d.read_object(OBJ_ABORT_CONNECTION_OPTION, 0), Ok(ObjectValue::I16(3)));
-        assert_eq!(d.read_object(OBJ_RATED_TORQUE, 0), Ok(ObjectValue::U32(1000)));
-        assert_eq!(d.read_object(OBJ_MODE_OF_OPERATION, 0), Ok(ObjectValue::I8(10)));
+        d.write_object(OBJ_QUICK_STOP_OPTION, 0, ObjectValue::I16(6))
+            .unwrap();
+        d.write_object(OBJ_FAULT_REACTION_OPTION, 0, ObjectValue::I16(0))
+            .unwrap();
+        d.write_object(OBJ_ABORT_CONNECTION_OPTION, 0, ObjectValue::I16(3))
+            .unwrap();
+        assert_eq!(
+            d.read_object(OBJ_QUICK_STOP_OPTION, 0),
+            Ok(ObjectValue::I16(6))
+        );
+        assert_eq!(
+            d.read_object(OBJ_ABORT_CONNECTION_OPTION, 0),
+            Ok(ObjectValue::I16(3))
+        );
+        assert_eq!(
+            d.read_object(OBJ_RATED_TORQUE, 0),
+            Ok(ObjectValue::U32(1000))
+        );
+        assert_eq!(
+            d.read_object(OBJ_MODE_OF_OPERATION, 0),
+            Ok(ObjectValue::I8(10))
+        );
         assert_eq!(
             d.write_object(OBJ_RATED_TORQUE, 0, ObjectValue::U32(5)),
             Err(SdoAbortCode::READ_ONLY)
         );
         assert_eq!(d.read_object(0x1234, 0), Err(SdoAbortCode::NO_OBJECT));
-        assert_eq!(d.read_object(OBJ_MAX_TORQUE, 1), Err(SdoAbortCode::NO_SUBINDEX));
+        assert_eq!(
+            d.read_object(OBJ_MAX_TORQUE, 1),
+            Err(SdoAbortCode::NO_SUBINDEX)
+        );
         assert_eq!(
             d.write_object(OBJ_QUICK_STOP_OPTION, 0, ObjectValue::I16(99)),
             Err(SdoAbortCode::VALUE_RANGE)

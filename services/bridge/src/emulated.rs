@@ -374,8 +374,12 @@ impl Transport for EmulatedBus {
         };
         let mut axes = Vec::with_capacity(self.drives.len());
         for (k, (d, s)) in self.drives.iter_mut().zip(&setup.axes).enumerate() {
-            d.write_object(OBJ_MODE_OF_OPERATION, 0, ObjectValue::I8(s.mode_of_operation))
-                .map_err(sdo(k, OBJ_MODE_OF_OPERATION))?;
+            d.write_object(
+                OBJ_MODE_OF_OPERATION,
+                0,
+                ObjectValue::I8(s.mode_of_operation),
+            )
+            .map_err(sdo(k, OBJ_MODE_OF_OPERATION))?;
             d.write_object(OBJ_MAX_TORQUE, 0, ObjectValue::U16(s.max_torque_permille))
                 .map_err(sdo(k, OBJ_MAX_TORQUE))?;
             d.write_object(
@@ -384,8 +388,12 @@ impl Transport for EmulatedBus {
                 ObjectValue::I16(s.abort_connection_option),
             )
             .map_err(sdo(k, OBJ_ABORT_CONNECTION_OPTION))?;
-            d.write_object(OBJ_QUICK_STOP_OPTION, 0, ObjectValue::I16(s.quick_stop_option))
-                .map_err(sdo(k, OBJ_QUICK_STOP_OPTION))?;
+            d.write_object(
+                OBJ_QUICK_STOP_OPTION,
+                0,
+                ObjectValue::I16(s.quick_stop_option),
+            )
+            .map_err(sdo(k, OBJ_QUICK_STOP_OPTION))?;
             d.write_object(
                 OBJ_FAULT_REACTION_OPTION,
                 0,

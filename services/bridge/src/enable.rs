@@ -252,7 +252,11 @@ mod tests {
         // Then a monotone ramp to 1 within the ramp time (+1 cycle).
         let ramp = &scales[k_brake + 100..k_brake + 152];
         assert!(ramp.windows(2).all(|w| w[1] >= w[0]));
-        assert!(ramp[25] > 0.3 && ramp[25] < 0.7, "half-way ≈ 0.5: {}", ramp[25]);
+        assert!(
+            ramp[25] > 0.3 && ramp[25] < 0.7,
+            "half-way ≈ 0.5: {}",
+            ramp[25]
+        );
         assert_eq!(*scales.last().unwrap(), 1.0);
     }
 

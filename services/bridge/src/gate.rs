@@ -175,10 +175,7 @@ impl CommandGate {
                 return Err(CommandRejectError::Duplicate { seq: cmd.seq });
             }
             if cmd.seq < last {
-                return Err(CommandRejectError::Old {
-                    seq: cmd.seq,
-                    last,
-                });
+                return Err(CommandRejectError::Old { seq: cmd.seq, last });
             }
         }
         if cmd.state_seq > current || current - cmd.state_seq > self.max_age {
@@ -250,7 +247,11 @@ mod tests {
                 Err(CommandRejectError::NotFinite { joint: 1 })
             );
         }
-        assert_eq!(sut.last_seq(), None, "a rejected command is never the last accepted");
+        assert_eq!(
+            sut.last_seq(),
+            None,
+            "a rejected command is never the last accepted"
+        );
         assert_eq!(sut.counters.non_finite, 3);
         assert_eq!(sut.counters.rejected, 3);
     }
@@ -284,7 +285,10 @@ mod tests {
     #[test]
     fn a_command_answering_an_old_or_future_state_is_stale() {
         let mut sut = CommandGate::new(&[10.0, 5.0], 2);
-        assert!(sut.check(&cmd(1, 8, [0.0; 2]), 10).is_ok(), "age 2 is fresh");
+        assert!(
+            sut.check(&cmd(1, 8, [0.0; 2]), 10).is_ok(),
+            "age 2 is fresh"
+        );
         assert!(matches!(
             sut.check(&cmd(2, 7, [0.0; 2]), 10),
             Err(CommandRejectError::Stale { .. })
@@ -312,7 +316,10 @@ mod tests {
         let mut sut = CommandGate::new(&[10.0, 5.0, 5.0], 2);
         assert!(matches!(
             sut.check(&cmd(1, 1, [0.0; 2]), 1),
-            Err(CommandRejectError::WrongJointCount { got: 2, expected: 3 })
+            Err(CommandRejectError::WrongJointCount {
+                got: 2,
+                expected: 3
+            })
         ));
     }
 

@@ -372,7 +372,11 @@ impl Shell {
     fn note_transition(&mut self) {
         let phase = self.sup.phase();
         if phase != self.stats.last_phase {
-            tracing::info!(from = self.stats.last_phase.name(), to = phase.name(), "bridge phase");
+            tracing::info!(
+                from = self.stats.last_phase.name(),
+                to = phase.name(),
+                "bridge phase"
+            );
             self.stats.last_phase = phase;
         }
         let latched = self.sup.latched();
@@ -521,6 +525,9 @@ pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
         tracing::warn!("{e}");
     }
     let s = shell.sup.state();
-    tracing::info!(seq = s.seq, "bridge stopped (drives disabled, brakes engaged)");
+    tracing::info!(
+        seq = s.seq,
+        "bridge stopped (drives disabled, brakes engaged)"
+    );
     Ok(())
 }

@@ -45,6 +45,9 @@
 //! assert!(sup.state().is_holding()); // starts disabled
 //! ```
 
+// Joint-indexed loops over several parallel fixed-size arrays read best with an index.
+#![allow(clippy::needless_range_loop)]
+
 use crate::cabinet::Cabinet;
 use crate::cia402::{Command, State};
 use crate::enable::{EnableSequence, EnableStatus};
@@ -412,7 +415,8 @@ impl Supervisor {
 
     /// Handles an operator request (`OperatorRequest::command`).
     pub fn operator(&mut self, command: u32) -> Result<(), OperatorRequestError> {
-        let cmd = OperatorCommand::from_u32(command).ok_or(OperatorRequestError::Unknown(command))?;
+        let cmd =
+            OperatorCommand::from_u32(command).ok_or(OperatorRequestError::Unknown(command))?;
         match cmd {
             OperatorCommand::Enable => {
                 if self.stop_requested {
@@ -748,7 +752,9 @@ impl Supervisor {
         bits.set(
             StatusBits::QUICK_STOPPED,
             self.phase == Phase::QuickStopping
-                || self.latched.is_some_and(|(c, _)| c != FaultCode::StopRequested),
+                || self
+                    .latched
+                    .is_some_and(|(c, _)| c != FaultCode::StopRequested),
         );
         bits.set(StatusBits::FAULT, self.latched.is_some());
         bits.set(StatusBits::ESTOP, self.estop);
@@ -870,7 +876,13 @@ mod tests {
         let mut first_torque = None;
         for k in 0..400 {
             rig.cycle(Some([20.0, -10.0]));
-            if first_oe.is_none() && rig.sut.axis_states().iter().all(|s| *s == State::OperationEnabled) {
+            if first_oe.is_none()
+                && rig
+                    .sut
+                    .axis_states()
+                    .iter()
+                    .all(|s| *s == State::OperationEnabled)
+            {
                 first_oe = Some(k);
             }
             if first_torque.is_none() && rig.out.iter().any(|o| o.target_torque != 0) {
@@ -932,17 +944,29 @@ mod tests {
         assert_eq!(rig.sut.stage(), WatchdogStage::Hold);
         assert!(rig.sut.latched().is_none());
         rig.cycle(None);
-        assert_eq!(rig.sut.latched(), Some((FaultCode::CommandTimeout, u32::MAX)));
-        assert!(rig.out.iter().all(|o| o.controlword == 0x02 && o.target_torque == 0));
+        assert_eq!(
+            rig.sut.latched(),
+            Some((FaultCode::CommandTimeout, u32::MAX))
+        );
+        assert!(rig
+            .out
+            .iter()
+            .all(|o| o.controlword == 0x02 && o.target_torque == 0));
         rig.run(600, Some([0.0, 0.0]));
         assert_eq!(rig.sut.phase(), Phase::Disabled);
-        assert!(rig.sut.axis_states().iter().all(|s| *s == State::SwitchOnDisabled));
+        assert!(rig
+            .sut
+            .axis_states()
+            .iter()
+            .all(|s| *s == State::SwitchOnDisabled));
         assert!(!rig.bus.drive(0).brake_open() && !rig.bus.drive(1).brake_open());
         assert!(rig.bits().has(StatusBits::FAULT | StatusBits::HOLDING));
         // Latched: enable is refused until a reset.
         assert_eq!(
             rig.sut.operator(OperatorCommand::Enable as u32),
-            Err(OperatorRequestError::FaultLatched(FaultCode::CommandTimeout))
+            Err(OperatorRequestError::FaultLatched(
+                FaultCode::CommandTimeout
+            ))
         );
         rig.sut.operator(OperatorCommand::Reset as u32).unwrap();
         rig.run(3, None);
@@ -972,9 +996,16 @@ mod tests {
         rig.run(10, Some([4.0, 1.0]));
         let r = rig.cycle(Some([f64::NAN, 1.0]));
         assert_eq!(r, Some(Err(CommandRejectError::NotFinite { joint: 0 })));
-        assert_eq!(rig.sut.applied_torque(), &[4.0, 1.0], "the last good torque is reused");
+        assert_eq!(
+            rig.sut.applied_torque(),
+            &[4.0, 1.0],
+            "the last good torque is reused"
+        );
         let r = rig.cycle(Some([4.0, 31.0]));
-        assert!(matches!(r, Some(Err(CommandRejectError::OverLimit { joint: 1, .. }))));
+        assert!(matches!(
+            r,
+            Some(Err(CommandRejectError::OverLimit { joint: 1, .. }))
+        ));
         assert_eq!(rig.sut.state().commands_rejected, 2);
         assert!(rig.out[1].target_torque.abs() < 1000);
     }
@@ -1007,7 +1038,9 @@ mod tests {
         let mut rig = Rig::new();
         rig.enable();
         rig.run(10, Some([2.0, 1.0]));
-        rig.sut.operator(OperatorCommand::EStopEngage as u32).unwrap();
+        rig.sut
+            .operator(OperatorCommand::EStopEngage as u32)
+            .unwrap();
         rig.cycle(Some([2.0, 1.0]));
         assert!(rig.out.iter().all(|o| o.controlword == 0x02));
         assert!(rig.bits().has(StatusBits::ESTOP | StatusBits::FAULT));
@@ -1017,7 +1050,9 @@ mod tests {
             rig.sut.operator(OperatorCommand::Reset as u32),
             Err(OperatorRequestError::EStopEngaged)
         );
-        rig.sut.operator(OperatorCommand::EStopRelease as u32).unwrap();
+        rig.sut
+            .operator(OperatorCommand::EStopRelease as u32)
+            .unwrap();
         rig.run(50, Some([0.0, 0.0]));
         assert_eq!(rig.sut.phase(), Phase::Disabled, "release restarts nothing");
         assert_eq!(rig.sut.latched(), Some((FaultCode::EStop, u32::MAX)));
@@ -1102,7 +1137,10 @@ mod tests {
         });
         rig.run(2, Some([0.0, 0.0]));
         assert_eq!(rig.sut.latched(), Some((FaultCode::FeedbackFault, 0)));
-        assert!((rig.sut.state().q[0] - q_before).abs() < 0.01, "the jump is not published");
+        assert!(
+            (rig.sut.state().q[0] - q_before).abs() < 0.01,
+            "the jump is not published"
+        );
     }
 
     #[test]

@@ -182,7 +182,8 @@ mod tests {
     fn non_finite_torque_is_refused_not_zeroed() {
         let u = sut();
         assert_eq!(
-            u.torque_to_permille(f64::NAN).map_err(|e| matches!(e, UnitConvertError::NotFinite(_))),
+            u.torque_to_permille(f64::NAN)
+                .map_err(|e| matches!(e, UnitConvertError::NotFinite(_))),
             Err(true)
         );
         assert!(u.torque_to_permille(f64::INFINITY).is_err());
@@ -206,7 +207,8 @@ mod tests {
         for q in [-3.0, -0.1, 0.0, 0.7, 2.9] {
             assert!((u.counts_to_rad(u.rad_to_counts(q)) - q).abs() <= one_count);
             assert!(
-                (u.counts_per_s_to_rad_per_s(u.rad_per_s_to_counts_per_s(q)) - q).abs() <= one_count
+                (u.counts_per_s_to_rad_per_s(u.rad_per_s_to_counts_per_s(q)) - q).abs()
+                    <= one_count
             );
         }
     }

@@ -36,9 +36,18 @@ fn spawn(tag: &str) -> Bridge {
         "robot = \"paper6\"\n[plant]\ninitial = { q_rad = [0.0, 0.3, -0.3, 0.0, 0.2, 0.0] }\n",
     )
     .unwrap();
-    let cabinet = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch/cabinets/emulated.toml");
+    let cabinet = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../launch/cabinets/emulated.toml"
+    );
     let child = Command::new(env!("CARGO_BIN_EXE_arm-bridge"))
-        .args(["--domain", domain.name(), "--cabinet", cabinet, "--scenario"])
+        .args([
+            "--domain",
+            domain.name(),
+            "--cabinet",
+            cabinet,
+            "--scenario",
+        ])
         .arg(&scenario)
         .spawn()
         .unwrap();
@@ -53,9 +62,12 @@ fn spawn(tag: &str) -> Bridge {
 struct Peer {
     robot: Robot,
     node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
-    state_sub: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, JointState, ()>,
-    cmd_pub: iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, JointCommand, ()>,
-    op_pub: iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, OperatorRequest, ()>,
+    state_sub:
+        iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, JointState, ()>,
+    cmd_pub:
+        iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, JointCommand, ()>,
+    op_pub:
+        iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, OperatorRequest, ()>,
     listener: iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service>,
     seq: u64,
 }
@@ -166,12 +178,17 @@ fn bridge_starts_disabled_enables_on_request_and_stops_cleanly_on_sigterm() {
     let _ = &peer.node;
     // Disabled while commands flow.
     let first = peer.until("a first state", |_| true);
-    assert!(first.status_bits().has(StatusBits::HOLDING | StatusBits::SIMULATED));
+    assert!(first
+        .status_bits()
+        .has(StatusBits::HOLDING | StatusBits::SIMULATED));
     let mut seen = 0;
     while seen < 200 {
         for s in peer.step() {
             seen += 1;
-            assert!(!s.status_bits().has(StatusBits::ENABLED), "enabled on its own");
+            assert!(
+                !s.status_bits().has(StatusBits::ENABLED),
+                "enabled on its own"
+            );
             assert_eq!(s.fault(), Some(FaultCode::NotEnabled));
         }
     }
@@ -180,7 +197,11 @@ fn bridge_starts_disabled_enables_on_request_and_stops_cleanly_on_sigterm() {
     assert_eq!(enabled.fault(), Some(FaultCode::None));
     // Run enabled for a while: commands accepted, no fault.
     let later = peer.until("200 states after enable", |s| s.seq > enabled.seq + 200);
-    assert!(later.status_bits().has(StatusBits::ENABLED), "{}", later.status_bits().describe());
+    assert!(
+        later.status_bits().has(StatusBits::ENABLED),
+        "{}",
+        later.status_bits().describe()
+    );
     assert!(later.last_command_seq != u64::MAX);
     // SIGTERM.
     // SAFETY: plain kill(2) on our own child's pid.
@@ -196,7 +217,10 @@ fn bridge_starts_disabled_enables_on_request_and_stops_cleanly_on_sigterm() {
         if let Some(st) = sut.child.try_wait().unwrap() {
             break st;
         }
-        assert!(start.elapsed() < HANG_GUARD, "bridge did not exit after SIGTERM");
+        assert!(
+            start.elapsed() < HANG_GUARD,
+            "bridge did not exit after SIGTERM"
+        );
     };
     assert_eq!(status.code(), Some(0));
     let mut last = stopping;
@@ -204,7 +228,9 @@ fn bridge_starts_disabled_enables_on_request_and_stops_cleanly_on_sigterm() {
         last = s;
     }
     assert!(last.status_bits().has(StatusBits::HOLDING));
-    assert!(!last.status_bits().has(StatusBits::QUICK_STOPPED | StatusBits::ENABLED));
+    assert!(!last
+        .status_bits()
+        .has(StatusBits::QUICK_STOPPED | StatusBits::ENABLED));
     assert_eq!(last.fault(), Some(FaultCode::StopRequested));
 }
 
@@ -218,7 +244,11 @@ fn a_bad_cabinet_file_is_refused_with_the_field_named() {
         "/../../launch/cabinets/emulated.toml"
     ))
     .unwrap();
-    std::fs::write(&path, good.replace("gear_ratio = 53.7063", "gear_ratio = 0.0")).unwrap();
+    std::fs::write(
+        &path,
+        good.replace("gear_ratio = 53.7063", "gear_ratio = 0.0"),
+    )
+    .unwrap();
     let domain = Domain::unique("brb");
     let out = Command::new(env!("CARGO_BIN_EXE_arm-bridge"))
         .args(["--domain", domain.name(), "--cabinet"])
