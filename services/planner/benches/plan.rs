@@ -7,7 +7,10 @@ use arm_planner::{plan, InteriorRule, Task};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
 fn paper_task() -> Task {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch/tasks/paper-table2.toml");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../launch/tasks/paper-table2.toml"
+    );
     Task::load(path.as_ref()).expect("paper task loads")
 }
 
@@ -30,9 +33,7 @@ fn bench(c: &mut Criterion) {
             black_box(traj.sample(black_box(t_ns)))
         })
     });
-    c.bench_function("load paper-table2 task file", |b| {
-        b.iter(|| paper_task())
-    });
+    c.bench_function("load paper-table2 task file", |b| b.iter(paper_task));
 }
 
 criterion_group!(benches, bench);

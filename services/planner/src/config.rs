@@ -70,8 +70,18 @@ impl PlannerConfig {
     /// Checks every value; the error names the key and quotes the value.
     pub fn validate(&self) -> Result<(), PlannerConfigError> {
         let checks: [(&'static str, f64, bool, &'static str); 6] = [
-            ("lead_s", self.lead_s, self.lead_s >= 0.0 && self.lead_s <= 60.0, "must be in [0, 60] s"),
-            ("tolerance_mm", self.tolerance_mm, self.tolerance_mm > 0.0, "must be > 0 mm"),
+            (
+                "lead_s",
+                self.lead_s,
+                self.lead_s >= 0.0 && self.lead_s <= 60.0,
+                "must be in [0, 60] s",
+            ),
+            (
+                "tolerance_mm",
+                self.tolerance_mm,
+                self.tolerance_mm > 0.0,
+                "must be > 0 mm",
+            ),
             (
                 "joint_tolerance_rad",
                 self.joint_tolerance_rad,
@@ -90,7 +100,12 @@ impl PlannerConfig {
                 self.state_timeout_s > 0.0,
                 "must be > 0 s",
             ),
-            ("stale_after_s", self.stale_after_s, self.stale_after_s > 0.0, "must be > 0 s"),
+            (
+                "stale_after_s",
+                self.stale_after_s,
+                self.stale_after_s > 0.0,
+                "must be > 0 s",
+            ),
         ];
         for (field, value, ok, reason) in checks {
             if !(value.is_finite() && ok) {

@@ -36,6 +36,9 @@ pub mod task;
 pub use arm_interfaces::MAX_SEGMENTS;
 pub use config::{PlannerConfig, PlannerConfigError, PlannerSettings, ScenarioReadError};
 pub use monitor::{Monitor, Observation};
-pub use plan::{plan, plan_from, plan_paths, PathLimits, DurationSource, Plan, PlanError, PlanReport, SegmentReport};
+pub use plan::{
+    plan, plan_from, plan_paths, DurationSource, PathLimits, Plan, PlanError, PlanReport,
+    SegmentReport,
+};
 pub use quintic::InteriorRule;
 pub use task::{Task, TaskLoadError, TaskNode};

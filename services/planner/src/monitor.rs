@@ -88,8 +88,12 @@ impl Monitor {
             self.status.joint_error[j] = e;
             worst = worst.max(e.abs());
         }
-        let p_meas = arm_model::kinematics::fk(&self.robot, &q).translation.vector;
-        let p_des = arm_model::kinematics::fk(&self.robot, &qd).translation.vector;
+        let p_meas = arm_model::kinematics::fk(&self.robot, &q)
+            .translation
+            .vector;
+        let p_des = arm_model::kinematics::fk(&self.robot, &qd)
+            .translation
+            .vector;
         let ee = (p_des - p_meas).norm();
         let s = &mut self.status;
         s.stamp_ns = state.stamp_ns;

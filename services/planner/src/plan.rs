@@ -41,7 +41,7 @@ pub enum PlanError {
     },
     /// The measured start (for a prepended segment) is invalid.
     #[error("start state: {0}")]
-    BadStart(TaskLoadError),
+    BadStart(Box<TaskLoadError>),
     /// The measured start has a non-finite joint value.
     #[error("start state: joint {joint} is {value} (must be finite)")]
     NonFiniteStart {
@@ -168,7 +168,10 @@ impl fmt::Display for PlanReport {
             if self.monotone_joints.is_empty() {
                 String::new()
             } else {
-                format!(" (monotone on joint(s) {:?}: the rule would overshoot a position limit)", self.monotone_joints)
+                format!(
+                    " (monotone on joint(s) {:?}: the rule would overshoot a position limit)",
+                    self.monotone_joints
+                )
             },
         )?;
         writeln!(
@@ -180,7 +183,11 @@ impl fmt::Display for PlanReport {
                 "durations as asked: within the velocity/acceleration limits"
             }
         )?;
-        write!(f, "{:>4} {:>9} {:>9} {:>9} {:>5} |", "seg", "nodes", "T [s]", "asked [s]", "str")?;
+        write!(
+            f,
+            "{:>4} {:>9} {:>9} {:>9} {:>5} |",
+            "seg", "nodes", "T [s]", "asked [s]", "str"
+        )?;
         for j in 1..=n {
             write!(f, " {:>8}", format!("qd{j}"))?;
         }
@@ -253,7 +260,8 @@ pub fn plan_from(task: &Task, start: &JointVector) -> Result<Plan, PlanError> {
             value: start[j],
         });
     }
-    check_limits(&task.origin, 0, &task.robot, start).map_err(PlanError::BadStart)?;
+    check_limits(&task.origin, 0, &task.robot, start)
+        .map_err(|e| PlanError::BadStart(Box::new(e)))?;
     plan_inner(task, Some(start))
 }
 
@@ -425,11 +433,10 @@ pub fn plan_paths(
             .collect()
     };
     let worst_of = |ratios: &[f64]| {
-        ratios
-            .iter()
-            .cloned()
-            .enumerate()
-            .fold((0, 0.0), |best, (k, r)| if r > best.1 { (k, r) } else { best })
+        ratios.iter().cloned().enumerate().fold(
+            (0, 0.0),
+            |best, (k, r)| if r > best.1 { (k, r) } else { best },
+        )
     };
     let max_rounds = MAX_STRETCH_ROUNDS * segments;
     let mut rule = rule;
@@ -535,7 +542,8 @@ fn build(
             ex.q_min < limits.q_min[j] || ex.q_max > limits.q_max[j]
         });
         if leaves {
-            let mono = monotone.get_or_insert_with(|| NodeSolver::new(durations, InteriorRule::Monotone));
+            let mono =
+                monotone.get_or_insert_with(|| NodeSolver::new(durations, InteriorRule::Monotone));
             fill(&mut traj, &mono.solve(path));
             fallback[j] = true;
         }

@@ -130,8 +130,7 @@ pub fn roots_in(c: &[f64], lo: f64, hi: f64, out: &mut [f64; N_COEFFS]) -> usize
     let ncrit = roots_in(&d[..nd], lo, hi, &mut crit);
     let mut n = 0;
     let mut a = lo;
-    for i in 0..=ncrit {
-        let b = if i < ncrit { crit[i] } else { hi };
+    for (i, &b) in crit[..ncrit].iter().chain(std::iter::once(&hi)).enumerate() {
         let (fa, fb) = (eval(c, a), eval(c, b));
         if fb == 0.0 && i < ncrit {
             if n == 0 || out[n - 1] != b {
@@ -322,11 +321,12 @@ impl NodeSolver {
     /// Node states for one joint's node positions `q` (rad, `durations.len() + 1` values).
     pub fn solve(&self, q: &[f64]) -> Vec<NodeState> {
         let n_nodes = q.len();
-        assert_eq!(n_nodes, self.durations.len() + 1, "one duration per segment");
-        let mut out: Vec<NodeState> = q
-            .iter()
-            .map(|&q| NodeState { q, v: 0.0, a: 0.0 })
-            .collect();
+        assert_eq!(
+            n_nodes,
+            self.durations.len() + 1,
+            "one duration per segment"
+        );
+        let mut out: Vec<NodeState> = q.iter().map(|&q| NodeState { q, v: 0.0, a: 0.0 }).collect();
         if n_nodes <= 2 {
             return out;
         }
@@ -350,7 +350,11 @@ impl NodeSolver {
                 let t = &self.durations;
                 for i in 1..n_nodes - 1 {
                     let (l, r) = ((q[i] - q[i - 1]) / t[i - 1], (q[i + 1] - q[i]) / t[i]);
-                    out[i].v = if l * r > 0.0 { 2.0 * l * r / (l + r) } else { 0.0 };
+                    out[i].v = if l * r > 0.0 {
+                        2.0 * l * r / (l + r)
+                    } else {
+                        0.0
+                    };
                 }
             }
             _ => {
@@ -385,10 +389,7 @@ fn via_rule(left: f64, right: f64) -> f64 {
 fn slot_unknowns(k: usize, n_seg: usize) -> impl Iterator<Item = (usize, usize)> + Clone {
     let start = (k > 0).then(|| [(1, 2 * (k - 1)), (2, 2 * (k - 1) + 1)]);
     let end = (k + 1 < n_seg).then(|| [(4, 2 * k), (5, 2 * k + 1)]);
-    start
-        .into_iter()
-        .flatten()
-        .chain(end.into_iter().flatten())
+    start.into_iter().flatten().chain(end.into_iter().flatten())
 }
 
 #[cfg(test)]
@@ -463,7 +464,8 @@ mod tests {
             .map(|k| coefficients(nodes[k], nodes[k + 1], t[k]))
             .collect();
         for k in 0..3 {
-            let jerk_end = 6.0 * segs[k][3] + 24.0 * segs[k][4] * t[k] + 60.0 * segs[k][5] * t[k] * t[k];
+            let jerk_end =
+                6.0 * segs[k][3] + 24.0 * segs[k][4] * t[k] + 60.0 * segs[k][5] * t[k] * t[k];
             let jerk_start = 6.0 * segs[k + 1][3];
             assert!((jerk_end - jerk_start).abs() < 1e-8, "node {}", k + 2);
             let snap_end = 24.0 * segs[k][4] + 120.0 * segs[k][5] * t[k];
@@ -480,7 +482,11 @@ mod tests {
         for k in 0..5 {
             let ex = extremes(&coefficients(nodes[k], nodes[k + 1], t[k]), t[k]);
             let (lo, hi) = (q[k].min(q[k + 1]), q[k].max(q[k + 1]));
-            assert!(ex.q_min >= lo - 1e-12 && ex.q_max <= hi + 1e-12, "segment {}", k + 1);
+            assert!(
+                ex.q_min >= lo - 1e-12 && ex.q_max <= hi + 1e-12,
+                "segment {}",
+                k + 1
+            );
         }
     }
 

@@ -29,7 +29,11 @@ use tracing::{error, info, warn};
 
 /// Command line of `arm-planner`.
 #[derive(Debug, Clone, clap::Parser)]
-#[command(name = "arm-planner", version, about = "rbf-arm planner: task → trajectory, then the verdict")]
+#[command(
+    name = "arm-planner",
+    version,
+    about = "rbf-arm planner: task → trajectory, then the verdict"
+)]
 pub struct Args {
     /// Domain (system name) to join.
     #[arg(long, default_value = arm_interfaces::domain::DEFAULT_DOMAIN)]
@@ -122,7 +126,11 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         .map_err(ipc)?
         .publisher_builder()
         .create()
-        .map_err(|e| ipc(format!("trajectory publisher (is another planner running?): {e:?}")))?;
+        .map_err(|e| {
+            ipc(format!(
+                "trajectory publisher (is another planner running?): {e:?}"
+            ))
+        })?;
     let traj_notifier = services::event(&node, services::TRAJECTORY)
         .map_err(ipc)?
         .notifier_builder()
@@ -197,7 +205,10 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
                 q[j] = state.q[j];
             }
             let p = plan_from(&task, &q).map_err(|e| bad(format!("{}: {e}", task.origin)))?;
-            info!("{}: planned from the measured state\n{}", task.origin, p.report);
+            info!(
+                "{}: planned from the measured state\n{}",
+                task.origin, p.report
+            );
             p
         }
     };
@@ -247,8 +258,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
             }
             if obs.done {
                 let st = monitor.status();
-                let reached =
-                    st.phase() == Some(arm_interfaces::PlannerPhase::Reached);
+                let reached = st.phase() == Some(arm_interfaces::PlannerPhase::Reached);
                 let msg = format!(
                     "verdict at {:.3} s: {} (end-effector error {:.3} mm, tolerance {} mm; largest joint error now {:.5} rad, tolerance {} rad)",
                     st.stamp_ns as f64 * 1e-9,

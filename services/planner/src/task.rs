@@ -81,7 +81,7 @@ pub enum TaskLoadError {
         /// The file.
         origin: String,
         /// The model's reason.
-        source: RobotLoadError,
+        source: Box<RobotLoadError>,
     },
     /// Fewer than two nodes.
     #[error("{origin}: the task has {count} node(s); at least 2 are needed to move")]
@@ -469,7 +469,7 @@ impl Task {
         })?;
         let robot = load_robot(&file.robot, base_dir).map_err(|source| TaskLoadError::Robot {
             origin: origin.into(),
-            source,
+            source: Box::new(source),
         })?;
         let velocity_scale = check_scale(origin, "velocity_scale", file.velocity_scale)?;
         let acceleration_scale =

@@ -20,25 +20,34 @@ fn assert_mentions(err: &TaskLoadError, parts: &[&str]) {
     for p in parts {
         assert!(msg.contains(p), "message {msg:?} should mention {p:?}");
     }
-    assert!(msg.starts_with("bad.toml"), "message {msg:?} should name the file");
+    assert!(
+        msg.starts_with("bad.toml"),
+        "message {msg:?} should name the file"
+    );
 }
 
 #[test]
 fn unknown_top_level_key_is_refused_by_name() {
-    let e = load(&format!("robot = \"paper6\"\nspeed = 2\n[[node]]\n{J2}[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"paper6\"\nspeed = 2\n[[node]]\n{J2}[[node]]\n{J2}"
+    ));
     assert!(matches!(e, TaskLoadError::Syntax { .. }));
     assert_mentions(&e, &["speed"]);
 }
 
 #[test]
 fn unknown_node_key_is_refused_by_name() {
-    let e = load(&with_second_node("joint = [0, 0, 0, 0, 0, 0]\njoints_unit = \"deg\"\n"));
+    let e = load(&with_second_node(
+        "joint = [0, 0, 0, 0, 0, 0]\njoints_unit = \"deg\"\n",
+    ));
     assert_mentions(&e, &["unknown field", "joint"]);
 }
 
 #[test]
 fn unknown_robot_is_refused() {
-    let e = load(&format!("robot = \"puma999\"\n[[node]]\n{J2}[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"puma999\"\n[[node]]\n{J2}[[node]]\n{J2}"
+    ));
     assert!(matches!(e, TaskLoadError::Robot { .. }));
     assert_mentions(&e, &["puma999"]);
 }
@@ -59,13 +68,17 @@ fn empty_and_single_node_tasks_are_refused() {
 
 #[test]
 fn wrong_joint_count_names_node_and_counts() {
-    let e = load(&with_second_node("joints = [0, 90, -90, 0, 0]\njoints_unit = \"deg\"\n"));
+    let e = load(&with_second_node(
+        "joints = [0, 90, -90, 0, 0]\njoints_unit = \"deg\"\n",
+    ));
     assert_mentions(&e, &["node 2", "5 joint values", "'paper6' has 6"]);
 }
 
 #[test]
 fn unknown_and_missing_units_are_refused() {
-    let e = load(&with_second_node("joints = [0, 90, -90, 0, 0, 0]\njoints_unit = \"grad\"\n"));
+    let e = load(&with_second_node(
+        "joints = [0, 90, -90, 0, 0, 0]\njoints_unit = \"grad\"\n",
+    ));
     assert_mentions(&e, &["node 2", "joints_unit", "'grad'", "'deg' or 'rad'"]);
     let e = load(&with_second_node("joints = [0, 90, -90, 0, 0, 0]\n"));
     assert_mentions(&e, &["node 2", "joints_unit is missing"]);
@@ -77,18 +90,34 @@ fn unknown_and_missing_units_are_refused() {
 
 #[test]
 fn nan_and_infinite_values_name_node_joint_and_value() {
-    let e = load(&with_second_node("joints = [0, 90, nan, 0, 0, 0]\njoints_unit = \"deg\"\n"));
+    let e = load(&with_second_node(
+        "joints = [0, 90, nan, 0, 0, 0]\njoints_unit = \"deg\"\n",
+    ));
     assert_mentions(&e, &["node 2", "joints[3]", "NaN"]);
-    let e = load(&with_second_node("joints = [0, 90, -90, 0, 0, inf]\njoints_unit = \"deg\"\n"));
+    let e = load(&with_second_node(
+        "joints = [0, 90, -90, 0, 0, inf]\njoints_unit = \"deg\"\n",
+    ));
     assert_mentions(&e, &["node 2", "joints[6]", "inf"]);
 }
 
 #[test]
 fn node_outside_joint_limits_names_joint_value_and_limits() {
     // paper6 joint 5 is limited to ±100°.
-    let e = load(&with_second_node("joints = [0, 90, -90, 0, 120, 0]\njoints_unit = \"deg\"\n"));
-    assert!(matches!(e, TaskLoadError::OutsideJointLimits { node: 2, joint: 5, .. }));
-    assert_mentions(&e, &["node 2", "joint 5", "120.0000°", "-100.0000°", "100.0000°"]);
+    let e = load(&with_second_node(
+        "joints = [0, 90, -90, 0, 120, 0]\njoints_unit = \"deg\"\n",
+    ));
+    assert!(matches!(
+        e,
+        TaskLoadError::OutsideJointLimits {
+            node: 2,
+            joint: 5,
+            ..
+        }
+    ));
+    assert_mentions(
+        &e,
+        &["node 2", "joint 5", "120.0000°", "-100.0000°", "100.0000°"],
+    );
 }
 
 #[test]
@@ -97,9 +126,13 @@ fn zero_negative_and_misplaced_durations_are_refused() {
     assert_mentions(&e, &["node 2", "duration_s = 0", "> 0"]);
     let e = load(&with_second_node(&format!("{J2}duration_s = -1.5\n")));
     assert_mentions(&e, &["node 2", "duration_s = -1.5"]);
-    let e = load(&format!("robot = \"paper6\"\nsegment_duration_s = -1\n[[node]]\n{J2}[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"paper6\"\nsegment_duration_s = -1\n[[node]]\n{J2}[[node]]\n{J2}"
+    ));
     assert_mentions(&e, &["segment_duration_s = -1"]);
-    let e = load(&format!("robot = \"paper6\"\n[[node]]\n{J2}duration_s = 1.0\n[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"paper6\"\n[[node]]\n{J2}duration_s = 1.0\n[[node]]\n{J2}"
+    ));
     assert_mentions(&e, &["node 1", "no segment arrives at the first node"]);
 }
 
@@ -110,7 +143,14 @@ fn more_segments_than_the_trajectory_holds_are_refused() {
         text.push_str(&format!("[[node]]\n{J2}"));
     }
     let e = load(&text);
-    assert!(matches!(e, TaskLoadError::TooManySegments { segments: 65, max: 64, .. }));
+    assert!(matches!(
+        e,
+        TaskLoadError::TooManySegments {
+            segments: 65,
+            max: 64,
+            ..
+        }
+    ));
     assert_mentions(&e, &["65 segments", "capacity of 64"]);
 }
 
@@ -125,11 +165,15 @@ fn unreachable_cartesian_node_names_node_and_position() {
 
 #[test]
 fn ambiguous_or_incomplete_nodes_are_refused() {
-    let e = load(&with_second_node(&format!("{J2}position = [0.5, 0, 0.5]\nposition_unit = \"m\"\n")));
+    let e = load(&with_second_node(&format!(
+        "{J2}position = [0.5, 0, 0.5]\nposition_unit = \"m\"\n"
+    )));
     assert_mentions(&e, &["node 2", "both 'joints' and 'position'"]);
     let e = load(&with_second_node("label = \"nothing\"\n"));
     assert_mentions(&e, &["node 2", "neither"]);
-    let e = load(&with_second_node("position = [0.5, 0, 0.3]\nposition_unit = \"m\"\n"));
+    let e = load(&with_second_node(
+        "position = [0.5, 0, 0.3]\nposition_unit = \"m\"\n",
+    ));
     assert_mentions(&e, &["node 2", "needs an orientation"]);
     let e = load(&with_second_node(
         "position = [0.5, 0, 0.3]\nposition_unit = \"m\"\nrpy = [0, 0, 0]\nrpy_unit = \"deg\"\nquaternion = [1, 0, 0, 0]\n",
@@ -139,15 +183,21 @@ fn ambiguous_or_incomplete_nodes_are_refused() {
 
 #[test]
 fn quaternion_of_wrong_norm_is_refused_with_its_norm() {
-    let e = load(&with_second_node("position = [500, 0, 300]\nposition_unit = \"mm\"\nquaternion = [0, 2, 0, 0]\n"));
+    let e = load(&with_second_node(
+        "position = [500, 0, 300]\nposition_unit = \"mm\"\nquaternion = [0, 2, 0, 0]\n",
+    ));
     assert_mentions(&e, &["node 2", "norm 2"]);
 }
 
 #[test]
 fn limit_scales_outside_zero_one_are_refused() {
-    let e = load(&format!("robot = \"paper6\"\nvelocity_scale = 1.5\n[[node]]\n{J2}[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"paper6\"\nvelocity_scale = 1.5\n[[node]]\n{J2}[[node]]\n{J2}"
+    ));
     assert_mentions(&e, &["velocity_scale = 1.5", "(0, 1]"]);
-    let e = load(&format!("robot = \"paper6\"\nacceleration_scale = 0\n[[node]]\n{J2}[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"paper6\"\nacceleration_scale = 0\n[[node]]\n{J2}[[node]]\n{J2}"
+    ));
     assert_mentions(&e, &["acceleration_scale = 0"]);
 }
 
@@ -155,7 +205,9 @@ fn limit_scales_outside_zero_one_are_refused() {
 fn malformed_toml_and_unknown_interior_rule_are_refused_with_the_line() {
     let e = load("robot = \"paper6\"\n[[node]\n");
     assert_mentions(&e, &["line 2"]);
-    let e = load(&format!("robot = \"paper6\"\ninterior = \"spline\"\n[[node]]\n{J2}[[node]]\n{J2}"));
+    let e = load(&format!(
+        "robot = \"paper6\"\ninterior = \"spline\"\n[[node]]\n{J2}[[node]]\n{J2}"
+    ));
     assert_mentions(&e, &["spline", "minimum-jerk"]);
 }
 
@@ -180,7 +232,11 @@ fn shipped_bad_files_are_all_refused() {
                 .unwrap_or_else(|| panic!("{} lacks a '# expect: ' first line", path.display()))
                 .to_string();
             let e = Task::load(&path).expect_err("a bad file is refused");
-            assert!(e.to_string().contains(&expect), "{}: {e} should contain {expect:?}", path.display());
+            assert!(
+                e.to_string().contains(&expect),
+                "{}: {e} should contain {expect:?}",
+                path.display()
+            );
             count += 1;
         }
     }

@@ -5,7 +5,10 @@ use arm_planner::{plan, Task};
 use std::path::Path;
 
 fn pick_place() -> Task {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch/tasks/puma560-pick-place.toml");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../launch/tasks/puma560-pick-place.toml"
+    );
     Task::load(Path::new(path)).expect("the pick-and-place task loads")
 }
 
@@ -28,8 +31,18 @@ fn planned_trajectory_reaches_every_cartesian_pose_within_a_nanometre() {
             let reached = arm_model::kinematics::fk(&task.robot, &q);
             let dp = (reached.translation.vector - target.translation.vector).norm();
             let dr = reached.rotation.angle_to(&target.rotation);
-            assert!(dp < 1e-9, "node {} ({:?}) missed by {dp} m", node.index, node.label);
-            assert!(dr < 1e-9, "node {} ({:?}) turned by {dr} rad", node.index, node.label);
+            assert!(
+                dp < 1e-9,
+                "node {} ({:?}) missed by {dp} m",
+                node.index,
+                node.label
+            );
+            assert!(
+                dr < 1e-9,
+                "node {} ({:?}) turned by {dr} rad",
+                node.index,
+                node.label
+            );
         }
     }
     assert_eq!(cartesian, 6, "the task exercises IK on six nodes");
@@ -55,7 +68,15 @@ fn ik_stays_on_the_branch_of_the_previous_node() {
     // joint jumps by more than 60° between neighbouring Cartesian nodes of one site.
     let (above, pick, lift) = (&task.nodes[1], &task.nodes[2], &task.nodes[3]);
     for j in 0..6 {
-        assert!((above.q[j] - lift.q[j]).abs() < 1e-9, "joint {} changed branch", j + 1);
-        assert!((above.q[j] - pick.q[j]).abs() < 60f64.to_radians(), "joint {} jumped", j + 1);
+        assert!(
+            (above.q[j] - lift.q[j]).abs() < 1e-9,
+            "joint {} changed branch",
+            j + 1
+        );
+        assert!(
+            (above.q[j] - pick.q[j]).abs() < 60f64.to_radians(),
+            "joint {} jumped",
+            j + 1
+        );
     }
 }

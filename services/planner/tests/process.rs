@@ -227,7 +227,11 @@ fn planner_publishes_the_library_plan_to_another_process_intact() {
     let mut child = plant.spawn_scenario();
     let stamp = 3_000_000_000;
     let (got, _pub) = trajectory_after_state(&plant, &mut child, state(0, stamp, &[0.0, 0.0]));
-    assert_eq!(got, plant.expected(stamp, 0.25), "the received trajectory is the library's plan");
+    assert_eq!(
+        got,
+        plant.expected(stamp, 0.25),
+        "the received trajectory is the library's plan"
+    );
     assert!(got.validate().is_ok());
     // SIGTERM ends it cleanly and promptly, exit 0.
     // SAFETY: kill(2) on our own child's pid.
@@ -241,7 +245,8 @@ fn planner_reports_reached_and_exits_0_when_the_arm_follows_the_plan() {
     let plant = Plant::new("pl-done", "lead_s = 0.05\nstatus_hz = 50");
     let mut child = plant.spawn_scenario();
     let stamp0 = 1_000_000_000;
-    let (traj, state_pub) = trajectory_after_state(&plant, &mut child, state(0, stamp0, &[0.0, 0.0]));
+    let (traj, state_pub) =
+        trajectory_after_state(&plant, &mut child, state(0, stamp0, &[0.0, 0.0]));
     let (code, err, reports) = drive(&plant, &mut child, &state_pub, stamp0, |t| {
         traj.sample(t).q[..2].to_vec()
     });
@@ -249,9 +254,16 @@ fn planner_reports_reached_and_exits_0_when_the_arm_follows_the_plan() {
     let last = reports.last().expect("a verdict");
     assert_eq!(last.phase(), Some(PlannerPhase::Reached));
     assert!(last.ee_error_m < 1e-12 && last.max_joint_error < 1e-12);
-    assert!(last.stamp_ns >= traj.end_ns() + 50_000_000, "verdict only after settling");
-    assert!(reports.iter().any(|r| r.phase() == Some(PlannerPhase::Running)));
-    assert!(reports.iter().all(|r| r.trajectory_id == 1 && r.n_segments == 2));
+    assert!(
+        last.stamp_ns >= traj.end_ns() + 50_000_000,
+        "verdict only after settling"
+    );
+    assert!(reports
+        .iter()
+        .any(|r| r.phase() == Some(PlannerPhase::Running)));
+    assert!(reports
+        .iter()
+        .all(|r| r.trajectory_id == 1 && r.n_segments == 2));
     assert!(err.contains("reached"), "stderr: {err}");
 }
 
@@ -260,7 +272,8 @@ fn planner_reports_not_reached_and_fails_when_the_arm_stays_put() {
     let plant = Plant::new("pl-stuck", "lead_s = 0.05\ntolerance_mm = 1.0");
     let mut child = plant.spawn_scenario();
     let stamp0 = 0;
-    let (_traj, state_pub) = trajectory_after_state(&plant, &mut child, state(0, stamp0, &[0.0, 0.0]));
+    let (_traj, state_pub) =
+        trajectory_after_state(&plant, &mut child, state(0, stamp0, &[0.0, 0.0]));
     let (code, err, reports) = drive(&plant, &mut child, &state_pub, stamp0, |_| vec![0.0, 0.0]);
     assert_eq!(code, exit::FAILED, "stderr: {err}");
     let last = reports.last().expect("a verdict");
@@ -285,20 +298,37 @@ fn planner_gives_up_with_a_clear_error_when_no_state_arrives() {
     let mut child = plant.spawn_scenario();
     let (code, err) = wait_exit(&mut child);
     assert_eq!(code, exit::PEER_LOST, "stderr: {err}");
-    assert!(err.contains("no joint state") && err.contains(plant.domain.name()), "stderr: {err}");
+    assert!(
+        err.contains("no joint state") && err.contains(plant.domain.name()),
+        "stderr: {err}"
+    );
 }
 
 #[test]
 fn bad_task_exits_bad_input_and_publishes_nothing() {
     let plant = Plant::new("pl-bad", "");
     let bad = plant.task.with_file_name("bad.toml");
-    std::fs::write(&bad, "robot = \"planar2\"\n[[node]]\njoints = [0, 0]\njoints_unit = \"deg\"\n")
-        .expect("written");
-    let mut child = plant.spawn(&["--scenario", plant.scenario.to_str().unwrap(), "--task", bad.to_str().unwrap()]);
+    std::fs::write(
+        &bad,
+        "robot = \"planar2\"\n[[node]]\njoints = [0, 0]\njoints_unit = \"deg\"\n",
+    )
+    .expect("written");
+    let mut child = plant.spawn(&[
+        "--scenario",
+        plant.scenario.to_str().unwrap(),
+        "--task",
+        bad.to_str().unwrap(),
+    ]);
     let (code, err) = wait_exit(&mut child);
     assert_eq!(code, exit::BAD_INPUT, "stderr: {err}");
-    assert!(err.contains("bad.toml") && err.contains("at least 2"), "stderr: {err}");
-    assert!(!services::exists(plant.node(), services::TRAJECTORY), "nothing was published");
+    assert!(
+        err.contains("bad.toml") && err.contains("at least 2"),
+        "stderr: {err}"
+    );
+    assert!(
+        !services::exists(plant.node(), services::TRAJECTORY),
+        "nothing was published"
+    );
 }
 
 #[test]

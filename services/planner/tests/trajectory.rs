@@ -2,12 +2,15 @@
 //! for a single segment, limits respected after stretching, the paper's Table 2 task.
 
 use arm_interfaces::Trajectory;
-use arm_planner::{plan, plan_from, plan_paths, DurationSource, InteriorRule, PathLimits, Task};
 use arm_model::JointVector;
+use arm_planner::{plan, plan_from, plan_paths, DurationSource, InteriorRule, PathLimits, Task};
 use std::path::Path;
 
 fn paper_task() -> Task {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch/tasks/paper-table2.toml");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../launch/tasks/paper-table2.toml"
+    );
     Task::load(Path::new(path)).expect("the paper task loads")
 }
 
@@ -26,25 +29,54 @@ fn node_times(t: &Trajectory) -> Vec<f64> {
 
 /// Left and right limits of (q, q̇, q̈) at every interior node, each from its own segment's
 /// polynomial, plus a numerical check by sampling the wire trajectory just before and after.
+#[allow(clippy::needless_range_loop)] // k indexes segments, times and coefficients alike
 fn assert_continuous(t: &Trajectory) {
     let times = node_times(t);
     for k in 1..t.segments() {
         for j in 0..t.n() {
-            let left = arm_interfaces::trajectory::eval_quintic(&t.coeffs[k - 1][j], t.durations[k - 1]);
+            let left =
+                arm_interfaces::trajectory::eval_quintic(&t.coeffs[k - 1][j], t.durations[k - 1]);
             let right = arm_interfaces::trajectory::eval_quintic(&t.coeffs[k][j], 0.0);
             let scale = 1.0 + left.0.abs() + left.1.abs() + left.2.abs();
-            assert!((left.0 - right.0).abs() < 1e-9 * scale, "q jumps at node {} joint {}", k + 1, j + 1);
-            assert!((left.1 - right.1).abs() < 1e-9 * scale, "q̇ jumps at node {} joint {}", k + 1, j + 1);
-            assert!((left.2 - right.2).abs() < 1e-8 * scale, "q̈ jumps at node {} joint {}", k + 1, j + 1);
+            assert!(
+                (left.0 - right.0).abs() < 1e-9 * scale,
+                "q jumps at node {} joint {}",
+                k + 1,
+                j + 1
+            );
+            assert!(
+                (left.1 - right.1).abs() < 1e-9 * scale,
+                "q̇ jumps at node {} joint {}",
+                k + 1,
+                j + 1
+            );
+            assert!(
+                (left.2 - right.2).abs() < 1e-8 * scale,
+                "q̈ jumps at node {} joint {}",
+                k + 1,
+                j + 1
+            );
         }
         // Numerically, through the wire type's sampler: the change across ±h is O(h).
         let h = 1e-7;
         let before = t.sample_at(times[k] - h);
         let after = t.sample_at(times[k] + h);
         for j in 0..t.n() {
-            assert!((before.q[j] - after.q[j]).abs() < 1e-5, "sampled q jumps at node {}", k + 1);
-            assert!((before.qd[j] - after.qd[j]).abs() < 1e-4, "sampled q̇ jumps at node {}", k + 1);
-            assert!((before.qdd[j] - after.qdd[j]).abs() < 1e-3, "sampled q̈ jumps at node {}", k + 1);
+            assert!(
+                (before.q[j] - after.q[j]).abs() < 1e-5,
+                "sampled q jumps at node {}",
+                k + 1
+            );
+            assert!(
+                (before.qd[j] - after.qd[j]).abs() < 1e-4,
+                "sampled q̇ jumps at node {}",
+                k + 1
+            );
+            assert!(
+                (before.qdd[j] - after.qdd[j]).abs() < 1e-3,
+                "sampled q̈ jumps at node {}",
+                k + 1
+            );
         }
     }
 }
@@ -53,8 +85,14 @@ fn assert_rest_at_both_ends(t: &Trajectory) {
     let last = t.segments() - 1;
     for j in 0..t.n() {
         let (_, v0, a0) = arm_interfaces::trajectory::eval_quintic(&t.coeffs[0][j], 0.0);
-        let (_, v1, a1) = arm_interfaces::trajectory::eval_quintic(&t.coeffs[last][j], t.durations[last]);
-        for (what, x) in [("start q̇", v0), ("start q̈", a0), ("end q̇", v1), ("end q̈", a1)] {
+        let (_, v1, a1) =
+            arm_interfaces::trajectory::eval_quintic(&t.coeffs[last][j], t.durations[last]);
+        for (what, x) in [
+            ("start q̇", v0),
+            ("start q̈", a0),
+            ("end q̇", v1),
+            ("end q̈", a1),
+        ] {
             assert!(x.abs() < 1e-9, "{what} of joint {} is {x}", j + 1);
         }
     }
@@ -67,8 +105,20 @@ fn assert_within_limits(t: &Trajectory, qd_max: &JointVector, qdd_max: &JointVec
     for i in 0..=steps {
         let sp = t.sample_at((i as f64 * 1e-3).min(total - 1e-12));
         for j in 0..t.n() {
-            assert!(sp.qd[j].abs() <= qd_max[j] * (1.0 + 1e-9), "q̇{} = {} at t = {} s", j + 1, sp.qd[j], i as f64 * 1e-3);
-            assert!(sp.qdd[j].abs() <= qdd_max[j] * (1.0 + 1e-9), "q̈{} = {} at t = {} s", j + 1, sp.qdd[j], i as f64 * 1e-3);
+            assert!(
+                sp.qd[j].abs() <= qd_max[j] * (1.0 + 1e-9),
+                "q̇{} = {} at t = {} s",
+                j + 1,
+                sp.qd[j],
+                i as f64 * 1e-3
+            );
+            assert!(
+                sp.qdd[j].abs() <= qdd_max[j] * (1.0 + 1e-9),
+                "q̈{} = {} at t = {} s",
+                j + 1,
+                sp.qdd[j],
+                i as f64 * 1e-3
+            );
         }
     }
 }
@@ -89,9 +139,16 @@ fn paper_task_passes_through_every_node_of_table2() {
     let sut = plan(&task).expect("plans");
     let times = node_times(&sut.trajectory);
     for (i, node) in task.nodes.iter().enumerate() {
-        let sp = sut.trajectory.sample_at(times[i] + if i == 0 { 0.0 } else { -1e-12 });
+        let sp = sut
+            .trajectory
+            .sample_at(times[i] + if i == 0 { 0.0 } else { -1e-12 });
         for j in 0..6 {
-            assert!((sp.q[j] - node.q[j]).abs() < 1e-9, "node {} joint {}", i + 1, j + 1);
+            assert!(
+                (sp.q[j] - node.q[j]).abs() < 1e-9,
+                "node {} joint {}",
+                i + 1,
+                j + 1
+            );
         }
     }
     assert!((task.nodes[0].q[0] - 32.0364f64.to_radians()).abs() < 1e-15);
@@ -117,9 +174,20 @@ fn single_segment_is_exactly_eq14_at_rest() {
     for (j, (q0, qf)) in [(0.0, 1.0), (0.5, -0.5)].into_iter().enumerate() {
         let h = qf - q0;
         // Eq. 14 with θ̇0 = θ̇f = θ̈0 = θ̈f = 0 (a4 with the sign corrected).
-        let want = [q0, 0.0, 0.0, 20.0 * h / (2.0 * t.powi(3)), -30.0 * h / (2.0 * t.powi(4)), 12.0 * h / (2.0 * t.powi(5))];
+        let want = [
+            q0,
+            0.0,
+            0.0,
+            20.0 * h / (2.0 * t.powi(3)),
+            -30.0 * h / (2.0 * t.powi(4)),
+            12.0 * h / (2.0 * t.powi(5)),
+        ];
         for (k, (got, want)) in sut.trajectory.coeffs[0][j].iter().zip(want).enumerate() {
-            assert!((got - want).abs() < 1e-15, "joint {} a{k}: {got} vs {want}", j + 1);
+            assert!(
+                (got - want).abs() < 1e-15,
+                "joint {} a{k}: {got} vs {want}",
+                j + 1
+            );
         }
     }
     assert!(!sut.report.stretched());
@@ -142,7 +210,11 @@ fn given_durations_that_break_a_limit_are_stretched_and_reported() {
         assert_eq!(seg.source, DurationSource::Given);
     }
     assert!(sut.report.segments[0].stretched);
-    assert_within_limits(&sut.trajectory, &task.velocity_limits(), &task.acceleration_limits());
+    assert_within_limits(
+        &sut.trajectory,
+        &task.velocity_limits(),
+        &task.acceleration_limits(),
+    );
     assert_continuous(&sut.trajectory);
 }
 
@@ -164,7 +236,12 @@ fn durations_from_limits_touch_a_limit_on_some_joint() {
             .fold(0.0, f64::max);
         // The rest-to-rest duration is tight for a segment alone; moving through a node
         // lowers the peaks, never above the limit.
-        assert!(tightest > 0.5 && tightest <= 1.0 + 1e-9, "segment {}→{}: {tightest}", seg.from_node, seg.to_node);
+        assert!(
+            tightest > 0.5 && tightest <= 1.0 + 1e-9,
+            "segment {}→{}: {tightest}",
+            seg.from_node,
+            seg.to_node
+        );
     }
 }
 
@@ -191,7 +268,11 @@ fn stretching_ends_within_limits_for_many_random_paths() {
                 qd[j] = 1.0 + j as f64;
                 qdd[j] = 5.0 + 3.0 * j as f64;
             }
-            for rule in [InteriorRule::MinimumJerk, InteriorRule::Heuristic, InteriorRule::Monotone] {
+            for rule in [
+                InteriorRule::MinimumJerk,
+                InteriorRule::Heuristic,
+                InteriorRule::Monotone,
+            ] {
                 let sut = plan_paths(&paths, &asked, &PathLimits::rates(qd, qdd), rule);
                 for (seg, &d) in sut.report.segments.iter().zip(&durations) {
                     prop_assert!(seg.duration_s >= d);
