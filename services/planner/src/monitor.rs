@@ -141,3 +141,90 @@ impl Monitor {
         self.status
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{plan, Task};
+
+    fn sut(status_hz: f64) -> (Monitor, Trajectory) {
+        let task = Task::from_toml(
+            "robot = \"planar2\"\n[[node]]\njoints = [0, 0]\njoints_unit = \"deg\"\n\
+             [[node]]\njoints = [30, -30]\njoints_unit = \"deg\"\nduration_s = 1.0\n",
+            "t.toml",
+            std::path::Path::new("."),
+        )
+        .unwrap();
+        let mut traj = plan(&task).unwrap().trajectory;
+        traj.id = 7;
+        traj.start_ns = 1_000_000_000;
+        let cfg = PlannerConfig {
+            status_hz,
+            ..PlannerConfig::default()
+        };
+        (Monitor::new(task.robot, traj, cfg, 0.5), traj)
+    }
+
+    fn at(t_ns: u64, traj: &Trajectory, offset: f64) -> JointState {
+        let mut s = JointState::zeroed(2);
+        s.stamp_ns = t_ns;
+        let sp = traj.sample(t_ns);
+        s.q[0] = sp.q[0] + offset;
+        s.q[1] = sp.q[1];
+        s
+    }
+
+    #[test]
+    fn phases_follow_the_plant_clock_and_end_with_reached() {
+        let (mut sut, traj) = sut(1000.0);
+        let phase = |o: Observation| o.report.unwrap().phase().unwrap();
+        assert_eq!(
+            phase(sut.observe(&at(500_000_000, &traj, 0.0))),
+            PlannerPhase::Published
+        );
+        assert_eq!(
+            phase(sut.observe(&at(1_500_000_000, &traj, 0.0))),
+            PlannerPhase::Running
+        );
+        assert_eq!(
+            phase(sut.observe(&at(2_200_000_000, &traj, 0.0))),
+            PlannerPhase::Settling
+        );
+        let last = sut.observe(&at(2_500_000_000, &traj, 0.0));
+        assert!(last.done);
+        assert_eq!(phase(last), PlannerPhase::Reached);
+        assert_eq!(sut.status().trajectory_id, 7);
+    }
+
+    #[test]
+    fn an_offset_beyond_tolerance_is_not_reached_and_names_the_error() {
+        let (mut sut, traj) = sut(20.0);
+        let o = sut.observe(&at(2_600_000_000, &traj, 0.01));
+        assert!(o.done);
+        let r = o.report.unwrap();
+        assert_eq!(r.phase(), Some(PlannerPhase::NotReached));
+        assert!((r.joint_error[0] + 0.01).abs() < 1e-12);
+        assert!(
+            r.ee_error_m > 1e-3,
+            "1 cm of joint 1 moves the tool more than 1 mm"
+        );
+    }
+
+    #[test]
+    fn reports_come_at_the_status_rate_of_plant_time() {
+        let (mut sut, traj) = sut(20.0);
+        let mut reports = 0;
+        for k in 0..1000u64 {
+            // 1 s of plant time at 1 kHz from the start.
+            if sut
+                .observe(&at(1_000_000_000 + k * 1_000_000, &traj, 0.0))
+                .report
+                .is_some()
+            {
+                reports += 1;
+            }
+        }
+        assert_eq!(reports, 20);
+        assert_eq!(sut.fail().phase(), Some(PlannerPhase::Failed));
+    }
+}
