@@ -4,4 +4,5 @@
 //! parallel; nothing here asserts a duration.
 
 mod faults;
+mod fuzz;
 mod launch;
