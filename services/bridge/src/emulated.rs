@@ -285,8 +285,10 @@ impl EmulatedBus {
             .iter()
             .map(|a| {
                 let mut p = DriveParams::new(a.units(), a.torque_limit_nm);
-                // The drive's brake opens within the bridge's wait (half of it, at most 50 ms).
-                p.brake_release_s = (cabinet.enable.brake_release_s * 0.5).min(0.05);
+                // The cabinet's brake-release delay is the brakes' opening time: the drive's
+                // brake opens as the bridge's wait ends (the drive counts from its own
+                // "operation enabled", a cycle before the bridge sees it).
+                p.brake_release_s = cabinet.enable.brake_release_s;
                 p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
                 DriveModel::new(p)
             })

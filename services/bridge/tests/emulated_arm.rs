@@ -1,0 +1,189 @@
+//! The bridge's core against the emulated cabinet with the real arm behind it: six emulated
+//! CiA 402 drives in front of the paper6 rigid-body dynamics (`arm_plant::Plant`), in one
+//! process, one bus cycle at a time (deterministic, no IPC). An in-test controller answers each
+//! state with gravity compensation plus a PD on the start position, as a real controller would.
+
+use arm_bridge::cabinet::Cabinet;
+use arm_bridge::cia402::State;
+use arm_bridge::emulated::{EmulatedBus, InjectedFault, PlantMechanics};
+use arm_bridge::supervisor::{bus_setup, Phase, Supervisor};
+use arm_bridge::transport::{AxisInputs, AxisOutputs, Transport};
+use arm_interfaces::{ControlLaw, FaultCode, JointCommand, OperatorCommand, StatusBits};
+use arm_model::{JointVector, Robot};
+
+const Q0: [f64; 6] = [0.2, 0.4, -0.4, 0.1, 0.3, 0.0];
+
+struct Rig {
+    sut: Supervisor,
+    bus: EmulatedBus,
+    robot: Robot,
+    out: [AxisOutputs; 6],
+    inp: [AxisInputs; 6],
+    seq: u64,
+    t_ns: u64,
+}
+
+impl Rig {
+    fn new() -> Rig {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../launch/cabinets/emulated.toml"
+        );
+        let cabinet = Cabinet::load(path).unwrap();
+        let robot = Robot::builtin("paper6").unwrap();
+        let mut q0 = JointVector::zeros();
+        q0.as_mut_slice()[..6].copy_from_slice(&Q0);
+        let mech = PlantMechanics::new(&robot, &Default::default(), q0).unwrap();
+        let mut bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
+        bus.open(&bus_setup(&cabinet)).unwrap();
+        let mut rig = Rig {
+            sut: Supervisor::new(&cabinet, Some(&robot)),
+            bus,
+            robot,
+            out: [AxisOutputs::default(); 6],
+            inp: [AxisInputs::default(); 6],
+            seq: 0,
+            t_ns: 0,
+        };
+        rig.cycle(false);
+        rig
+    }
+
+    /// Gravity compensation + PD toward `Q0`, answering the latest state.
+    fn command(&mut self) -> JointCommand {
+        let s = *self.sut.state();
+        let mut q = JointVector::zeros();
+        q.as_mut_slice()[..6].copy_from_slice(&s.q[..6]);
+        let g = arm_model::dynamics::gravity(&self.robot, &q);
+        self.seq += 1;
+        let mut c = JointCommand::zeroed(6, ControlLaw::PdGravity);
+        c.seq = self.seq;
+        c.state_seq = s.seq;
+        for j in 0..6 {
+            c.tau[j] = g[j] + 200.0 * (Q0[j] - s.q[j]) - 20.0 * s.qd[j];
+        }
+        c
+    }
+
+    fn cycle(&mut self, with_command: bool) {
+        if with_command {
+            let c = self.command();
+            self.sut.offer_command(&c).unwrap();
+        }
+        self.sut.outputs(&mut self.out);
+        let h = self.bus.exchange(&self.out, &mut self.inp);
+        self.t_ns += 1_000_000;
+        self.sut.feedback(&self.inp, h, self.t_ns);
+    }
+
+    fn run(&mut self, cycles: usize, with_command: bool) {
+        for _ in 0..cycles {
+            self.cycle(with_command);
+        }
+    }
+
+    fn enable(&mut self) {
+        self.sut.operator(OperatorCommand::Enable as u32).unwrap();
+        for _ in 0..1000 {
+            self.cycle(true);
+            if self.sut.phase() == Phase::Running {
+                return;
+            }
+        }
+        panic!("never enabled");
+    }
+
+    fn q(&self) -> [f64; 6] {
+        let mut q = [0.0; 6];
+        q.copy_from_slice(&self.bus.mechanics().q().as_slice()[..6]);
+        q
+    }
+
+    fn max_dev(&self, from: &[f64; 6]) -> f64 {
+        let q = self.q();
+        (0..6).map(|j| (q[j] - from[j]).abs()).fold(0.0, f64::max)
+    }
+}
+
+/// While disabled the brakes hold the arm against gravity exactly; after enabling, the brake
+/// delay and the torque ramp, the controller holds it (the arm never falls on the way).
+#[test]
+fn the_arm_is_held_by_its_brakes_while_disabled_and_by_the_controller_once_enabled() {
+    let mut rig = Rig::new();
+    rig.run(500, true);
+    assert!(rig.max_dev(&Q0) < 1e-9, "brakes hold: {}", rig.max_dev(&Q0));
+    rig.enable();
+    rig.run(1000, true);
+    let dev = rig.max_dev(&Q0);
+    assert!(dev < 0.02, "tracking the start position: {dev} rad");
+    assert!(rig.sut.state().status_bits().has(StatusBits::ENABLED));
+}
+
+/// When commands stop, the bridge reuses the last torque for 2 cycles, then holds position
+/// with gravity compensation, then (past 20 ms) quick-stops, disables and latches; the drives end
+/// in switch-on disabled with their brakes closed and the arm locked where it stopped.
+#[test]
+fn missing_commands_hold_the_arm_then_quick_stop_and_lock_it_with_the_brakes() {
+    let mut rig = Rig::new();
+    rig.enable();
+    rig.run(500, true);
+    let before = rig.q();
+    rig.run(20, false);
+    assert!(rig.sut.state().is_holding());
+    assert!(
+        rig.max_dev(&before) < 0.01,
+        "held: {}",
+        rig.max_dev(&before)
+    );
+    rig.run(1, false);
+    assert_eq!(
+        rig.sut.latched(),
+        Some((FaultCode::CommandTimeout, u32::MAX))
+    );
+    rig.run(800, false);
+    assert_eq!(rig.sut.phase(), Phase::Disabled);
+    for k in 0..6 {
+        assert_eq!(
+            rig.bus.drive(k).state(),
+            State::SwitchOnDisabled,
+            "axis {k}"
+        );
+        assert!(!rig.bus.drive(k).brake_open(), "axis {k} brake");
+    }
+    let locked = rig.q();
+    rig.run(300, false);
+    assert!(rig.max_dev(&locked) < 1e-9, "locked by the brakes");
+    assert!(
+        rig.max_dev(&before) < 0.05,
+        "stopped near where it was: {}",
+        rig.max_dev(&before)
+    );
+}
+
+/// A drive fault on axis 3 stops every axis (quick stop, then disable) and latches
+/// `DriveFault` with the axis named; the arm ends locked, and nothing enables until a reset.
+#[test]
+fn a_drive_fault_on_axis_3_stops_all_six_axes_and_latches() {
+    let mut rig = Rig::new();
+    rig.enable();
+    rig.run(300, true);
+    rig.bus.inject(InjectedFault::DriveFault {
+        axis: 3,
+        error_code: 0x5400,
+    });
+    rig.run(3, true);
+    assert_eq!(rig.sut.latched(), Some((FaultCode::DriveFault, 3)));
+    let s = *rig.sut.state();
+    assert_eq!(s.fault_axis, 3);
+    assert!(s
+        .status_bits()
+        .has(StatusBits::FAULT | StatusBits::QUICK_STOPPED));
+    rig.run(800, true);
+    assert_eq!(rig.sut.phase(), Phase::Disabled);
+    for k in 0..6 {
+        assert!(!rig.bus.drive(k).brake_open(), "axis {k} brake closed");
+    }
+    assert_eq!(rig.bus.drive(3).state(), State::Fault);
+    assert!(rig.sut.operator(OperatorCommand::Enable as u32).is_err());
+    assert!(rig.max_dev(&Q0) < 0.05, "the arm stopped near its position");
+}
