@@ -230,7 +230,7 @@ fn joint_metrics(log: &TrackingLog, opts: &MetricOptions) -> Metrics {
         if steady {
             ss_count += 1;
         }
-        for i in 0..n {
+        for (i, sq) in ss_sq.iter_mut().enumerate() {
             let e = log.error(k, i).abs();
             m.max_error_per_joint_rad[i] = m.max_error_per_joint_rad[i].max(e);
             if e > opts.threshold_rad || !e.is_finite() {
@@ -239,7 +239,7 @@ fn joint_metrics(log: &TrackingLog, opts: &MetricOptions) -> Metrics {
             if steady {
                 let ss = &mut m.steady_state_max_error_per_joint_rad[i];
                 *ss = ss.max(e);
-                ss_sq[i] += e * e;
+                *sq += e * e;
             }
         }
     }
@@ -249,8 +249,8 @@ fn joint_metrics(log: &TrackingLog, opts: &MetricOptions) -> Metrics {
         .iter()
         .fold(0.0, |a, &b| a.max(b));
     if ss_count > 0 {
-        for i in 0..n {
-            m.rms_error_rad[i] = (ss_sq[i] / ss_count as f64).sqrt();
+        for (rms, sq) in m.rms_error_rad.iter_mut().zip(&ss_sq) {
+            *rms = (sq / ss_count as f64).sqrt();
         }
     }
     m.approach_time_s = match last_violation {
