@@ -128,6 +128,12 @@ pub struct EthercatBus {
     last_wkc: u16,
 }
 
+impl From<EthercatConfigError> for TransportOpenError {
+    fn from(e: EthercatConfigError) -> Self {
+        TransportOpenError::Other(e.to_string())
+    }
+}
+
 /// The text of the error for a raw socket that cannot be opened.
 pub fn interface_error(interface: &str, e: &std::io::Error) -> TransportOpenError {
     let reason = if e.kind() == std::io::ErrorKind::PermissionDenied
@@ -153,7 +159,11 @@ fn libc_eperm() -> i32 {
     1
 }
 
-fn sdo_err(axis: usize, index: u16, sub: u8) -> impl Fn(ethercrab::error::Error) -> TransportOpenError {
+fn sdo_err(
+    axis: usize,
+    index: u16,
+    sub: u8,
+) -> impl Fn(ethercrab::error::Error) -> TransportOpenError {
     move |e| TransportOpenError::Sdo {
         axis,
         index,
@@ -210,6 +220,23 @@ impl EthercatBus {
         Ok(bus)
     }
 
+    /// The transport a `kind = "ethercat"` cabinet asks for: on the in-repo emulator when
+    /// `transport.options.emulator` is set (then `mech()` builds the arm behind the emulated
+    /// drives), else on the NIC. This is the one call the bridge's `make_transport` needs.
+    pub fn from_cabinet(
+        cabinet: &Cabinet,
+        origin: &str,
+        mech: impl FnOnce() -> Result<Box<dyn Mechanics>, String>,
+    ) -> Result<Self, TransportOpenError> {
+        let config = EthercatConfig::from_cabinet(cabinet, origin)?;
+        if config.emulator.is_some() {
+            let mech = mech().map_err(TransportOpenError::Other)?;
+            Ok(Self::emulated(cabinet, origin, mech)?)
+        } else {
+            Ok(Self::new(cabinet, origin)?)
+        }
+    }
+
     /// The validated settings.
     pub fn config(&self) -> &EthercatConfig {
         &self.config
@@ -256,8 +283,13 @@ impl EthercatBus {
 
     fn start_link(
         &mut self,
-    ) -> Result<(&'static MainDevice<'static>, Option<EmulatorHandle<EmulatedDrive>>), TransportOpenError>
-    {
+    ) -> Result<
+        (
+            &'static MainDevice<'static>,
+            Option<EmulatorHandle<EmulatedDrive>>,
+        ),
+        TransportOpenError,
+    > {
         let c = &self.config;
         // One PDU storage per open: 'static as ethercrab requires (a few tens of KiB).
         let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
@@ -347,8 +379,12 @@ impl EthercatBus {
                 (0x1c12u16, c.rxpdo_index, &c.rxpdo),
                 (0x1c13u16, c.txpdo_index, &c.txpdo),
             ] {
-                sd.sdo_write(assign, 0, 0u8).await.map_err(sdo_err(k, assign, 0))?;
-                sd.sdo_write(pdo, 0, 0u8).await.map_err(sdo_err(k, pdo, 0))?;
+                sd.sdo_write(assign, 0, 0u8)
+                    .await
+                    .map_err(sdo_err(k, assign, 0))?;
+                sd.sdo_write(pdo, 0, 0u8)
+                    .await
+                    .map_err(sdo_err(k, pdo, 0))?;
                 for (i, e) in entries.iter().enumerate() {
                     let sub = (i + 1) as u8;
                     sd.sdo_write(pdo, sub, e.mapping_word())
@@ -358,9 +394,16 @@ impl EthercatBus {
                 sd.sdo_write(pdo, 0, entries.len() as u8)
                     .await
                     .map_err(sdo_err(k, pdo, 0))?;
-                sd.sdo_write(assign, 1, pdo).await.map_err(sdo_err(k, assign, 1))?;
-                sd.sdo_write(assign, 0, 1u8).await.map_err(sdo_err(k, assign, 0))?;
-                let back: u16 = sd.sdo_read(assign, 1).await.map_err(sdo_err(k, assign, 1))?;
+                sd.sdo_write(assign, 1, pdo)
+                    .await
+                    .map_err(sdo_err(k, assign, 1))?;
+                sd.sdo_write(assign, 0, 1u8)
+                    .await
+                    .map_err(sdo_err(k, assign, 0))?;
+                let back: u16 = sd
+                    .sdo_read(assign, 1)
+                    .await
+                    .map_err(sdo_err(k, assign, 1))?;
                 let count: u8 = sd.sdo_read(pdo, 0).await.map_err(sdo_err(k, pdo, 0))?;
                 if back != pdo || usize::from(count) != entries.len() {
                     return Err(TransportOpenError::Sdo {
@@ -405,14 +448,14 @@ impl EthercatBus {
                     });
                 }
             }
-            let rated: u32 = sd
-                .sdo_read(OBJ_RATED_TORQUE, 0)
-                .await
-                .map_err(sdo_err(k, OBJ_RATED_TORQUE, 0))?;
-            let max: u16 = sd
-                .sdo_read(OBJ_MAX_TORQUE, 0)
-                .await
-                .map_err(sdo_err(k, OBJ_MAX_TORQUE, 0))?;
+            let rated: u32 =
+                sd.sdo_read(OBJ_RATED_TORQUE, 0)
+                    .await
+                    .map_err(sdo_err(k, OBJ_RATED_TORQUE, 0))?;
+            let max: u16 =
+                sd.sdo_read(OBJ_MAX_TORQUE, 0)
+                    .await
+                    .map_err(sdo_err(k, OBJ_MAX_TORQUE, 0))?;
             let mode: u8 = sd
                 .sdo_read(OBJ_MODE_OF_OPERATION, 0)
                 .await
@@ -423,9 +466,15 @@ impl EthercatBus {
                 mode_of_operation: mode as i8,
             });
             // Sync manager parameters: SM2-synchronous, or DC SYNC0 when used.
-            let sync_type: u16 = if c.distributed_clocks && sd.dc_support().any() { 2 } else { 1 };
+            let sync_type: u16 = if c.distributed_clocks && sd.dc_support().any() {
+                2
+            } else {
+                1
+            };
             for index in [0x1c32u16, 0x1c33] {
-                sd.sdo_write(index, 1, sync_type).await.map_err(sdo_err(k, index, 1))?;
+                sd.sdo_write(index, 1, sync_type)
+                    .await
+                    .map_err(sdo_err(k, index, 1))?;
                 sd.sdo_write(index, 2, cycle_ns.min(u64::from(u32::MAX)) as u32)
                     .await
                     .map_err(sdo_err(k, index, 2))?;
@@ -460,7 +509,10 @@ impl EthercatBus {
             for mut sd in group.iter_mut(md) {
                 sd.set_dc_sync(DcSync::Sync0);
             }
-            let g = group.into_pre_op_pdi(md).await.map_err(state_err("PRE-OP"))?;
+            let g = group
+                .into_pre_op_pdi(md)
+                .await
+                .map_err(state_err("PRE-OP"))?;
             let g = g
                 .configure_dc_sync(
                     md,
@@ -473,7 +525,10 @@ impl EthercatBus {
                 .await
                 .map_err(state_err("PRE-OP (DC SYNC0)"))?;
             let g = g.into_safe_op(md).await.map_err(state_err("SAFE-OP"))?;
-            let wkc = Self::expected_wkc(g.iter(md).map(|s| (s.inputs_raw().len(), s.outputs_raw().len())));
+            let wkc = Self::expected_wkc(
+                g.iter(md)
+                    .map(|s| (s.inputs_raw().len(), s.outputs_raw().len())),
+            );
             for sd in g.iter(md) {
                 self.prime_outputs(&mut sd.outputs_raw_mut());
             }
@@ -493,9 +548,15 @@ impl EthercatBus {
             }
             (OpGroup::Dc(g), wkc)
         } else {
-            let g = group.into_pre_op_pdi(md).await.map_err(state_err("PRE-OP"))?;
+            let g = group
+                .into_pre_op_pdi(md)
+                .await
+                .map_err(state_err("PRE-OP"))?;
             let g = g.into_safe_op(md).await.map_err(state_err("SAFE-OP"))?;
-            let wkc = Self::expected_wkc(g.iter(md).map(|s| (s.inputs_raw().len(), s.outputs_raw().len())));
+            let wkc = Self::expected_wkc(
+                g.iter(md)
+                    .map(|s| (s.inputs_raw().len(), s.outputs_raw().len())),
+            );
             for sd in g.iter(md) {
                 self.prime_outputs(&mut sd.outputs_raw_mut());
             }

@@ -98,11 +98,19 @@ fn default_tx_index() -> u16 {
     0x1a00
 }
 fn e(index: u16, bits: u8) -> PdoEntry {
-    PdoEntry { index, sub: 0, bits }
+    PdoEntry {
+        index,
+        sub: 0,
+        bits,
+    }
 }
 /// The default RxPDO layout: controlword, mode of operation, target torque.
 pub fn default_rx() -> Vec<PdoEntry> {
-    vec![e(OBJ_CONTROLWORD, 16), e(OBJ_MODE_OF_OPERATION, 8), e(OBJ_TARGET_TORQUE, 16)]
+    vec![
+        e(OBJ_CONTROLWORD, 16),
+        e(OBJ_MODE_OF_OPERATION, 8),
+        e(OBJ_TARGET_TORQUE, 16),
+    ]
 }
 /// The default TxPDO layout: statusword, mode display, position, velocity, torque, error code.
 pub fn default_tx() -> Vec<PdoEntry> {
@@ -284,16 +292,19 @@ impl EthercatConfig {
         if expected != cabinet.n() {
             return Err(bad(
                 "transport.expected_subdevices".into(),
-                format!("{expected} does not match the {} [[axis]] entries", cabinet.n()),
+                format!(
+                    "{expected} does not match the {} [[axis]] entries",
+                    cabinet.n()
+                ),
             ));
         }
-        let raw: RawOptions = toml::Value::Table(t.options.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| {
-                bad("transport.options".into(), e.message().to_string())
-            })?;
-        if !(raw.pdu_timeout_s.is_finite() && raw.pdu_timeout_s > 0.0 && raw.pdu_timeout_s <= 1.0)
-        {
+        let raw: RawOptions =
+            toml::Value::Table(t.options.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    bad("transport.options".into(), e.message().to_string())
+                })?;
+        if !(raw.pdu_timeout_s.is_finite() && raw.pdu_timeout_s > 0.0 && raw.pdu_timeout_s <= 1.0) {
             return Err(bad(
                 "transport.options.pdu_timeout_s".into(),
                 format!("must be within (0, 1] s, got {}", raw.pdu_timeout_s),
@@ -302,13 +313,19 @@ impl EthercatConfig {
         if !(0x1600..=0x17ff).contains(&raw.rxpdo_index) {
             return Err(bad(
                 "transport.options.rxpdo_index".into(),
-                format!("0x{:04X} is not an RxPDO mapping object (0x1600..=0x17FF)", raw.rxpdo_index),
+                format!(
+                    "0x{:04X} is not an RxPDO mapping object (0x1600..=0x17FF)",
+                    raw.rxpdo_index
+                ),
             ));
         }
         if !(0x1a00..=0x1bff).contains(&raw.txpdo_index) {
             return Err(bad(
                 "transport.options.txpdo_index".into(),
-                format!("0x{:04X} is not a TxPDO mapping object (0x1A00..=0x1BFF)", raw.txpdo_index),
+                format!(
+                    "0x{:04X} is not a TxPDO mapping object (0x1A00..=0x1BFF)",
+                    raw.txpdo_index
+                ),
             ));
         }
         for (key, list) in [("rxpdo", &raw.rxpdo), ("txpdo", &raw.txpdo)] {
@@ -365,7 +382,8 @@ impl TxOffsets {
     /// Reads one SubDevice's TxPDO image.
     pub fn decode(&self, image: &[u8]) -> AxisInputs {
         let u16_at = |o: usize| u16::from_le_bytes([image[o], image[o + 1]]);
-        let i32_at = |o: usize| i32::from_le_bytes([image[o], image[o + 1], image[o + 2], image[o + 3]]);
+        let i32_at =
+            |o: usize| i32::from_le_bytes([image[o], image[o + 1], image[o + 2], image[o + 3]]);
         AxisInputs {
             statusword: u16_at(self.statusword),
             mode_display: image[self.mode_display] as i8,

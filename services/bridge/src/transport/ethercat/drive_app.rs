@@ -168,10 +168,14 @@ impl Application for EmulatedDrive {
             (0x1018, 4) => return Ok(self.serial.to_le_bytes().to_vec()),
             (0x1c32 | 0x1c33, 0) => return Ok(vec![2]),
             (0x1c32 | 0x1c33, 1) => {
-                return Ok(self.sync_type[usize::from(index - 0x1c32)].to_le_bytes().to_vec())
+                return Ok(self.sync_type[usize::from(index - 0x1c32)]
+                    .to_le_bytes()
+                    .to_vec())
             }
             (0x1c32 | 0x1c33, 2) => {
-                return Ok(self.cycle_time_ns[usize::from(index - 0x1c32)].to_le_bytes().to_vec())
+                return Ok(self.cycle_time_ns[usize::from(index - 0x1c32)]
+                    .to_le_bytes()
+                    .to_vec())
             }
             (0x1000 | 0x1008 | 0x1018 | 0x1c32 | 0x1c33, _) => {
                 return Err(AbortCode::SUB_INDEX_DOES_NOT_EXIST)

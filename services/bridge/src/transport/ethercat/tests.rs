@@ -18,7 +18,11 @@ fn cabinet() -> Cabinet {
 }
 
 fn rotors(n: usize) -> Box<RigidRotors> {
-    Box::new(RigidRotors::new(&vec![0.5; n], &vec![0.5; n], &vec![0.0; n]))
+    Box::new(RigidRotors::new(
+        &vec![0.5; n],
+        &vec![0.5; n],
+        &vec![0.0; n],
+    ))
 }
 
 /// Drive-side watchdog of the tests, cycles: 100 ms at 1 ms, so that a test thread preempted
@@ -44,7 +48,10 @@ fn enable_by_hand(bus: &mut EthercatBus, n: usize) -> [AxisInputs; MAX_AXES] {
     let mut inp = [AxisInputs::default(); MAX_AXES];
     for _ in 0..200 {
         let h = bus.exchange(&out[..n], &mut inp[..n]);
-        assert!(h.working_counter_ok && h.all_op, "healthy while enabling: {h:?}");
+        assert!(
+            h.working_counter_ok && h.all_op,
+            "healthy while enabling: {h:?}"
+        );
         let states: Vec<_> = inp[..n]
             .iter()
             .map(|i| State::from_statusword(i.statusword))
@@ -73,11 +80,16 @@ fn six_emulated_drives_are_discovered_mapped_and_brought_to_op_in_cst() {
         assert_eq!(a.mode_of_operation, MODE_CST, "axis {k} read back CST");
         let rated = (cab.axes[k].rated_torque_nm * 1000.0).round() as u32;
         assert_eq!(a.rated_torque_mnm, rated, "axis {k} rated torque 0x6076");
-        let want = cab.axes[k].units().torque_limit_to_permille(cab.axes[k].torque_limit_nm);
+        let want = cab.axes[k]
+            .units()
+            .torque_limit_to_permille(cab.axes[k].torque_limit_nm);
         assert_eq!(a.max_torque_permille, want, "axis {k} 0x6072");
     }
     // 100 cycles of 1 ms, read back from register 0x0420 in 100 µs units.
-    assert_eq!(info.drive_watchdog_ns, u64::from(TEST_WATCHDOG_CYCLES) * 1_000_000);
+    assert_eq!(
+        info.drive_watchdog_ns,
+        u64::from(TEST_WATCHDOG_CYCLES) * 1_000_000
+    );
     for (state, error, code) in bus.emulated_al_states() {
         assert_eq!((state, error, code), (arm_ecat_emu::AlState::Op, false, 0));
     }
@@ -111,7 +123,8 @@ fn torque_and_position_are_exchanged_for_thousands_of_cycles_with_the_right_work
     let t0 = Instant::now();
     for _ in 0..cycles {
         let h = bus.exchange(&out[..n], &mut inp[..n]);
-        if !(h.working_counter_ok && h.all_op && !h.lost_cycle) || bus.last_working_counter() != 18 {
+        if !(h.working_counter_ok && h.all_op && !h.lost_cycle) || bus.last_working_counter() != 18
+        {
             if bad == 0 {
                 eprintln!(
                     "first bad cycle: {h:?}, wkc {}, ESCs {:?}",
@@ -123,11 +136,24 @@ fn torque_and_position_are_exchanged_for_thousands_of_cycles_with_the_right_work
         }
     }
     let elapsed = t0.elapsed();
-    assert_eq!(bad, 0, "every cycle had working counter 18 and all SubDevices in OP");
+    assert_eq!(
+        bad, 0,
+        "every cycle had working counter 18 and all SubDevices in OP"
+    );
     for k in 0..n {
-        assert_eq!(inp[k].torque_actual, 100, "axis {k} applies the commanded torque: {:?}", inp[k]);
-        assert_ne!(inp[k].position_actual, start[k], "axis {k} moved under torque");
-        assert_eq!(State::from_statusword(inp[k].statusword), Some(State::OperationEnabled));
+        assert_eq!(
+            inp[k].torque_actual, 100,
+            "axis {k} applies the commanded torque: {:?}",
+            inp[k]
+        );
+        assert_ne!(
+            inp[k].position_actual, start[k],
+            "axis {k} moved under torque"
+        );
+        assert_eq!(
+            State::from_statusword(inp[k].statusword),
+            Some(State::OperationEnabled)
+        );
     }
     eprintln!(
         "{cycles} EtherCAT cycles with 6 emulated drives in {:.3} s ({:.1} µs per cycle)",
@@ -159,7 +185,9 @@ impl Rig {
             n,
         };
         rig.cycle(false);
-        rig.sup.operator(OperatorCommand::Enable as u32).expect("enable");
+        rig.sup
+            .operator(OperatorCommand::Enable as u32)
+            .expect("enable");
         for _ in 0..2000 {
             rig.cycle(true);
             if rig.sup.phase() == Phase::Running {
@@ -178,13 +206,17 @@ impl Rig {
             let _ = self.sup.offer_command(&c);
         }
         self.sup.outputs(&mut self.out[..self.n]);
-        let h = self.bus.exchange(&self.out[..self.n], &mut self.inp[..self.n]);
+        let h = self
+            .bus
+            .exchange(&self.out[..self.n], &mut self.inp[..self.n]);
         self.sup.feedback(&self.inp[..self.n], h, 0);
         h
     }
 
     fn all_quick_stopping_or_disabled(&self) -> bool {
-        self.out[..self.n].iter().all(|o| o.controlword & 0x04 == 0 || o.controlword & 0x0f == 0x00)
+        self.out[..self.n]
+            .iter()
+            .all(|o| o.controlword & 0x04 == 0 || o.controlword & 0x0f == 0x00)
     }
 }
 
@@ -204,7 +236,11 @@ fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latch
     assert_eq!(lost, 5, "no answer while the cable is cut");
     assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
     assert_ne!(rig.sup.phase(), Phase::Running);
-    assert!(rig.all_quick_stopping_or_disabled(), "outputs {:?}", &rig.out[..rig.n]);
+    assert!(
+        rig.all_quick_stopping_or_disabled(),
+        "outputs {:?}",
+        &rig.out[..rig.n]
+    );
     // The drive side: every SubDevice left OP on its own watchdog.
     let deadline = Instant::now() + Duration::from_secs(5);
     while rig
@@ -244,7 +280,11 @@ fn a_fault_on_axis_3_quick_stops_every_axis_and_latches() {
         rig.cycle(true);
     }
     assert_eq!(rig.sup.latched(), Some((FaultCode::DriveFault, 3)));
-    assert!(rig.all_quick_stopping_or_disabled(), "outputs {:?}", &rig.out[..rig.n]);
+    assert!(
+        rig.all_quick_stopping_or_disabled(),
+        "outputs {:?}",
+        &rig.out[..rig.n]
+    );
     assert_eq!(rig.inp[3].error_code, crate::drive::ERROR_POWER_SECTION);
     // The bus itself stays healthy.
     let h = rig.cycle(true);
@@ -255,7 +295,11 @@ fn with_options(options: &str) -> String {
     let text = std::fs::read_to_string(CABINET).expect("cabinet");
     let start = text.find("[transport.options]").expect("options table");
     let end = text[start..].find("\n[").map_or(text.len(), |e| start + e);
-    format!("{}[transport.options]\n{options}\n{}", &text[..start], &text[end..])
+    format!(
+        "{}[transport.options]\n{options}\n{}",
+        &text[..start],
+        &text[end..]
+    )
 }
 
 fn config_error(options: &str) -> EthercatConfigError {
@@ -265,9 +309,7 @@ fn config_error(options: &str) -> EthercatConfigError {
 
 #[test]
 fn a_pdo_layout_without_target_torque_is_refused_naming_the_field() {
-    let e = config_error(
-        "rxpdo = [ { index = 0x6040, bits = 16 }, { index = 0x6060, bits = 8 } ]",
-    );
+    let e = config_error("rxpdo = [ { index = 0x6040, bits = 16 }, { index = 0x6060, bits = 8 } ]");
     assert_eq!(e.field, "transport.options.rxpdo");
     assert!(e.reason.contains("0x6071"), "{e}");
 }
@@ -311,7 +353,12 @@ fn a_reordered_layout_with_padding_is_accepted_and_sets_the_offsets() {
     .expect("cabinet");
     let c = EthercatConfig::from_cabinet(&cab, "t.toml").expect("valid");
     assert_eq!(
-        (c.rx.target_torque, c.rx.mode_of_operation, c.rx.controlword, c.rx.len),
+        (
+            c.rx.target_torque,
+            c.rx.mode_of_operation,
+            c.rx.controlword,
+            c.rx.len
+        ),
         (0, 3, 4, 6)
     );
 }
@@ -321,7 +368,10 @@ fn without_cap_net_raw_the_error_says_how_to_grant_it() {
     let e = interface_error("enp3s0", &std::io::Error::from_raw_os_error(1));
     let text = e.to_string();
     assert!(text.contains("enp3s0"), "{text}");
-    assert!(text.contains("setcap cap_net_raw,cap_net_admin+ep"), "{text}");
+    assert!(
+        text.contains("setcap cap_net_raw,cap_net_admin+ep"),
+        "{text}"
+    );
     assert!(text.contains("AmbientCapabilities"), "{text}");
 }
 
@@ -342,4 +392,19 @@ fn cabinet_text_for_nic(nic: &str) -> String {
     let start = text.find("interface = ").expect("interface key");
     let end = start + text[start..].find('\n').expect("line end");
     format!("{}interface = \"{nic}\"{}", &text[..start], &text[end..])
+}
+
+#[test]
+fn from_cabinet_builds_the_emulated_line_when_the_options_ask_for_it() {
+    let cab = cabinet();
+    let bus = EthercatBus::from_cabinet(&cab, CABINET, || Ok(rotors(6) as Box<dyn Mechanics>))
+        .expect("emulated bus");
+    assert_eq!(bus.config().emulator, Some(EmulatorAttachment::InProcess));
+    assert_eq!(bus.period_ns(), 1_000_000);
+    let text = with_options("rxpdo = [ { index = 0x6040, bits = 16 } ]");
+    let bad = Cabinet::from_toml(&text, "bad.toml").expect("syntax");
+    let e = EthercatBus::from_cabinet(&bad, "bad.toml", || Ok(rotors(6) as Box<dyn Mechanics>))
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("transport.options.rxpdo"), "{e}");
 }
