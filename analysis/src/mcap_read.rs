@@ -258,6 +258,20 @@ mod tests {
         // No publish stamp on a trajectory: the receive time is its log time.
         assert_eq!(sut.trajectories[0].log_time_ns, 42);
         assert_eq!(sut.unknown, 0);
+        // The summary an indexed reader (Foxglove, `mcap info`) uses: a schema and a channel
+        // per topic, and message counts that match.
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes)
+            .unwrap()
+            .expect("a summary section");
+        assert_eq!(summary.channels.len(), services::ALL.len());
+        assert_eq!(summary.schemas.len(), services::ALL.len());
+        assert!(summary.schemas.values().all(|s| s.encoding == "jsonschema"));
+        assert!(summary
+            .channels
+            .values()
+            .all(|c| c.message_encoding == "json" && services::ALL.contains(&c.topic.as_str())));
+        assert_eq!(summary.stats.unwrap().message_count, 604);
     }
 
     #[test]
