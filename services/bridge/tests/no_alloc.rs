@@ -1,0 +1,87 @@
+//! The bridge's per-cycle path allocates nothing after start-up: the supervisor's outputs and
+//! feedback, the command gate, and the emulated bus (drive models and the paper6 dynamics),
+//! counted by a global allocator that tallies every allocation of this test binary.
+
+use arm_bridge::cabinet::Cabinet;
+use arm_bridge::emulated::{EmulatedBus, PlantMechanics};
+use arm_bridge::supervisor::{bus_setup, Phase, Supervisor};
+use arm_bridge::transport::{AxisInputs, AxisOutputs, Transport};
+use arm_interfaces::{ControlLaw, JointCommand, OperatorCommand};
+use arm_model::{JointVector, Robot};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Enabled and running with a command every cycle, including the hold stage (gravity model)
+/// and the quick stop: zero allocations over 2000 cycles.
+#[test]
+fn a_running_bridge_cycle_allocates_nothing() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../launch/cabinets/emulated.toml"
+    );
+    let cabinet = Cabinet::load(path).unwrap();
+    let robot = Robot::builtin("paper6").unwrap();
+    let mut q0 = JointVector::zeros();
+    q0[1] = 0.3;
+    let mech = PlantMechanics::new(&robot, &Default::default(), q0).unwrap();
+    let mut bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
+    bus.open(&bus_setup(&cabinet)).unwrap();
+    let mut sut = Supervisor::new(&cabinet, Some(&robot));
+    let mut out = [AxisOutputs::default(); 6];
+    let mut inp = [AxisInputs::default(); 6];
+    let mut cmd = JointCommand::zeroed(6, ControlLaw::PdGravity);
+    let mut cycle = |sut: &mut Supervisor, bus: &mut EmulatedBus, send: bool, k: u64| {
+        if send {
+            cmd.seq += 1;
+            cmd.state_seq = sut.state().seq;
+            let s = sut.state();
+            for j in 0..6 {
+                cmd.tau[j] = 100.0 * (q0[j] - s.q[j]) - 10.0 * s.qd[j];
+            }
+            let _ = sut.offer_command(&cmd);
+        }
+        sut.outputs(&mut out);
+        let h = bus.exchange(&out, &mut inp);
+        sut.feedback(&inp, h, k * 1_000_000);
+    };
+    sut.operator(OperatorCommand::Enable as u32).unwrap();
+    let mut k = 0;
+    while sut.phase() != Phase::Running {
+        k += 1;
+        cycle(&mut sut, &mut bus, true, k);
+        assert!(k < 1000, "never enabled");
+    }
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for _ in 0..1000 {
+        k += 1;
+        cycle(&mut sut, &mut bus, true, k);
+    }
+    for _ in 0..1000 {
+        k += 1; // reuse, hold (gravity model), timeout, quick stop, disable
+        cycle(&mut sut, &mut bus, false, k);
+    }
+    let after = ALLOCS.load(Ordering::Relaxed);
+    assert_eq!(sut.phase(), Phase::Disabled);
+    assert_eq!(after - before, 0, "allocations on the cycle path");
+}
