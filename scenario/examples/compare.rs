@@ -31,7 +31,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t0 = std::time::Instant::now();
         let run = run_in_process(&s)?;
         eprintln!("{law}: {:.2} s wall, rejected {}, latched {}", t0.elapsed().as_secs_f64(), run.rejected, run.plant_latched);
-        rows.push((law.clone(), run.metrics()));
+        let m = run.metrics();
+        eprintln!("  chattering per joint (N·m/s): {:?}", m.chattering_nm_per_s);
+        if let Ok(path) = std::env::var("DUMP_CSV") {
+            use std::io::Write;
+            let mut f = std::io::BufWriter::new(std::fs::File::create(format!("{path}-{law}.csv"))?);
+            let n = run.log.n_joints;
+            for k in 0..run.log.len() {
+                write!(f, "{}", run.log.t[k])?;
+                for i in 0..n {
+                    write!(f, ",{}", run.log.q_des[k][i] - run.log.q[k][i])?;
+                }
+                for i in 0..n {
+                    write!(f, ",{}", run.log.tau[k][i])?;
+                }
+                writeln!(f)?;
+            }
+        }
+        rows.push((law.clone(), m));
     }
     println!("{}", metrics_table(&rows));
     Ok(())

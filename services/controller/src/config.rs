@@ -135,6 +135,11 @@ pub struct RobustConfig {
     pub phi: f64,
     /// Shape of the boundary layer.
     pub boundary: BoundaryLayer,
+    /// With φ > 0, widen joint i's layer to at least 2 (ε_n + b_d)_i / K_v,i, so that inside it
+    /// the robust term is never steeper than K_v / 2 (a steeper layer adds as much loop gain as
+    /// K_v itself and, at 1 kHz, makes a light joint chatter). φ = 0 is the paper's sgn
+    /// regardless.
+    pub limit_slope: bool,
 }
 
 impl Default for RobustConfig {
@@ -144,6 +149,7 @@ impl Default for RobustConfig {
             b_d: JointGains::Scalar(1.0),
             phi: 0.05,
             boundary: BoundaryLayer::Sat,
+            limit_slope: true,
         }
     }
 }
@@ -217,7 +223,7 @@ impl Default for RbfConfig {
             max_nodes: 64,
             sigma: 1.5,
             scale: InputScale::default(),
-            gamma: 200.0,
+            gamma: 20000.0,
             adaptation: AdaptationScaling::Inertia,
             leakage: 0.01,
             weight_bound: 2000.0,

@@ -167,6 +167,8 @@ pub struct Controller {
     m_hat: JointVector,
     gamma: [f64; MAX_JOINTS],
     robust_gain: JointVector,
+    /// Boundary-layer width per joint, rad/s (0: sgn).
+    phi: JointVector,
     tau_max: JointVector,
     net: RbfNetwork,
     x: Vec<f64>,
@@ -255,6 +257,7 @@ impl Controller {
             m_hat: JointVector::zeros(),
             gamma: [0.0; MAX_JOINTS],
             robust_gain,
+            phi: JointVector::zeros(),
             tau_max,
             net,
             x: vec![0.0; d],
@@ -314,6 +317,12 @@ impl Controller {
             self.gamma[i] = match self.cfg.rbf.adaptation {
                 AdaptationScaling::Inertia => self.cfg.rbf.gamma * m_hat[i],
                 AdaptationScaling::Uniform => self.cfg.rbf.gamma,
+            };
+            let phi = self.cfg.robust.phi;
+            self.phi[i] = if phi > 0.0 && self.cfg.robust.limit_slope {
+                phi.max(2.0 * self.robust_gain[i] / self.kv[i])
+            } else {
+                phi
             };
         }
     }
@@ -389,6 +398,11 @@ impl Controller {
     /// Λ per joint, s⁻¹.
     pub fn lambda(&self) -> &JointVector {
         &self.lambda
+    }
+
+    /// The boundary-layer width per joint, rad/s (0: the paper's sgn).
+    pub fn boundary_width(&self) -> &JointVector {
+        &self.phi
     }
 
     /// The torque limits, N·m.
@@ -503,7 +517,7 @@ impl Controller {
                     network[i] = self.net.output(i);
                     tau[i] = network[i] + self.kv[i] * r[i];
                     if robust {
-                        tau[i] += self.robust_gain[i] * self.boundary(r[i]);
+                        tau[i] += self.robust_gain[i] * self.boundary(r[i], self.phi[i]);
                     }
                 }
             }
@@ -560,8 +574,7 @@ impl Controller {
 
     /// The boundary layer s(r) replacing sgn(r) (φ = 0: sgn).
     #[inline]
-    fn boundary(&self, r: f64) -> f64 {
-        let phi = self.cfg.robust.phi;
+    fn boundary(&self, r: f64, phi: f64) -> f64 {
         if phi <= 0.0 {
             if r > 0.0 {
                 1.0
@@ -633,5 +646,158 @@ fn default_scale_into(
         s[2 * n + i] = pick(sc.q, peak[0][i], 0.5);
         s[3 * n + i] = pick(sc.qd, peak[1][i], 0.5);
         s[4 * n + i] = pick(sc.qdd, peak[2][i], 1.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{GainScaling, JointGains};
+
+    fn robot() -> Robot {
+        Robot::builtin("planar2").unwrap()
+    }
+
+    fn hold(q: &[f64]) -> Setpoint {
+        let mut sp = Trajectory::empty(q.len()).sample_at(0.0);
+        sp.q[..q.len()].copy_from_slice(q);
+        sp
+    }
+
+    fn fixed(law: ControlLaw) -> ControllerConfig {
+        let mut cfg = ControllerConfig::default();
+        cfg.law = law;
+        cfg.gain_scaling = GainScaling::Fixed;
+        cfg.kv = JointGains::PerJoint(vec![10.0, 5.0]);
+        cfg.lambda = JointGains::Scalar(20.0);
+        cfg
+    }
+
+    fn state(q: &[f64], qd: &[f64]) -> MeasuredState {
+        let mut s = MeasuredState::at_rest(0.0, &robot());
+        s.q.as_mut_slice()[..q.len()].copy_from_slice(q);
+        s.qd.as_mut_slice()[..qd.len()].copy_from_slice(qd);
+        s
+    }
+
+    #[test]
+    fn pd_is_kv_times_the_filtered_error_minus_the_environment_torque() {
+        let mut sut = Controller::new(&fixed(ControlLaw::Pd), &robot(), 1000.0).unwrap();
+        let mut s = state(&[0.0, 0.01], &[0.1, 0.0]);
+        s.tau_env[0] = 0.5;
+        let out = sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+        // r = ė + Λe: joint 1: −0.1; joint 2: 20 · (−0.01) = −0.2
+        assert!((out.r[0] + 0.1).abs() < 1e-12 && (out.r[1] + 0.2).abs() < 1e-12);
+        assert!((out.tau[0] - (10.0 * -0.1 - 0.5)).abs() < 1e-12);
+        assert!((out.tau[1] - 5.0 * -0.2).abs() < 1e-12);
+        assert_eq!(out.tau[2], 0.0);
+    }
+
+    #[test]
+    fn torque_is_saturated_at_the_robot_limits_and_flagged() {
+        let mut sut = Controller::new(&fixed(ControlLaw::Pd), &robot(), 1000.0).unwrap();
+        let out = sut.update(&state(&[-1.0, 0.0], &[0.0, 0.0]), &hold(&[0.0, 0.0])).unwrap();
+        let limit = robot().joints[0].limits.tau_max;
+        assert_eq!(out.tau[0], limit);
+        assert!(out.saturated[0] && !out.saturated[1]);
+        assert!(out.tau_unsaturated[0] > limit);
+    }
+
+    #[test]
+    fn non_finite_input_gives_no_torque() {
+        let mut sut = Controller::new(&fixed(ControlLaw::Rbf), &robot(), 1000.0).unwrap();
+        let err = sut
+            .update(&state(&[f64::NAN, 0.0], &[0.0, 0.0]), &hold(&[0.0, 0.0]))
+            .unwrap_err();
+        assert_eq!(err, ControlUpdateError::NonFiniteInput { joint: 0 });
+    }
+
+    #[test]
+    fn the_boundary_layer_is_linear_inside_and_sgn_when_phi_is_zero() {
+        let mut cfg = fixed(ControlLaw::Rbf);
+        cfg.robust.limit_slope = false;
+        cfg.rbf.gamma = 0.0;
+        let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+        // r_2 = Λ e = 20 · 0.001 = 0.02 < φ = 0.05: robust term 1.5 · 0.4
+        let out = sut.update(&state(&[0.0, -0.001], &[0.0, 0.0]), &hold(&[0.0, 0.0])).unwrap();
+        assert!((out.tau[1] - (5.0 * 0.02 + 1.5 * 0.4)).abs() < 1e-9, "{}", out.tau[1]);
+        cfg.robust.phi = 0.0;
+        let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+        let out = sut.update(&state(&[0.0, -0.001], &[0.0, 0.0]), &hold(&[0.0, 0.0])).unwrap();
+        assert!((out.tau[1] - (5.0 * 0.02 + 1.5)).abs() < 1e-9, "{}", out.tau[1]);
+    }
+
+    #[test]
+    fn a_saturated_joint_does_not_learn_in_the_direction_it_is_stuck() {
+        let mut cfg = fixed(ControlLaw::Rbf);
+        cfg.rbf.adaptation = AdaptationScaling::Uniform;
+        cfg.rbf.gamma = 100.0;
+        let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+        // joint 1 far off (saturated), joint 2 slightly off (not saturated)
+        let s = state(&[-1.0, -0.001], &[0.0, 0.0]);
+        for _ in 0..10 {
+            sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+        }
+        let w = sut.network().weights();
+        assert_eq!(w.column(0).norm(), 0.0, "saturated joint learned");
+        assert!(w.column(1).norm() > 0.0, "free joint did not learn");
+        cfg.saturation.anti_windup = false;
+        let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+        sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+        assert!(sut.network().weights().column(0).norm() > 0.0);
+    }
+
+    #[test]
+    fn on_fault_the_weights_freeze_keep_adapting_or_reset_as_configured() {
+        let s = state(&[0.0, -0.001], &[0.0, 0.0]);
+        let sp = hold(&[0.0, 0.0]);
+        let mut norms = Vec::new();
+        for policy in [FaultPolicy::Freeze, FaultPolicy::Keep, FaultPolicy::Reset] {
+            let mut cfg = fixed(ControlLaw::Rbf);
+            cfg.rbf.on_fault = policy;
+            let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+            for _ in 0..5 {
+                sut.update(&s, &sp).unwrap();
+            }
+            let before = sut.network().weight_norm();
+            assert!(before > 0.0);
+            sut.set_fault(true);
+            for _ in 0..5 {
+                sut.update(&s, &sp).unwrap();
+            }
+            norms.push((before, sut.network().weight_norm()));
+        }
+        assert_eq!(norms[0].0, norms[0].1, "freeze changed Ŵ");
+        assert!(norms[1].1 > norms[1].0, "keep stopped adapting");
+        assert_eq!(norms[2].1, 0.0, "reset kept Ŵ");
+    }
+
+    #[test]
+    fn computed_torque_with_the_exact_model_on_the_path_is_inverse_dynamics() {
+        let mut cfg = ControllerConfig::default();
+        cfg.law = ControlLaw::ComputedTorque;
+        cfg.saturation.torque_limits = vec![1e6, 1e6];
+        let r = robot();
+        let mut sut = Controller::new(&cfg, &r, 1000.0).unwrap();
+        let mut sp = hold(&[0.3, -0.2]);
+        sp.qd[0] = 0.5;
+        sp.qdd[1] = 2.0;
+        let s = state(&[0.3, -0.2], &[0.5, 0.0]);
+        let out = sut.update(&s, &sp).unwrap();
+        let expected = arm_model::rnea::rnea(&r, &s.q, &s.qd, &to_vector(&sp.qdd, 2));
+        assert!((out.tau - expected).norm() < 1e-9, "{} vs {}", out.tau, expected);
+    }
+
+    #[test]
+    fn prepare_places_the_centres_on_the_trajectory_every_spacing() {
+        let mut t = Trajectory::empty(2);
+        t.id = 7;
+        t.n_segments = 2;
+        t.durations[0] = 1.0;
+        t.durations[1] = 1.0;
+        let mut sut = Controller::new(&ControllerConfig::default(), &robot(), 1000.0).unwrap();
+        assert_eq!(sut.network().nodes(), 7, "generic grid before a trajectory");
+        sut.prepare(&t);
+        assert_eq!(sut.network().nodes(), 5, "2 s every 0.5 s");
     }
 }

@@ -1,0 +1,89 @@
+//! `Controller::update` allocates nothing after start-up, for every law: a counting global
+//! allocator sees zero allocations over a thousand cycles (style: "Hot paths never allocate").
+
+use arm_controller::{Controller, ControllerConfig, MeasuredState};
+use arm_interfaces::{ControlLaw, Trajectory};
+use arm_model::Robot;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static COUNTING: AtomicBool = AtomicBool::new(false);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn trajectory(n: usize) -> Trajectory {
+    let mut t = Trajectory::empty(n);
+    t.id = 1;
+    t.n_segments = 3;
+    for k in 0..3 {
+        t.durations[k] = 1.0;
+        for j in 0..n {
+            let h = 0.2 * (k as f64 + 1.0) * if j % 2 == 0 { 1.0 } else { -1.0 };
+            t.coeffs[k][j] = [0.1 * k as f64, 0.0, 0.0, 10.0 * h, -15.0 * h, 6.0 * h];
+        }
+    }
+    t
+}
+
+#[test]
+fn update_allocates_nothing_for_any_law() {
+    let robot = Robot::builtin("paper6").unwrap();
+    let n = robot.n();
+    let traj = trajectory(n);
+    for law in ControlLaw::ALL {
+        for estimator in [false, true] {
+            let mut cfg = ControllerConfig::default();
+            cfg.law = law;
+            if estimator {
+                cfg.tau_env.source = arm_controller::config::TauEnvSource::Estimator;
+            }
+            let mut sut = Controller::new(&cfg, &robot, 1000.0).unwrap();
+            sut.prepare(&traj);
+            let mut state = MeasuredState::at_rest(0.0, &robot);
+            sut.update(&state, &traj.sample_at(0.0)).unwrap();
+            ALLOCATIONS.store(0, Ordering::SeqCst);
+            COUNTING.store(true, Ordering::SeqCst);
+            for k in 1..1000 {
+                state.t = k as f64 * 1e-3;
+                let sp = traj.sample_at(state.t);
+                for i in 0..n {
+                    state.q[i] = sp.q[i] + 1e-3;
+                    state.qd[i] = sp.qd[i];
+                }
+                let out = sut.update(&state, &sp).unwrap();
+                std::hint::black_box(out);
+                sut.set_fault(k % 100 == 0);
+            }
+            COUNTING.store(false, Ordering::SeqCst);
+            assert_eq!(
+                ALLOCATIONS.load(Ordering::SeqCst),
+                0,
+                "law {law} (estimator {estimator}) allocated in update"
+            );
+        }
+    }
+}
