@@ -3,6 +3,7 @@
 //! Each test has its own domain and temporary directory (`arm_tests::World`), so they run in
 //! parallel; nothing here asserts a duration.
 
+mod bad_input;
 mod faults;
 mod fuzz;
 mod launch;

@@ -1,0 +1,237 @@
+//! Bad input through the real `arm`: every bad task, robot, cabinet file and command-line
+//! argument gets a clear error naming the item, exit code 2, and nothing is started (no node
+//! in the domain, no run directory).
+
+use arm_tests::*;
+use std::path::PathBuf;
+
+const HEAD: &str = "robot = \"paper6\"\nsegment_duration_s = 1.0\n";
+const NODE: &str = "[[node]]\njoints = [0, 10, 0, 0, 0, 0]\njoints_unit = \"deg\"\n";
+
+fn node(joints: &str, extra: &str) -> String {
+    format!("[[node]]\njoints = [{joints}]\njoints_unit = \"deg\"\n{extra}")
+}
+
+/// Runs `arm launch <profile> <args>` and checks exit 2, the expected words, nothing started.
+fn refused(w: &World, profile: &str, args: &[String], expect: &[&str]) {
+    let out = w
+        .arm()
+        .args(["launch", profile, "--quiet"])
+        .args(args)
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    let msg = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
+    for e in expect {
+        assert!(msg.contains(e), "{args:?}: expected '{e}' in: {msg}");
+    }
+    assert!(
+        w.domain.nodes().is_empty(),
+        "{args:?}: a process was started"
+    );
+    assert!(
+        w.run_dirs().is_empty(),
+        "{args:?}: a run directory was created"
+    );
+}
+
+fn file(w: &World, name: &str, text: &str) -> PathBuf {
+    let p = w.dir.path().join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Fifteen kinds of bad task file.
+#[test]
+fn bad_task_files_are_refused_naming_the_node_and_value() {
+    let w = World::new("badtask");
+    let too_many: String =
+        std::iter::once("robot = \"planar2\"\nsegment_duration_s = 0.1\n".to_string())
+            .chain(
+                (0..70)
+                    .map(|i| format!("[[node]]\njoints = [{}, 0]\njoints_unit = \"deg\"\n", i % 2)),
+            )
+            .collect();
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        ("empty", HEAD.to_string(), vec!["0 node"]),
+        ("one-node", format!("{HEAD}{NODE}"), vec!["1 node"]),
+        ("unknown-key", format!("{HEAD}{NODE}colour = 1\n{NODE}"), vec!["colour"]),
+        ("out-of-limits", format!("{HEAD}{NODE}{}", node("0, 500, 0, 0, 0, 0", "")), vec!["node 2", "500"]),
+        ("nan", format!("{HEAD}{NODE}{}", node("0, nan, 0, 0, 0, 0", "")), vec!["node 2", "NaN"]),
+        ("inf", format!("{HEAD}{NODE}{}", node("0, inf, 0, 0, 0, 0", "")), vec!["node 2", "inf"]),
+        ("wrong-count", format!("{HEAD}{NODE}{}", node("0, 10, 0", "")), vec!["node 2", "3 joint values"]),
+        ("bad-unit", format!("{HEAD}{NODE}[[node]]\njoints = [0, 1, 0, 0, 0, 0]\njoints_unit = \"grad\"\n"), vec!["node 2", "grad"]),
+        ("no-unit", format!("{HEAD}[[node]]\njoints = [0, 1, 0, 0, 0, 0]\n{NODE}"), vec!["node 1", "joints_unit"]),
+        ("zero-duration", format!("robot = \"paper6\"\n{NODE}{}", node("0, 20, 0, 0, 0, 0", "duration_s = 0.0\n")), vec!["node 2", "duration_s = 0"]),
+        ("negative-duration", format!("robot = \"paper6\"\n{NODE}{}", node("0, 20, 0, 0, 0, 0", "duration_s = -1.0\n")), vec!["node 2", "-1"]),
+        ("unknown-robot", format!("robot = \"puma999\"\nsegment_duration_s = 1.0\n{NODE}{NODE}"), vec!["puma999"]),
+        ("unreachable", format!("robot = \"puma560\"\nsegment_duration_s = 1.0\n{NODE}[[node]]\nposition = [5000, 0, 0]\nposition_unit = \"mm\"\nrpy = [0, 0, 0]\nrpy_unit = \"deg\"\n"), vec!["node 2", "unreachable"]),
+        ("syntax", format!("{HEAD}[[node]\njoints = [0"), vec!["bad-syntax.toml"]),
+        ("too-many-segments", too_many, vec!["69 segments", "64"]),
+    ];
+    assert!(cases.len() >= 15);
+    for (name, text, expect) in cases {
+        let path = file(&w, &format!("bad-{name}.toml"), &text);
+        let mut expect = expect;
+        let shown = path.display().to_string();
+        expect.push(&shown);
+        refused(
+            &w,
+            "sim",
+            &["--task".into(), path.display().to_string()],
+            &expect,
+        );
+    }
+}
+
+/// Ten kinds of bad robot file.
+#[test]
+fn bad_robot_files_are_refused_naming_the_joint_and_field() {
+    let w = World::new("badrobot");
+    let valid =
+        std::fs::read_to_string(workspace_root().join("model/robots/planar2.toml")).unwrap();
+    let joint =
+        valid[valid.find("[[joint]]").unwrap()..valid.rfind("[[joint]]").unwrap()].to_string();
+    let eight_joints = format!(
+        "{}{}",
+        &valid[..valid.find("[[joint]]").unwrap()],
+        joint.repeat(8)
+    );
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "negative-mass",
+            valid.replacen("mass = 2.0", "mass = -2.0", 1),
+            vec!["joint 1", "mass", "-2"],
+        ),
+        (
+            "missing-field",
+            valid.replacen("tau_max = 30.0\n", "", 1),
+            vec!["tau_max"],
+        ),
+        (
+            "unknown-key",
+            valid.replacen("armature = 0.02", "armature = 0.02\nwheels = 4", 1),
+            vec!["wheels"],
+        ),
+        (
+            "inverted-limits",
+            valid.replacen("q_min_deg = -170.0", "q_min_deg = 175.0", 1),
+            vec!["joint 1", "q_min"],
+        ),
+        (
+            "inertia-not-pd",
+            valid.replacen("xx = 0.0009", "xx = -0.0009", 1),
+            vec!["joint 1", "inertia"],
+        ),
+        (
+            "triangle-inequality",
+            valid.replacen("xx = 0.0009, yy = 0.0421167", "xx = 0.1, yy = 0.0421167", 1),
+            vec!["joint 1", "inertia"],
+        ),
+        ("too-many-joints", eight_joints, vec!["8"]),
+        (
+            "nan-length",
+            valid.replacen("a = 0.4", "a = nan", 1),
+            vec!["joint 2", "a"],
+        ),
+        (
+            "zero-torque-limit",
+            valid.replacen("tau_max = 50.0", "tau_max = 0.0", 1),
+            vec!["joint 1", "tau_max"],
+        ),
+        (
+            "bad-convention",
+            valid.replacen("convention = \"standard\"", "convention = \"sideways\"", 1),
+            vec!["sideways"],
+        ),
+    ];
+    for (name, text, expect) in cases {
+        let path = file(&w, &format!("robot-{name}.toml"), &text);
+        refused(
+            &w,
+            "sim",
+            &["--robot".into(), path.display().to_string()],
+            &expect,
+        );
+    }
+}
+
+/// Five kinds of bad cabinet file.
+#[test]
+fn bad_cabinet_files_are_refused_naming_the_field() {
+    let w = World::new("badcab");
+    let valid =
+        std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "zero-gear",
+            valid.replacen("gear_ratio = 62.6111", "gear_ratio = 0.0", 1),
+            vec!["gear_ratio"],
+        ),
+        (
+            "bad-direction",
+            valid.replacen("direction = -1\ntorque_limit_nm", "direction = 2\ntorque_limit_nm", 1),
+            vec!["direction"],
+        ),
+        (
+            "unknown-key",
+            valid.replacen(
+                "cycle_time_s = 0.001",
+                "cycle_time_s = 0.001\nturbo = true",
+                1,
+            ),
+            vec!["turbo"],
+        ),
+        (
+            "negative-cycle",
+            valid.replacen("cycle_time_s = 0.001", "cycle_time_s = -0.001", 1),
+            vec!["cycle_time_s"],
+        ),
+        (
+            "bad-transport",
+            valid.replacen("kind = \"emulated\"", "kind = \"carrier-pigeon\"", 1),
+            vec!["carrier-pigeon"],
+        ),
+    ];
+    for (name, text, expect) in cases {
+        let path = file(&w, &format!("cabinet-{name}.toml"), &text);
+        refused(
+            &w,
+            "hardware",
+            &["--cabinet".into(), path.display().to_string()],
+            &expect,
+        );
+    }
+}
+
+/// Bad command-line arguments: a clear error, exit code 2, nothing started.
+#[test]
+fn bad_arguments_are_refused() {
+    let w = World::new("badargs");
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    refused(&w, "sim", &s(&["--law", "pid"]), &["pid"]);
+    refused(&w, "sim", &s(&["--mode", "fast"]), &["fast"]);
+    refused(
+        &w,
+        "sim",
+        &s(&["--ready-timeout-s=-1"]),
+        &["ready-timeout-s"],
+    );
+    refused(
+        &w,
+        "sim",
+        &s(&["--scenario", "/nonexistent/s.toml"]),
+        &["/nonexistent/s.toml"],
+    );
+    refused(&w, "sim", &s(&["--cabinet", "x.toml"]), &["--cabinet"]);
+    refused(&w, "warp-drive", &[], &["warp-drive"]);
+    refused(&w, "hardware", &s(&["--mode", "lockstep"]), &["lockstep"]);
+    let out = w
+        .arm()
+        .args(["launch", "sim", "--domain", "no spaces"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("no spaces"));
+}
