@@ -171,7 +171,11 @@ fn bad_cabinet_files_are_refused_naming_the_field() {
         ),
         (
             "bad-direction",
-            valid.replacen("direction = -1\ntorque_limit_nm", "direction = 2\ntorque_limit_nm", 1),
+            valid.replacen(
+                "direction = -1\ntorque_limit_nm",
+                "direction = 2\ntorque_limit_nm",
+                1,
+            ),
             vec!["direction"],
         ),
         (

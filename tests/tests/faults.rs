@@ -73,7 +73,12 @@ fn state_subscriber(
 
 fn kill_mid_run(process: &str) -> (World, std::process::Output) {
     let mut w = World::new(&format!("kill-{process}"));
-    start_realtime(&mut w, &[]);
+    let profile = if process == "bridge" {
+        "hardware"
+    } else {
+        "sim"
+    };
+    start_profile(&mut w, profile, &[]);
     let pid = w
         .wait_for_node(process, Duration::from_secs(30))
         .unwrap_or_else(|| panic!("no node '{process}'"));
@@ -111,6 +116,18 @@ fn kill_9_of_the_plant_is_reported_and_a_relaunch_just_works() {
     let msg = text(&out);
     assert_eq!(out.status.code(), Some(3), "{msg}");
     assert!(msg.contains("'plant'") && msg.contains("SIGKILL"), "{msg}");
+    recording_readable(&w);
+    relaunch_works(&w);
+}
+
+/// `kill -9` of the bridge (hardware profile, emulated cabinet): the supervisor exits non-zero
+/// (3) naming the bridge, the recording reads, and a relaunch needs no cleanup.
+#[test]
+fn kill_9_of_the_bridge_is_reported_and_a_relaunch_just_works() {
+    let (w, out) = kill_mid_run("bridge");
+    let msg = text(&out);
+    assert_eq!(out.status.code(), Some(3), "{msg}");
+    assert!(msg.contains("'bridge'") && msg.contains("SIGKILL"), "{msg}");
     recording_readable(&w);
     relaunch_works(&w);
 }
