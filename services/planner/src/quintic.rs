@@ -138,26 +138,39 @@ pub fn roots_in(c: &[f64], lo: f64, hi: f64, out: &mut [f64; N_COEFFS]) -> usize
                 n += 1;
             }
         } else if fa * fb < 0.0 {
-            let (mut x0, mut x1, mut f0) = (a, b, fa);
-            for _ in 0..200 {
-                let m = 0.5 * (x0 + x1);
-                if m <= x0 || m >= x1 {
+            // Newton's method kept inside the bracket (bisection when a step leaves it or
+            // converges too slowly): a handful of evaluations per root.
+            let (mut lo_x, mut hi_x) = if fa < 0.0 { (a, b) } else { (b, a) };
+            let mut x = 0.5 * (a + b);
+            let mut last_dx = (b - a).abs();
+            let mut dx = last_dx;
+            for _ in 0..100 {
+                let f = eval(c, x);
+                if f == 0.0 {
                     break;
                 }
-                let fm = eval(c, m);
-                if fm == 0.0 {
-                    x0 = m;
-                    x1 = m;
-                    break;
-                }
-                if (fm < 0.0) == (f0 < 0.0) {
-                    x0 = m;
-                    f0 = fm;
+                if f < 0.0 {
+                    lo_x = x;
                 } else {
-                    x1 = m;
+                    hi_x = x;
+                }
+                let df = eval(&d[..nd], x);
+                let newton = x - f / df;
+                let inside = (newton - lo_x) * (newton - hi_x) < 0.0;
+                if df != 0.0 && inside && (2.0 * f / df).abs() <= last_dx.abs() {
+                    last_dx = dx;
+                    dx = f / df;
+                    x = newton;
+                } else {
+                    last_dx = dx;
+                    dx = 0.5 * (hi_x - lo_x);
+                    x = lo_x + dx;
+                }
+                if dx.abs() <= 4.0 * f64::EPSILON * (1.0 + x.abs()) {
+                    break;
                 }
             }
-            out[n] = 0.5 * (x0 + x1);
+            out[n] = x;
             n += 1;
         }
         a = b;

@@ -23,6 +23,7 @@ use arm_interfaces::clock::{monotonic_ns, s_to_ns};
 use arm_interfaces::{services, Diagnostics, Domain, JointState, ProcessRole, Trajectory};
 use arm_model::JointVector;
 use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
+use iceoryx2::port::update_connections::UpdateConnections;
 use std::path::PathBuf;
 use std::time::Duration;
 use tracing::{error, info, warn};
@@ -291,6 +292,10 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
                 ),
             ));
         }
+        // History 1 reaches a subscriber that connected after the send (a late controller,
+        // the recorder, `arm`) only when the publisher refreshes its connections.
+        let _ = traj_pub.update_connections();
+        let _ = status_pub.update_connections();
         if diag.due() {
             diag.publish();
         }

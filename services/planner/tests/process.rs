@@ -233,6 +233,29 @@ fn planner_publishes_the_library_plan_to_another_process_intact() {
         "the received trajectory is the library's plan"
     );
     assert!(got.validate().is_ok());
+    // A subscriber that connects after the publication (a late controller) still gets it.
+    let late = services::trajectory(plant.node())
+        .expect("trajectory service")
+        .subscriber_builder()
+        .create()
+        .expect("late subscriber");
+    let listener = services::event(plant.node(), services::PLANNER_STATUS)
+        .expect("status event")
+        .listener_builder()
+        .create()
+        .expect("listener");
+    let t0 = Instant::now();
+    let late_got = loop {
+        if let Some(t) = late.receive().expect("receive") {
+            break *t.payload();
+        }
+        assert!(
+            t0.elapsed() < HANG_GUARD,
+            "a late subscriber never got the trajectory"
+        );
+        let _ = listener.timed_wait(|_| {}, Duration::from_millis(20));
+    };
+    assert_eq!(late_got, got);
     // SIGTERM ends it cleanly and promptly, exit 0.
     // SAFETY: kill(2) on our own child's pid.
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
