@@ -408,3 +408,39 @@ fn from_cabinet_builds_the_emulated_line_when_the_options_ask_for_it() {
         .expect("refused");
     assert!(e.to_string().contains("transport.options.rxpdo"), "{e}");
 }
+
+/// Without distributed clocks the line runs SM2-synchronous (plain LRW, no FRMW), with the
+/// default PDO layout, and shuts down through SAFE-OP and PRE-OP to INIT.
+#[test]
+fn without_distributed_clocks_the_line_cycles_sm_synchronous_and_shuts_down() {
+    let text = with_options("emulator = \"in-process\"\ndistributed_clocks = false");
+    let mut cab = Cabinet::from_toml(&text, "nodc.toml").expect("cabinet");
+    cab.watchdog.drive_watchdog_cycles = TEST_WATCHDOG_CYCLES;
+    let mut bus = EthercatBus::emulated(&cab, "nodc.toml", rotors(6)).expect("config");
+    bus.open(&bus_setup(&cab)).expect("open");
+    let out = [AxisOutputs {
+        controlword: 0,
+        mode_of_operation: MODE_CST,
+        target_torque: 0,
+    }; MAX_AXES];
+    let mut inp = [AxisInputs::default(); MAX_AXES];
+    for _ in 0..200 {
+        let h = bus.exchange(&out[..6], &mut inp[..6]);
+        assert!(h.working_counter_ok && h.all_op, "{h:?}");
+    }
+    assert_eq!(bus.last_working_counter(), 18);
+    assert!(inp[..6].iter().all(|i| i.mode_display == MODE_CST));
+    let drive_cycles = bus
+        .emulated_arm()
+        .expect("emulated")
+        .lock()
+        .expect("arm")
+        .cycles();
+    assert!(
+        drive_cycles >= 200,
+        "the drives ran one cycle per frame ({drive_cycles})"
+    );
+    bus.shutdown().expect("SAFE-OP, PRE-OP, INIT");
+    let h = bus.exchange(&out[..6], &mut inp[..6]);
+    assert!(h.lost_cycle, "no exchange after shutdown");
+}
