@@ -126,6 +126,8 @@ pub struct BridgeSetup {
     pub domain: Domain,
     /// The cabinet.
     pub cabinet: Cabinet,
+    /// The cabinet file (named in errors).
+    pub cabinet_path: PathBuf,
     /// The robot (same joint count as the cabinet).
     pub robot: Robot,
     /// The `[plant]` table for the emulated arm.
@@ -213,6 +215,7 @@ impl BridgeSetup {
         Ok(BridgeSetup {
             domain,
             cabinet,
+            cabinet_path: args.cabinet.clone(),
             robot,
             plant,
             q0,
@@ -232,11 +235,19 @@ pub fn make_transport(setup: &BridgeSetup) -> Result<Box<dyn Transport>, BridgeR
                 Box::new(mech),
             )))
         }
-        TransportKind::Ethercat => Err(BridgeRunError::Transport(TransportOpenError::Other(
-            "the EtherCAT transport is not wired into this build of arm-bridge yet \
-             (services/bridge/src/transport/ethercat.rs)"
-                .into(),
-        ))),
+        TransportKind::Ethercat => {
+            let origin = setup.cabinet_path.display().to_string();
+            let bus = crate::transport::ethercat::EthercatBus::from_cabinet(
+                &setup.cabinet,
+                &origin,
+                || {
+                    PlantMechanics::new(&setup.robot, &setup.plant, setup.q0)
+                        .map(|m| Box::new(m) as Box<dyn crate::emulated::Mechanics>)
+                        .map_err(|e| format!("emulated arm: {e}"))
+                },
+            )?;
+            Ok(Box::new(bus))
+        }
     }
 }
 
@@ -448,19 +459,9 @@ fn sleep_until(deadline_ns: u64) {
 /// OP) and the ports, runs the cycle loop, then quick stop → disable → bus shutdown.
 pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
     arm_runtime::realtime::apply_from_env();
-    let mut bus = make_transport(setup)?;
-    let info = bus.open(&bus_setup(&setup.cabinet))?;
-    for (k, (a, c)) in info.axes.iter().zip(&setup.cabinet.axes).enumerate() {
-        let expected = (c.rated_torque_nm * 1000.0).round() as u32;
-        if a.rated_torque_mnm != expected {
-            tracing::warn!(
-                axis = k,
-                drive_mnm = a.rated_torque_mnm,
-                cabinet_mnm = expected,
-                "rated torque (0x6076) differs from the cabinet file"
-            );
-        }
-    }
+    let bus = make_transport(setup)?;
+    // Ports first: once the bus is in OP, outputs must flow every cycle or the drives'
+    // watchdogs (a few cycles) take them out of OP.
     let (_node, ports) = open_ports(&setup.domain)?;
     let mut sup = Supervisor::new(&setup.cabinet, Some(&setup.robot));
     sup.set_simulated(setup.cabinet.transport.kind == TransportKind::Emulated);
@@ -485,6 +486,19 @@ pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
         inp: [AxisInputs::default(); MAX_AXES],
         n,
     };
+    let info = shell.bus.open(&bus_setup(&setup.cabinet))?;
+    shell.tick(); // state 0, right after OP
+    for (k, (a, c)) in info.axes.iter().zip(&setup.cabinet.axes).enumerate() {
+        let expected = (c.rated_torque_nm * 1000.0).round() as u32;
+        if a.rated_torque_mnm != expected {
+            tracing::warn!(
+                axis = k,
+                drive_mnm = a.rated_torque_mnm,
+                cabinet_mnm = expected,
+                "rated torque (0x6076) differs from the cabinet file"
+            );
+        }
+    }
     tracing::info!(
         domain = setup.domain.name(),
         cabinet = %setup.cabinet.name,
@@ -493,7 +507,6 @@ pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
         robot = %setup.robot.name,
         "bridge running (disabled until an enable request)"
     );
-    shell.tick(); // state 0
     if setup.auto_enable {
         if let Err(e) = shell.sup.operator(OperatorCommand::Enable as u32) {
             tracing::warn!("auto-enable refused: {e}");

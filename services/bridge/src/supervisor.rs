@@ -716,6 +716,12 @@ impl Supervisor {
                 self.axis_state[j] = s;
                 mode_ok &= i.mode_display == MODE_CST;
                 if s.is_fault() && self.latched.is_none() && self.cycle > self.reset_grace_until {
+                    tracing::warn!(
+                        axis = j,
+                        state = s.name(),
+                        error_code = i.error_code,
+                        "drive reports a fault (0x603F)"
+                    );
                     self.latch(FaultCode::DriveFault, j as u32);
                 }
             }
