@@ -7,8 +7,9 @@
 //!   model has (0x6040 … 0x605E).
 //! - Cycle: like an SM2-synchronous drive, the drives and the mechanics advance one bus cycle
 //!   each time the last drive of the line has received its outputs (so a test runs as fast as
-//!   frames flow); without outputs they keep advancing in real time, one cycle per cycle time,
-//!   so the drives' own connection-loss reaction (0x6007) runs when frames stop.
+//!   frames flow); once outputs have been missing for the drives' watchdog time they advance in
+//!   real time, one cycle per cycle time, so the drives' own connection-loss reaction (0x6007)
+//!   runs when frames stop.
 //! - Inputs: sampled from the drive model, one cycle old when read (as on a real line).
 
 use crate::drive::{DriveModel, ObjectValue};
@@ -25,7 +26,10 @@ pub struct EmulatedArm {
     drives: Vec<DriveModel>,
     mech: Box<dyn Mechanics>,
     cycle_s: f64,
+    /// Time since the last outputs, s.
     idle_s: f64,
+    /// Cycles run on the drives' own clock since the last outputs.
+    idle_steps: u64,
     cycles: u64,
 }
 
@@ -38,6 +42,7 @@ impl EmulatedArm {
             mech,
             cycle_s,
             idle_s: 0.0,
+            idle_steps: 0,
             cycles: 0,
         };
         arm.sense();
@@ -230,6 +235,7 @@ impl Application for EmulatedDrive {
         arm.drives[self.k].on_outputs(&out);
         if self.k + 1 == self.n {
             arm.idle_s = 0.0;
+            arm.idle_steps = 0;
             arm.step();
         }
     }
@@ -255,10 +261,18 @@ impl Application for EmulatedDrive {
         }
         let mut arm = lock(&self.arm);
         arm.idle_s += dt.as_secs_f64();
-        // Outputs missing for two cycles: the drives run on their own clock.
-        while arm.idle_s >= 2.0 * arm.cycle_s {
-            arm.step();
-            arm.idle_s -= arm.cycle_s;
+        // Outputs missing for the drives' watchdog time: from then on the drives run on their
+        // own clock, catching up with real time (host jitter shorter than that adds no cycle).
+        let watchdog = arm
+            .drives
+            .first()
+            .map_or(4, |d| d.params().watchdog_cycles.max(2));
+        if arm.idle_s >= f64::from(watchdog) * arm.cycle_s {
+            let due = (arm.idle_s / arm.cycle_s).floor() as u64;
+            while arm.idle_steps < due {
+                arm.step();
+                arm.idle_steps += 1;
+            }
         }
     }
 
