@@ -1184,6 +1184,46 @@ mod tests {
     }
 
     #[test]
+    fn an_enable_that_times_out_goes_back_to_disabled_without_latching() {
+        // Drives that stay in switch-on disabled whatever they are told (no bus: synthetic
+        // inputs), so the sequence never passes "shutdown"; enable.timeout_s = 0.5 s.
+        let cabinet = Cabinet::from_toml(TWO_AXES, "test").unwrap();
+        let mut sut = Supervisor::new(&cabinet, None);
+        let stuck = AxisInputs {
+            statusword: 0x0240,
+            mode_display: MODE_CST,
+            ..Default::default()
+        };
+        let mut out = [AxisOutputs::default(); 2];
+        sut.operator(OperatorCommand::Enable as u32).unwrap();
+        let mut k = 0u64;
+        while sut.phase() == Phase::Enabling {
+            k += 1;
+            sut.outputs(&mut out);
+            sut.feedback(&[stuck; 2], BusHealth::OK, k);
+            assert!(k < 5000, "never timed out");
+            if sut.phase() == Phase::Enabling {
+                assert!(out.iter().all(|o| o.target_torque == 0));
+            }
+        }
+        assert!(
+            k >= 500,
+            "timed out after {k} cycles, before enable.timeout_s"
+        );
+        for _ in 0..5 {
+            sut.outputs(&mut out);
+            sut.feedback(&[stuck; 2], BusHealth::OK, k);
+        }
+        assert_eq!(sut.phase(), Phase::Disabled);
+        assert_eq!(sut.latched(), None);
+        assert_eq!(sut.state().fault(), Some(FaultCode::NotEnabled));
+        assert!(
+            sut.operator(OperatorCommand::Enable as u32).is_ok(),
+            "may try again"
+        );
+    }
+
+    #[test]
     fn a_stop_request_quick_stops_then_disables_every_axis() {
         let mut rig = Rig::new();
         rig.enable();
