@@ -89,8 +89,7 @@ pub enum RunReadError {
 }
 
 fn decode<T: Recordable>(data: &[u8]) -> Result<T, String> {
-    let v: serde_json::Value = serde_json::from_slice(data).map_err(|e| e.to_string())?;
-    T::from_json(&v).map_err(|e| e.to_string())
+    T::decode(data).map_err(|e| e.to_string())
 }
 
 /// Reads the recording at `path` (see the module doc).

@@ -51,12 +51,30 @@ pub trait Recordable: Sized {
     const TOPIC: &'static str;
     /// The schema name.
     const SCHEMA_NAME: &'static str;
+    /// The serde type of the JSON form.
+    type Json: Serialize + DeserializeOwned;
     /// The JSON Schema of [`Recordable::to_json`]'s output.
     fn schema() -> Value;
-    /// The message as JSON.
-    fn to_json(&self) -> Value;
+    /// The message's JSON form.
+    fn to_record(&self) -> Self::Json;
     /// The message back from its JSON form.
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error>;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error>;
+    /// The message as a JSON value.
+    fn to_json(&self) -> Value {
+        serde_json::to_value(self.to_record()).expect("record structs always serialise")
+    }
+    /// The message back from a JSON value.
+    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
+        Self::from_record(Self::Json::deserialize(v)?)
+    }
+    /// Appends the message's JSON text to `out`.
+    fn encode(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
+        serde_json::to_writer(out, &self.to_record())
+    }
+    /// The message back from its JSON text.
+    fn decode(bytes: &[u8]) -> Result<Self, serde_json::Error> {
+        Self::from_record(serde_json::from_slice(bytes)?)
+    }
     /// The message's publish stamp (`CLOCK_MONOTONIC`, ns), if it carries one.
     fn publish_stamp_ns(&self) -> Option<u64>;
     /// The sequence number the recorder uses to detect lost samples, and the key of its sender
@@ -75,14 +93,6 @@ fn array(v: &[f64]) -> [f64; MAX_JOINTS] {
         *d = *s;
     }
     a
-}
-
-fn from<T: DeserializeOwned>(v: &Value) -> Result<T, serde_json::Error> {
-    T::deserialize(v)
-}
-
-fn to<T: Serialize>(t: &T) -> Value {
-    serde_json::to_value(t).expect("record structs always serialise")
 }
 
 /// A JSON Schema object with the given properties (`(name, schema)` pairs), all required.
@@ -115,7 +125,8 @@ fn text(desc: &str) -> Value {
 
 /// JSON form of [`JointState`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct StateJson {
+#[doc(hidden)]
+pub struct StateJson {
     seq: u64,
     stamp_ns: u64,
     publish_mono_ns: u64,
@@ -134,6 +145,7 @@ struct StateJson {
 }
 
 impl Recordable for JointState {
+    type Json = StateJson;
     const TOPIC: &'static str = services::JOINT_STATE;
     const SCHEMA_NAME: &'static str = "rbf_arm.JointState";
     fn schema() -> Value {
@@ -158,9 +170,9 @@ impl Recordable for JointState {
             ],
         )
     }
-    fn to_json(&self) -> Value {
+    fn to_record(&self) -> Self::Json {
         let n = self.n();
-        to(&StateJson {
+        StateJson {
             seq: self.seq,
             stamp_ns: self.stamp_ns,
             publish_mono_ns: self.publish_mono_ns,
@@ -176,10 +188,9 @@ impl Recordable for JointState {
             commands_rejected: self.commands_rejected,
             sequence_gaps: self.sequence_gaps,
             stale_ticks: self.stale_ticks,
-        })
+        }
     }
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
-        let j: StateJson = from(v)?;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
         Ok(JointState {
             seq: j.seq,
             stamp_ns: j.stamp_ns,
@@ -208,7 +219,8 @@ impl Recordable for JointState {
 
 /// JSON form of [`JointCommand`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct CommandJson {
+#[doc(hidden)]
+pub struct CommandJson {
     seq: u64,
     publish_mono_ns: u64,
     state_seq: u64,
@@ -222,6 +234,7 @@ struct CommandJson {
 }
 
 impl Recordable for JointCommand {
+    type Json = CommandJson;
     const TOPIC: &'static str = services::JOINT_COMMAND;
     const SCHEMA_NAME: &'static str = "rbf_arm.JointCommand";
     fn schema() -> Value {
@@ -247,8 +260,8 @@ impl Recordable for JointCommand {
             ],
         )
     }
-    fn to_json(&self) -> Value {
-        to(&CommandJson {
+    fn to_record(&self) -> Self::Json {
+        CommandJson {
             seq: self.seq,
             publish_mono_ns: self.publish_mono_ns,
             state_seq: self.state_seq,
@@ -261,10 +274,9 @@ impl Recordable for JointCommand {
                 .map(|l| l.name().to_string())
                 .unwrap_or_else(|| format!("unknown-{}", self.law)),
             tau: joints(&self.tau, self.n()),
-        })
+        }
     }
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
-        let j: CommandJson = from(v)?;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
         Ok(JointCommand {
             seq: j.seq,
             publish_mono_ns: j.publish_mono_ns,
@@ -287,7 +299,8 @@ impl Recordable for JointCommand {
 
 /// JSON form of [`Trajectory`]: `coeffs[segment][joint][k]` multiplies `τᵏ`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct TrajectoryJson {
+#[doc(hidden)]
+pub struct TrajectoryJson {
     id: u64,
     start_ns: u64,
     n_joints: u32,
@@ -297,6 +310,7 @@ struct TrajectoryJson {
 }
 
 impl Recordable for Trajectory {
+    type Json = TrajectoryJson;
     const TOPIC: &'static str = services::TRAJECTORY;
     const SCHEMA_NAME: &'static str = "rbf_arm.Trajectory";
     fn schema() -> Value {
@@ -319,19 +333,18 @@ impl Recordable for Trajectory {
             ],
         )
     }
-    fn to_json(&self) -> Value {
+    fn to_record(&self) -> Self::Json {
         let (ns, n) = (self.segments(), self.n());
-        to(&TrajectoryJson {
+        TrajectoryJson {
             id: self.id,
             start_ns: self.start_ns,
             n_joints: self.n_joints,
             n_segments: self.n_segments,
             durations: self.durations[..ns].to_vec(),
             coeffs: self.coeffs[..ns].iter().map(|s| s[..n].to_vec()).collect(),
-        })
+        }
     }
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
-        let j: TrajectoryJson = from(v)?;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
         let mut t = Trajectory::empty((j.n_joints as usize).min(MAX_JOINTS));
         t.id = j.id;
         t.start_ns = j.start_ns;
@@ -359,7 +372,8 @@ impl Recordable for Trajectory {
 
 /// JSON form of [`PlannerStatus`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct StatusJson {
+#[doc(hidden)]
+pub struct StatusJson {
     seq: u64,
     stamp_ns: u64,
     trajectory_id: u64,
@@ -377,6 +391,7 @@ struct StatusJson {
 }
 
 impl Recordable for PlannerStatus {
+    type Json = StatusJson;
     const TOPIC: &'static str = services::PLANNER_STATUS;
     const SCHEMA_NAME: &'static str = "rbf_arm.PlannerStatus";
     fn schema() -> Value {
@@ -403,8 +418,8 @@ impl Recordable for PlannerStatus {
             ],
         )
     }
-    fn to_json(&self) -> Value {
-        to(&StatusJson {
+    fn to_record(&self) -> Self::Json {
+        StatusJson {
             seq: self.seq,
             stamp_ns: self.stamp_ns,
             trajectory_id: self.trajectory_id,
@@ -419,10 +434,9 @@ impl Recordable for PlannerStatus {
             ee_error_m: self.ee_error_m,
             ee_max_error_m: self.ee_max_error_m,
             ee_tolerance_m: self.ee_tolerance_m,
-        })
+        }
     }
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
-        let j: StatusJson = from(v)?;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
         let mut s = PlannerStatus::new((j.n_joints as usize).min(MAX_JOINTS));
         s.seq = j.seq;
         s.stamp_ns = j.stamp_ns;
@@ -448,14 +462,16 @@ impl Recordable for PlannerStatus {
 
 /// JSON form of a [`Counter`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct CounterJson {
+#[doc(hidden)]
+pub struct CounterJson {
     name: String,
     value: u64,
 }
 
 /// JSON form of [`Diagnostics`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct DiagnosticsJson {
+#[doc(hidden)]
+pub struct DiagnosticsJson {
     seq: u64,
     publish_mono_ns: u64,
     pid: u32,
@@ -478,6 +494,7 @@ struct DiagnosticsJson {
 }
 
 impl Recordable for Diagnostics {
+    type Json = DiagnosticsJson;
     const TOPIC: &'static str = services::DIAGNOSTICS;
     const SCHEMA_NAME: &'static str = "rbf_arm.Diagnostics";
     fn schema() -> Value {
@@ -510,8 +527,8 @@ impl Recordable for Diagnostics {
             ],
         )
     }
-    fn to_json(&self) -> Value {
-        to(&DiagnosticsJson {
+    fn to_record(&self) -> Self::Json {
+        DiagnosticsJson {
             seq: self.seq,
             publish_mono_ns: self.publish_mono_ns,
             pid: self.pid,
@@ -537,10 +554,9 @@ impl Recordable for Diagnostics {
                     value: c.value,
                 })
                 .collect(),
-        })
+        }
     }
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
-        let j: DiagnosticsJson = from(v)?;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
         let mut d = Diagnostics::new(arm_interfaces::ProcessRole::Supervisor, &j.name);
         d.seq = j.seq;
         d.publish_mono_ns = j.publish_mono_ns;
@@ -575,13 +591,15 @@ impl Recordable for Diagnostics {
 
 /// JSON form of [`OperatorRequest`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct OperatorJson {
+#[doc(hidden)]
+pub struct OperatorJson {
     seq: u64,
     publish_mono_ns: u64,
     command: u32,
 }
 
 impl Recordable for OperatorRequest {
+    type Json = OperatorJson;
     const TOPIC: &'static str = services::OPERATOR;
     const SCHEMA_NAME: &'static str = "rbf_arm.OperatorRequest";
     fn schema() -> Value {
@@ -594,15 +612,14 @@ impl Recordable for OperatorRequest {
             ],
         )
     }
-    fn to_json(&self) -> Value {
-        to(&OperatorJson {
+    fn to_record(&self) -> Self::Json {
+        OperatorJson {
             seq: self.seq,
             publish_mono_ns: self.publish_mono_ns,
             command: self.command,
-        })
+        }
     }
-    fn from_json(v: &Value) -> Result<Self, serde_json::Error> {
-        let j: OperatorJson = from(v)?;
+    fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
         Ok(OperatorRequest {
             seq: j.seq,
             publish_mono_ns: j.publish_mono_ns,
@@ -772,7 +789,7 @@ impl RunWriter {
             return Err(RunWriteError::UnknownTopic(T::TOPIC.into()));
         };
         self.buf.clear();
-        if let Err(e) = serde_json::to_writer(&mut self.buf, &msg.to_json()) {
+        if let Err(e) = msg.encode(&mut self.buf) {
             return Err(self.fail(&e));
         }
         let time = msg.publish_stamp_ns().unwrap_or(receive_ns);
