@@ -170,7 +170,6 @@ fn run_plant(o: &Opts) -> Result_ {
         .unwrap();
     let mut stats = CycleStats::with_capacity(o.steps as usize);
     let mut cmd = JointCommand::zeroed(6, ControlLaw::None);
-    let mut seq = 0;
     let mut t0 = Instant::now();
     let mut last = monotonic_ns();
     for k in 0..(o.warmup + o.steps) {
@@ -182,8 +181,7 @@ fn run_plant(o: &Opts) -> Result_ {
         let now = monotonic_ns();
         stats.record((now - last) as f64 * 1e-9);
         last = now;
-        cmd.seq = seq;
-        seq += 1;
+        cmd.seq = k;
         cmd.state_seq = s.seq;
         cmd.state_stamp_ns = s.stamp_ns;
         cmd.state_publish_mono_ns = s.publish_mono_ns;
@@ -201,6 +199,14 @@ fn run_plant(o: &Opts) -> Result_ {
     }
 }
 
+/// Publisher and notifier out, subscriber and listener in.
+type BenchPorts<Out, In> = (
+    iceoryx2::port::publisher::Publisher<ipc::Service, Out, ()>,
+    iceoryx2::port::notifier::Notifier<ipc::Service>,
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, In, ()>,
+    Listener<ipc::Service>,
+);
+
 fn ports<
     Out: std::fmt::Debug + Copy + ZeroCopySend + 'static,
     In: std::fmt::Debug + Copy + ZeroCopySend + 'static,
@@ -208,12 +214,7 @@ fn ports<
     node: &Node<ipc::Service>,
     out: &str,
     inp: &str,
-) -> (
-    iceoryx2::port::publisher::Publisher<ipc::Service, Out, ()>,
-    iceoryx2::port::notifier::Notifier<ipc::Service>,
-    iceoryx2::port::subscriber::Subscriber<ipc::Service, In, ()>,
-    Listener<ipc::Service>,
-) {
+) -> BenchPorts<Out, In> {
     let out_name = ServiceName::new(out).unwrap();
     let in_name = ServiceName::new(inp).unwrap();
     let out_svc = node

@@ -262,8 +262,8 @@ fn the_paper_sinusoids_follow_a_sin_pi_t_plus_i() {
         sut.step(&JointVector::zeros(), DT);
     }
     let t = sut.time_s();
-    for i in 0..6 {
-        let expected = amplitude[i] * (std::f64::consts::PI * t + (i + 1) as f64).sin();
+    for (i, a) in amplitude.iter().enumerate() {
+        let expected = a * (std::f64::consts::PI * t + (i + 1) as f64).sin();
         assert!((sut.tau_disturbance()[i] - expected).abs() < 1e-12);
     }
 }

@@ -110,9 +110,7 @@ anything = "is ignored by the plant"
         if k == 0 {
             assert!(s.is_holding());
             assert_eq!(s.fault(), Some(FaultCode::NotEnabled));
-            for j in 0..6 {
-                assert_eq!(s.q[j], q0[j], "--q0 is the initial position");
-            }
+            assert_eq!(s.q[..6], q0, "--q0 is the initial position");
         } else {
             assert!(!s.is_holding(), "state {k} holds: {:?}", s.fault());
             assert_eq!(s.last_command_seq, k - 1);
