@@ -52,6 +52,23 @@ fn bench_laws(c: &mut Criterion) {
                 (s, sp)
             })
             .collect();
+        // Per-cycle timing for the p99 criterion does not report.
+        let mut samples: Vec<f64> = Vec::with_capacity(20_000);
+        for k in 0..20_000 {
+            let (s, sp) = &states[k % states.len()];
+            let t0 = std::time::Instant::now();
+            black_box(sut.update(black_box(s), black_box(sp)).expect("finite"));
+            samples.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+        samples.sort_by(f64::total_cmp);
+        let p99 = samples[(0.99 * (samples.len() - 1) as f64).round() as usize];
+        eprintln!(
+            "{:<16} per-cycle over 20000 cycles: mean {mean:.3} µs, p50 {:.3} µs, p99 {p99:.3} µs (nodes {})",
+            law.name(),
+            samples[samples.len() / 2],
+            sut.network().nodes()
+        );
         let mut k = 0usize;
         group.bench_function(law.name(), |b| {
             b.iter(|| {
