@@ -57,6 +57,9 @@ pub enum BenchRunError {
     /// A peer stopped answering.
     #[error("timeout: {0}")]
     PeerTimeout(String),
+    /// The system under test started but never answered.
+    #[error("no answer: {0}")]
+    NoAnswer(String),
     /// A process of the system under test exited.
     #[error("{0}")]
     Peer(String),

@@ -314,9 +314,20 @@ pub fn run_loop(spec: &LoopSpec) -> Result<LoopMeasurement, BenchRunError> {
     if !spec.pin.is_empty() {
         unpin_self();
     }
-    let domain = Domain::unique("bench-lp");
-    let result = run_loop_in(spec, &domain, &plant_exe, &controller_exe);
-    domain.remove_leftovers();
+    // One retry with a fresh domain: a process that failed to join at start-up (seen once in
+    // a loaded run: the controller never saw a state) is not what the benchmark measures.
+    let mut result = Err(BenchRunError::Peer(String::new()));
+    for attempt in 0..2 {
+        let domain = Domain::unique("bench-lp");
+        result = run_loop_in(spec, &domain, &plant_exe, &controller_exe);
+        domain.remove_leftovers();
+        match &result {
+            Err(BenchRunError::NoAnswer(why)) if attempt == 0 => {
+                tracing::warn!("{}: {why}; retrying once", spec.tag);
+            }
+            _ => break,
+        }
+    }
     result
 }
 
@@ -488,6 +499,7 @@ fn run_loop_in(
     }
     let expected_s = (spec.samples + spec.warmup) as f64 / rate;
     let run_deadline = monotonic_ns() + ((expected_s * 4.0 + 20.0) * 1e9) as u64;
+    let answer_deadline = monotonic_ns() + STARTUP_TIMEOUT.as_nanos() as u64;
     let mut commands = 0usize;
     let mut last_state: Option<JointState> = Some(first);
     let mut measured_first: Option<JointState> = None;
@@ -552,6 +564,12 @@ fn run_loop_in(
         polls = polls.wrapping_add(1);
         if fresh == 0 || polls % 1024 == 0 {
             check(&mut procs)?;
+            if commands == 0 && monotonic_ns() > answer_deadline {
+                return Err(BenchRunError::NoAnswer(format!(
+                    "the controller answered no state within {} s",
+                    STARTUP_TIMEOUT.as_secs()
+                )));
+            }
             if monotonic_ns() > run_deadline {
                 return Err(BenchRunError::PeerTimeout(format!(
                     "only {} of {} loop samples within {:.0} s",
@@ -631,7 +649,8 @@ pub fn run_full_stack(
         let mut procs = Vec::new();
         match find_binary("arm-recorder") {
             Ok(exe) => {
-                let mut a = common.clone();
+                // The recorder takes no scenario: it records whatever the domain carries.
+                let mut a = to_args(&["--domain", &d]);
                 a.extend(to_args(&[
                     "--out",
                     &log_dir.join("stack-recording").display().to_string(),
