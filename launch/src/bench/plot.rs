@@ -56,6 +56,8 @@ pub fn plot_cdf(
         .map_err(|e| err(e.to_string()))?;
     chart
         .configure_mesh()
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
         .x_desc("latency (µs, log scale)")
         .y_desc("fraction of samples ≤ latency")
         .x_label_formatter(&|v| {

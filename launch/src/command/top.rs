@@ -166,12 +166,19 @@ impl TopView {
         // Nodes of the domain that sent nothing yet (or died before we heard from them).
         for n in nodes {
             let reported = self.rows.keys().any(|(pid, _)| Some(*pid as i32) == n.pid);
-            if reported || n.name == TOP_NODE || (n.alive && n.pid == Some(std::process::id() as i32)) {
+            if reported
+                || n.name == TOP_NODE
+                || (n.alive && n.pid == Some(std::process::id() as i32))
+            {
                 continue;
             }
             let pid = n.pid.map(|p| p.to_string()).unwrap_or_else(|| "?".into());
             let state = if n.alive { "no report" } else { "dead" };
-            let name = if n.name.is_empty() { "?" } else { n.name.as_str() };
+            let name = if n.name.is_empty() {
+                "?"
+            } else {
+                n.name.as_str()
+            };
             let _ = writeln!(s, "{name:<12} {pid:>7} {:<10} {:>10} {state}", "-", "-");
         }
         if self.rows.is_empty() {
@@ -312,7 +319,12 @@ mod tests {
         let mut dead = node(11, false);
         dead.name = "controller".into();
         let text = sut.render("d", 0, &[node(10, true), dead]);
-        let row = |name: &str| text.lines().find(|l| l.starts_with(name)).unwrap().to_string();
+        let row = |name: &str| {
+            text.lines()
+                .find(|l| l.starts_with(name))
+                .unwrap()
+                .to_string()
+        };
         assert!(row("plant").ends_with("no report"), "{text}");
         assert!(row("controller").ends_with("dead"), "{text}");
     }
