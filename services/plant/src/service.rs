@@ -30,7 +30,7 @@ use crate::plant::Plant;
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{
     services, Diagnostics, Domain, FaultCode, JointCommand, JointState, OperatorRequest,
-    ProcessRole,
+    ProcessRole, RecorderProgress,
 };
 use arm_model::Robot;
 use arm_runtime::{CycleStats, DiagnosticsReporter, StopFlag};
@@ -243,6 +243,9 @@ struct Ports {
     cmd_sub: Subscriber<ipc::Service, JointCommand, ()>,
     cmd_listener: Listener<ipc::Service>,
     op_sub: Subscriber<ipc::Service, OperatorRequest, ()>,
+    progress_sub: Subscriber<ipc::Service, RecorderProgress, ()>,
+    /// The newest recorder progress (lockstep flow control), if a recorder reports.
+    recorded: Option<RecorderProgress>,
     diag: DiagnosticsReporter<ipc::Service>,
 }
 
@@ -406,6 +409,38 @@ impl Shell {
             .timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
     }
 
+    /// Lockstep flow control: waits while the recorder is more than half its buffer behind, so
+    /// the recording loses nothing however fast the loop runs. A recorder that stops reporting
+    /// for a second is no longer waited for (the supervisor handles a dead recorder).
+    fn wait_for_recorder(&mut self) {
+        const SLACK: u64 = (services::LOSSLESS_BUFFER / 2) as u64;
+        const GIVE_UP_NS: u64 = 1_000_000_000;
+        let ports = &mut self.ports;
+        while let Ok(Some(p)) = ports.progress_sub.receive() {
+            ports.recorded = Some(*p);
+        }
+        let Some(mut p) = ports.recorded else {
+            return;
+        };
+        let seq = self.core.state().seq;
+        let mut since = monotonic_ns();
+        while seq.saturating_sub(p.state_seq) > SLACK && !self.stop.is_set() {
+            if monotonic_ns() - since > GIVE_UP_NS {
+                tracing::warn!("the recorder stopped reporting: no longer waiting for it");
+                ports.recorded = None;
+                return;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+            while let Ok(Some(q)) = ports.progress_sub.receive() {
+                if q.state_seq != p.state_seq {
+                    since = monotonic_ns();
+                }
+                p = *q;
+            }
+            ports.recorded = Some(p);
+        }
+    }
+
     fn lockstep(&mut self, cfg: &PlantConfig) {
         const HOLD_PERIOD_NS: u64 = 10_000_000; // 100 Hz while holding
         let startup_ns = (cfg.startup_timeout_s * 1e9) as u64;
@@ -447,6 +482,7 @@ impl Shell {
                 break;
             }
             if self.core.answered() {
+                self.wait_for_recorder();
                 self.tick();
             } else {
                 // Peer lost or an operator hold: publish the hold at once, then slowly.
@@ -524,6 +560,12 @@ fn open_ports(domain: &Domain) -> Result<(Node<ipc::Service>, Ports), PlantRunEr
         .buffer_size(16)
         .create()
         .map_err(ipc("operator subscriber"))?;
+    let progress_sub = services::recorder_progress(&node)
+        .map_err(ipc("recorder progress"))?
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(ipc("recorder progress subscriber"))?;
     let diag = DiagnosticsReporter::new(
         &node,
         Diagnostics::new(ProcessRole::Plant, "plant"),
@@ -540,6 +582,8 @@ fn open_ports(domain: &Domain) -> Result<(Node<ipc::Service>, Ports), PlantRunEr
             cmd_sub,
             cmd_listener,
             op_sub,
+            progress_sub,
+            recorded: None,
             diag,
         },
     ))

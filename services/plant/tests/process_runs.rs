@@ -1,0 +1,291 @@
+//! More of the `arm-plant` process over real iceoryx2: two lockstep runs of one scenario give
+//! bit-identical states across processes, and a realtime plant ticks on the monotonic clock,
+//! enables on answers, reports Diagnostics and holds when the answers stop.
+
+use arm_interfaces::{
+    services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand, JointState, ProcessRole,
+    StatusBits,
+};
+use arm_model::{dynamics, JointVector, Robot};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ipc;
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// A generous guard against hanging forever; it is not a performance assertion.
+const GUARD: Duration = Duration::from_secs(20);
+
+/// One spawned plant and the test's controller-side ports.
+struct Rig {
+    child: Option<Child>,
+    domain: Domain,
+    state_sub: Subscriber<ipc::Service, JointState, ()>,
+    state_listener: Listener<ipc::Service>,
+    cmd_pub: Publisher<ipc::Service, JointCommand, ()>,
+    cmd_notifier: Notifier<ipc::Service>,
+    diag_sub: Subscriber<ipc::Service, Diagnostics, ()>,
+    _node: iceoryx2::node::Node<ipc::Service>,
+}
+
+impl Rig {
+    fn spawn(args: &[&str], scenario: Option<&Path>) -> Rig {
+        // A short tag: iceoryx2 event sockets fail for domain names past ~24 characters.
+        let domain = Domain::unique("pr");
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-plant"));
+        cmd.args(["--domain", domain.name()]).args(args);
+        if let Some(s) = scenario {
+            cmd.arg("--scenario").arg(s);
+        }
+        let child = cmd
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        let node = domain.node("test-controller").unwrap();
+        let start = Instant::now();
+        while !services::exists(&node, services::JOINT_STATE) {
+            assert!(
+                start.elapsed() < GUARD,
+                "the plant never created its service"
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Rig {
+            state_sub: services::joint_state(&node)
+                .unwrap()
+                .subscriber_builder()
+                .buffer_size(1)
+                .create()
+                .unwrap(),
+            state_listener: services::event(&node, services::JOINT_STATE)
+                .unwrap()
+                .listener_builder()
+                .create()
+                .unwrap(),
+            cmd_pub: services::joint_command(&node)
+                .unwrap()
+                .publisher_builder()
+                .create()
+                .unwrap(),
+            cmd_notifier: services::event(&node, services::JOINT_COMMAND)
+                .unwrap()
+                .notifier_builder()
+                .create()
+                .unwrap(),
+            diag_sub: services::diagnostics(&node)
+                .unwrap()
+                .subscriber_builder()
+                .buffer_size(16)
+                .create()
+                .unwrap(),
+            _node: node,
+            child: Some(child),
+            domain,
+        }
+    }
+
+    fn next_state(&self) -> JointState {
+        let deadline = Instant::now() + GUARD;
+        loop {
+            if let Some(s) = self.state_sub.receive().unwrap() {
+                return *s.payload();
+            }
+            assert!(Instant::now() < deadline, "no state from the plant");
+            let _ = self
+                .state_listener
+                .timed_wait(|_| {}, Duration::from_millis(20));
+        }
+    }
+
+    fn answer(&self, s: &JointState, seq: u64, tau: &JointVector) {
+        let mut cmd = JointCommand::zeroed(6, ControlLaw::PdGravity);
+        cmd.seq = seq;
+        cmd.state_seq = s.seq;
+        cmd.state_stamp_ns = s.stamp_ns;
+        cmd.state_publish_mono_ns = s.publish_mono_ns;
+        cmd.publish_mono_ns = arm_interfaces::clock::monotonic_ns();
+        cmd.tau[..6].copy_from_slice(&tau.as_slice()[..6]);
+        self.cmd_pub.send_copy(cmd).unwrap();
+        self.cmd_notifier.notify().unwrap();
+    }
+
+    fn terminate(&mut self) -> ExitStatus {
+        let mut child = self.child.take().unwrap();
+        // SAFETY: kill(2) on our own child.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        let deadline = Instant::now() + GUARD;
+        loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                return st;
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                panic!("the plant ignored SIGTERM");
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for Rig {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        self.domain.remove_leftovers();
+    }
+}
+
+const Q0: [f64; 6] = [0.0, 0.5, -1.0, 0.0, 0.5, 0.0];
+const Q0_ARG: &str = "0,0.5,-1,0,0.5,0";
+
+/// PD + gravity on a nominal model 0.8× the true one: deterministic given the state.
+fn control(nominal: &Robot, s: &JointState) -> JointVector {
+    let q = JointVector::from_row_slice(&s.q);
+    let qd = JointVector::from_row_slice(&s.qd);
+    let mut target = JointVector::zeros();
+    target.as_mut_slice()[..6].copy_from_slice(&Q0);
+    target[0] += 0.3;
+    let tau = (target - q) * 150.0 - qd * 20.0 + dynamics::gravity(nominal, &q);
+    let lim = [97.6, 186.4, 89.4, 24.2, 20.1, 21.3];
+    let mut out = JointVector::zeros();
+    for j in 0..6 {
+        out[j] = tau[j].clamp(-lim[j], lim[j]);
+    }
+    out
+}
+
+fn lockstep_run(scenario: &Path, steps: u64) -> Vec<JointState> {
+    let mut rig = Rig::spawn(&["--q0", Q0_ARG], Some(scenario));
+    let nominal = Robot::builtin("paper6").unwrap().scaled(0.8, 0.8);
+    let mut states = Vec::new();
+    for k in 0..steps {
+        let s = rig.next_state();
+        assert_eq!(s.seq, k);
+        rig.answer(&s, k, &control(&nominal, &s));
+        states.push(s);
+    }
+    states.push(rig.next_state());
+    assert_eq!(rig.terminate().code(), Some(0));
+    states
+}
+
+#[test]
+fn two_lockstep_process_runs_give_bit_identical_states() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        r#"
+robot = "paper6"
+mode = "lockstep"
+rate_hz = 1000
+
+[plant]
+mass_scale = 1.1
+payload = { mass_kg = 1.0, com_m = [0.0, 0.0, 0.05] }
+disturbance = [
+  { kind = "sinusoid", amplitude_nm = 5.0, frequency_hz = 0.5, phase_rad = 1.0 },
+  { kind = "sinusoid", amplitude_nm = 5.0, frequency_hz = 0.5, phase_rad = 2.0 },
+  { kind = "noise", std_dev_nm = 1.0, bandwidth_hz = 20.0, seed = 3 },
+  { kind = "step", at_s = 0.1, magnitude_nm = 0.5 },
+  { kind = "none" },
+  { kind = "sinusoid", amplitude_nm = 0.5, frequency_hz = 0.5, phase_rad = 6.0 },
+]
+sensors = { encoder_resolution_rad = 1e-6, position_noise_rad = 1e-5, velocity_noise_rad_s = 1e-4, seed = 9 }
+"#,
+    )
+    .unwrap();
+    let a = lockstep_run(&scenario, 300);
+    let b = lockstep_run(&scenario, 300);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        // Everything but the wall-clock publish stamp, compared bit for bit.
+        let mut x = *x;
+        let mut y = *y;
+        x.publish_mono_ns = 0;
+        y.publish_mono_ns = 0;
+        let bits = |s: &JointState| {
+            s.q.iter()
+                .chain(&s.qd)
+                .chain(&s.tau_measured)
+                .chain(&s.tau_env)
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&x), bits(&y), "state {}", x.seq);
+        assert_eq!(x, y);
+    }
+    let last = a.last().unwrap();
+    assert!(!last.is_holding());
+    assert!(last.q[0] - Q0[0] > 0.05, "the loop ran: q1 = {}", last.q[0]);
+}
+
+#[test]
+fn realtime_process_ticks_enables_on_answers_reports_diagnostics_and_holds_when_they_stop() {
+    let mut rig = Rig::spawn(
+        &[
+            "--robot",
+            "paper6",
+            "--mode",
+            "realtime",
+            "--rate-hz",
+            "1000",
+            "--q0",
+            Q0_ARG,
+        ],
+        None,
+    );
+    let robot = Robot::builtin("paper6").unwrap();
+    let first = rig.next_state();
+    assert!(!first.status_bits().has(StatusBits::LOCKSTEP));
+    // Answer the newest state until the plant's first diagnostics report (once a second).
+    let mut seq = 0;
+    let mut saw_enabled = false;
+    let mut previous = first;
+    let deadline = Instant::now() + GUARD;
+    let report = loop {
+        let s = rig.next_state();
+        assert!(s.seq > previous.seq, "seq only grows");
+        assert_eq!(s.stamp_ns, s.seq * 1_000_000, "stamp = seq · period");
+        saw_enabled |= s.status_bits().has(StatusBits::ENABLED);
+        rig.answer(
+            &s,
+            seq,
+            &dynamics::gravity(&robot, &JointVector::from_row_slice(&s.q)),
+        );
+        seq += 1;
+        previous = s;
+        if let Some(d) = rig.diag_sub.receive().unwrap() {
+            break *d.payload();
+        }
+        assert!(Instant::now() < deadline, "no diagnostics report");
+    };
+    assert!(saw_enabled, "answers enable the plant");
+    assert_eq!(report.role, ProcessRole::Plant as u32);
+    assert_eq!(report.name(), "plant");
+    assert!(report.cycles > 0 && report.period_mean_s > 0.0);
+    assert!(
+        report.latency_p50_s > 0.0,
+        "loop latency from the echoed stamps"
+    );
+    let names: Vec<&str> = report.counters().map(|c| c.name()).collect();
+    for name in ["rejected", "gaps", "stale", "cmd_age_max_us"] {
+        assert!(names.contains(&name), "counter {name} in {names:?}");
+    }
+    // Stop answering: the watchdog holds, latched, within hold_after ticks of plant time.
+    let held = loop {
+        let s = rig.next_state();
+        if s.is_holding() {
+            break s;
+        }
+    };
+    assert!(matches!(held.fault(), Some(FaultCode::CommandTimeout)));
+    assert!(held.status_bits().has(StatusBits::FAULT));
+    assert_eq!(rig.terminate().code(), Some(0));
+}
