@@ -12,6 +12,7 @@
 //! | [`services::PLANNER_STATUS`] | [`PlannerStatus`] | planner | `arm`, recorder |
 //! | [`services::DIAGNOSTICS`] | [`Diagnostics`] | every process | `arm top`, recorder |
 //! | [`services::OPERATOR`] | [`OperatorRequest`] | `arm`, an operator panel | plant or bridge |
+//! | [`services::RECORDER_PROGRESS`] | [`RecorderProgress`] | recorder | a lockstep plant (flow control) |
 //!
 //! Messages are plain `#[repr(C)]` structs with a fixed capacity of [`MAX_JOINTS`] joints and an
 //! `n_joints` field, in SI units only (rad, rad/s, rad/s², N·m, s, ns). Each carries an explicit
@@ -44,6 +45,7 @@ pub mod diagnostics;
 pub mod domain;
 pub mod law;
 pub mod operator;
+pub mod progress;
 pub mod services;
 pub mod state;
 pub mod status;
@@ -55,6 +57,7 @@ pub use diagnostics::{Counter, Diagnostics, ProcessRole};
 pub use domain::{Domain, DomainError};
 pub use law::ControlLaw;
 pub use operator::{OperatorCommand, OperatorRequest};
+pub use progress::RecorderProgress;
 pub use state::{FaultCode, JointState, StatusBits};
 pub use status::{PlannerPhase, PlannerStatus};
 pub use trajectory::{Setpoint, Trajectory, TrajectoryError};

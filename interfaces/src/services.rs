@@ -11,6 +11,7 @@
 //! | planner status | 1 | 12 | 256 | 1 |
 //! | diagnostics | 16 | 12 | 256 | 0 |
 //! | operator | 4 | 12 | 16 | 0 |
+//! | recorder progress | 1 | 12 | 1 | 1 |
 //!
 //! Control-loop subscribers use a buffer of 1 (always the newest sample); the recorder uses a
 //! large buffer so it loses nothing while it writes. Safe overflow is on everywhere: a
@@ -20,7 +21,10 @@
 //! Wake-ups go through event services of the same names: the plant notifies
 //! [`JOINT_STATE`] after each state, the controller notifies [`JOINT_COMMAND`] after each command.
 
-use crate::{Diagnostics, JointCommand, JointState, OperatorRequest, PlannerStatus, Trajectory};
+use crate::{
+    Diagnostics, JointCommand, JointState, OperatorRequest, PlannerStatus, RecorderProgress,
+    Trajectory,
+};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use std::fmt::Debug;
@@ -37,6 +41,9 @@ pub const PLANNER_STATUS: &str = "rbf-arm/planner_status";
 pub const DIAGNOSTICS: &str = "rbf-arm/diagnostics";
 /// Operator requests (enable, reset, e-stop).
 pub const OPERATOR: &str = "rbf-arm/operator";
+
+/// The recorder's progress (flow control of a lockstep plant; not recorded itself).
+pub const RECORDER_PROGRESS: &str = "rbf-arm/recorder_progress";
 
 /// Every publish-subscribe service of a system, for the recorder and `arm top`.
 pub const ALL: [&str; 6] = [
@@ -164,4 +171,11 @@ pub fn exists<S: iceoryx2::service::Service>(node: &Node<S>, name: &str) -> bool
         return false;
     };
     S::does_exist(&sn, node.config(), MessagingPattern::PublishSubscribe).unwrap_or(false)
+}
+
+/// The recorder-progress channel.
+pub fn recorder_progress<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, RecorderProgress>, ServiceOpenError> {
+    pubsub(node, RECORDER_PROGRESS, 1, 1, 1)
 }

@@ -15,7 +15,13 @@ fn type_name<T: ZeroCopySend>() -> &'static str {
 
 #[test]
 fn every_message_has_a_pinned_size_alignment_and_type_name() {
-    let pins: [(&str, usize, usize, &str); 7] = [
+    let pins: [(&str, usize, usize, &str); 8] = [
+        (
+            "RecorderProgress",
+            size_of::<RecorderProgress>(),
+            align_of::<RecorderProgress>(),
+            type_name::<RecorderProgress>(),
+        ),
         (
             "JointState",
             size_of::<JointState>(),
@@ -59,7 +65,8 @@ fn every_message_has_a_pinned_size_alignment_and_type_name() {
             type_name::<Counter>(),
         ),
     ];
-    let expected: [(&str, usize, usize, &str); 7] = [
+    let expected: [(&str, usize, usize, &str); 8] = [
+        ("RecorderProgress", 24, 8, "rbf_arm::RecorderProgress/v1"),
         ("JointState", 296, 8, "rbf_arm::JointState/v1"),
         ("JointCommand", 112, 8, "rbf_arm::JointCommand/v1"),
         ("Trajectory", 22_040, 8, "rbf_arm::Trajectory/v1"),

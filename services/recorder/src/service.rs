@@ -20,7 +20,7 @@ use arm_analysis::record::{Recordable, RunWriteError, RunWriter};
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{
     services, Diagnostics, Domain, JointCommand, JointState, OperatorRequest, PlannerStatus,
-    ProcessRole, Trajectory,
+    ProcessRole, RecorderProgress, Trajectory,
 };
 use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
 use iceoryx2::port::subscriber::Subscriber;
@@ -127,6 +127,8 @@ impl std::fmt::Display for RecordSummary {
 struct Channel<T: Debug + ZeroCopySend + 'static> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     seq: SeqTracker,
+    /// Sequence number of the newest message written.
+    last_seq: Option<u64>,
 }
 
 impl<T: Recordable + Debug + Copy + ZeroCopySend + 'static> Channel<T> {
@@ -143,6 +145,7 @@ impl<T: Recordable + Debug + Copy + ZeroCopySend + 'static> Channel<T> {
         Ok(Channel {
             subscriber,
             seq: SeqTracker::new(),
+            last_seq: None,
         })
     }
 
@@ -162,6 +165,7 @@ impl<T: Recordable + Debug + Copy + ZeroCopySend + 'static> Channel<T> {
             };
             if let Some((sender, seq)) = msg.sequence() {
                 self.seq.observe(sender, seq);
+                self.last_seq = Some(seq);
             }
             writer.write(&msg, monotonic_ns())?;
             n += 1;
@@ -227,6 +231,14 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
         .node("recorder")
         .map_err(|e| RecorderError::Ipc(e.to_string()))?;
     let mut channels = Channels::open(&node)?;
+    // Flow control: a lockstep plant waits while it is far ahead of what is written.
+    let progress = services::recorder_progress(&node)
+        .map_err(|e| RecorderError::Ipc(e.to_string()))?
+        .publisher_builder()
+        .create()
+        .map_err(|e| RecorderError::Ipc(format!("progress publisher: {e:?}")))?;
+    let mut progress_seq = 0u64;
+    let mut reported_state: Option<u64> = None;
     let mut writer = RunWriter::create(&args.out)?;
     let mut reporter = DiagnosticsReporter::new(
         &node,
@@ -247,6 +259,17 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
         let stopping = stop.is_set();
         let started = monotonic_ns();
         let n = channels.drain(&mut writer)?;
+        if channels.state.last_seq != reported_state {
+            if let Some(state_seq) = channels.state.last_seq {
+                progress_seq += 1;
+                let _ = progress.send_copy(RecorderProgress {
+                    seq: progress_seq,
+                    state_seq,
+                    publish_mono_ns: monotonic_ns(),
+                });
+            }
+            reported_state = channels.state.last_seq;
+        }
         let now = monotonic_ns();
         if now - last_flush >= flush_ns {
             if writer.unflushed() > 0 {
