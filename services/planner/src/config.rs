@@ -34,7 +34,8 @@ pub struct PlannerConfig {
     pub prepend_from_state: bool,
     /// Rate of the progress reports, per second of plant time (default 20).
     pub status_hz: f64,
-    /// How long to wait for the first joint state, s of wall time (default 10).
+    /// How long to wait for the first joint state, and after publishing for the next one (the
+    /// lockstep loop starts when the controller has the trajectory), s of wall time (default 10).
     pub state_timeout_s: f64,
     /// Joint state silent this long while tracking → verdict failed, s of wall time (default 1).
     pub stale_after_s: f64,

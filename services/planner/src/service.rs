@@ -11,7 +11,9 @@
 //! 4. Tracks: each state goes to the [`Monitor`]; its reports are published on the planner-
 //!    status channel at `status_hz` (plant time), the last one with the verdict. Exit
 //!    [`exit::OK`] when reached, [`exit::FAILED`] when not, [`exit::PEER_LOST`] if the state
-//!    stops for `stale_after_s`. SIGINT/SIGTERM end it with [`exit::OK`].
+//!    stops for `stale_after_s` (`state_timeout_s` until the first state after the planned-on
+//!    one: in lockstep the controller must first take the trajectory and answer). SIGINT/SIGTERM
+//!    end it with [`exit::OK`].
 //!
 //! Wake-ups are event-driven (the plant's joint-state event) with a short pacing pause after
 //! each batch, so in lockstep the planner drains hundreds of states per wake-up instead of
@@ -233,7 +235,12 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         let _ = status_pub.send_copy(*s);
         let _ = status_notifier.notify();
     };
+    // Until the loop moves on from the planned-on state (lockstep: the controller first has to
+    // take the trajectory and answer), the start-up timeout applies, then `stale_after_s`.
     let stale_ns = s_to_ns(cfg.stale_after_s);
+    let startup_ns = s_to_ns(cfg.state_timeout_s);
+    let first_seq = state.seq;
+    let mut moving = false;
     let mut pending = Some(state);
     let mut last_state_wall = monotonic_ns();
     loop {
@@ -252,6 +259,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
                 },
             };
             got = true;
+            moving |= s.seq != first_seq;
             diag.report.cycles += 1;
             let obs = monitor.observe(&s);
             if let Some(report) = obs.report {
@@ -281,14 +289,18 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         let now = monotonic_ns();
         if got {
             last_state_wall = now;
-        } else if now - last_state_wall > stale_ns {
+        } else if now - last_state_wall > if moving { stale_ns } else { startup_ns } {
             let report = monitor.fail();
             publish_status(&report);
             return Err(Exit(
                 exit::PEER_LOST,
                 format!(
                     "joint state silent for more than {} s while tracking: verdict failed",
-                    cfg.stale_after_s
+                    if moving {
+                        cfg.stale_after_s
+                    } else {
+                        cfg.state_timeout_s
+                    }
                 ),
             ));
         }

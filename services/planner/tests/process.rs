@@ -307,12 +307,18 @@ fn planner_reports_not_reached_and_fails_when_the_arm_stays_put() {
 
 #[test]
 fn planner_fails_with_peer_lost_when_the_state_stops() {
-    let plant = Plant::new("pl-stale", "stale_after_s = 0.3");
+    let plant = Plant::new("pl-stale", "stale_after_s = 0.3\nstate_timeout_s = 5");
     let mut child = plant.spawn_scenario();
-    let (_traj, _pub) = trajectory_after_state(&plant, &mut child, state(0, 0, &[0.0, 0.0]));
+    let (_traj, state_pub) = trajectory_after_state(&plant, &mut child, state(0, 0, &[0.0, 0.0]));
+    // The loop runs for a few ticks, then the plant goes silent.
+    for seq in 1..=3 {
+        state_pub
+            .send_copy(state(seq, seq * 1_000_000, &[0.0, 0.0]))
+            .expect("sent");
+    }
     let (code, err) = wait_exit(&mut child);
     assert_eq!(code, exit::PEER_LOST, "stderr: {err}");
-    assert!(err.contains("silent"), "stderr: {err}");
+    assert!(err.contains("silent for more than 0.3 s"), "stderr: {err}");
 }
 
 #[test]
