@@ -368,3 +368,21 @@ fn bad_planner_table_exits_bad_input_naming_the_key() {
     assert_eq!(code, exit::BAD_INPUT, "stderr: {err}");
     assert!(err.contains("lead_s = -1"), "stderr: {err}");
 }
+
+#[test]
+fn prepend_from_state_starts_the_trajectory_at_the_measured_joints() {
+    let plant = Plant::new("pl-pre", "prepend_from_state = true");
+    let mut child = plant.spawn_scenario();
+    let measured = [0.1, -0.1];
+    let (got, _pub) = trajectory_after_state(&plant, &mut child, state(0, 0, &measured));
+    assert_eq!(
+        got.n_segments, 3,
+        "one segment from the measured state, then the task's two"
+    );
+    let start = got.sample_at(0.0);
+    assert!((start.q[0] - 0.1).abs() < 1e-12 && (start.q[1] + 0.1).abs() < 1e-12);
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let (code, _) = wait_exit(&mut child);
+    assert_eq!(code, exit::OK, "SIGINT ends the planner cleanly");
+}
