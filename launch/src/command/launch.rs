@@ -289,7 +289,16 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     }
     let metrics = if plan.report {
         match report_run(&plan.run_dir, &plan.robot) {
-            Ok(m) => Some(m),
+            Ok(mut m) => {
+                // The planner's exit status is its verdict, even if it exited before the
+                // recorder wrote its last status report.
+                m.reached = Some(verdict == Verdict::Reached);
+                let path = plan.run_dir.join("metrics.json");
+                if let Ok(json) = serde_json::to_string_pretty(&m) {
+                    let _ = std::fs::write(path, json);
+                }
+                Some(m)
+            }
             Err(e) => {
                 eprintln!("arm: warning: the report failed: {e}");
                 None
