@@ -57,6 +57,7 @@ pub enum FrameProcessError {
 pub struct EmulatedSegment<A> {
     escs: Vec<Esc<A>>,
     frames: u64,
+    reachable: usize,
 }
 
 impl<A: Application> EmulatedSegment<A> {
@@ -72,7 +73,23 @@ impl<A: Application> EmulatedSegment<A> {
         for (i, esc) in escs.iter_mut().enumerate() {
             esc.set_links(i + 1 < n);
         }
-        Self { escs, frames: 0 }
+        Self {
+            escs,
+            frames: 0,
+            reachable: n,
+        }
+    }
+
+    /// Breaks the line after the first `n` ESCs (`None` repairs it): ESC `n − 1` closes its
+    /// port 1 and loops frames back, so the ESCs behind the break see nothing and the working
+    /// counter only counts the first `n` — as a cable pulled between two drives.
+    pub fn break_line_after(&mut self, n: Option<usize>) {
+        let len = self.escs.len();
+        self.reachable = n.unwrap_or(len).min(len);
+        let reachable = self.reachable;
+        for (i, esc) in self.escs.iter_mut().enumerate() {
+            esc.set_links(i + 1 < reachable);
+        }
     }
 
     /// Number of SubDevices.
@@ -157,8 +174,8 @@ impl<A: Application> EmulatedSegment<A> {
                 break;
             }
         }
-        let n = self.escs.len() as u64;
-        for (pos, esc) in self.escs.iter_mut().enumerate() {
+        let n = self.reachable as u64;
+        for (pos, esc) in self.escs.iter_mut().enumerate().take(self.reachable) {
             let p = pos as u64;
             let port0 = now_ns + p * HOP_NS;
             let port1 = (p + 1 < n).then(|| now_ns + (2 * (n - 1) - p) * HOP_NS + HOP_NS / 2);
@@ -317,6 +334,17 @@ mod tests {
         assert_eq!(sut.esc(0).station_address(), 0);
         let (data, wkc, _) = exchange(&mut sut, 4, 0x1001, 0x0130, &[0, 0]);
         assert_eq!((data, wkc), (vec![1, 0], 1), "FPRD of AL status: INIT");
+    }
+
+    #[test]
+    fn a_broken_line_counts_only_the_subdevices_before_the_break() {
+        let mut sut = sut(4);
+        sut.break_line_after(Some(2));
+        let (_, wkc, _) = exchange(&mut sut, 7, 0, 0x0000, &[0]);
+        assert_eq!(wkc, 2);
+        sut.break_line_after(None);
+        let (_, wkc, _) = exchange(&mut sut, 7, 0, 0x0000, &[0]);
+        assert_eq!(wkc, 4);
     }
 
     #[test]

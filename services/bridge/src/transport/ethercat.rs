@@ -264,6 +264,14 @@ impl EthercatBus {
         }
     }
 
+    /// Emulator only: breaks the line after the first `n` SubDevices (`None` repairs it); the
+    /// working counter then counts only those.
+    pub fn break_emulated_line_after(&self, n: Option<usize>) {
+        if let Some(e) = self.link.as_ref().and_then(|l| l.emulator.as_ref()) {
+            e.with_segment(|s| s.break_line_after(n));
+        }
+    }
+
     /// Emulator only: the AL state, error flag and AL status code of every SubDevice, as the
     /// emulated ESCs hold them.
     pub fn emulated_al_states(&self) -> Vec<(AlState, bool, u16)> {

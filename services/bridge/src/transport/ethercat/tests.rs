@@ -444,3 +444,32 @@ fn without_distributed_clocks_the_line_cycles_sm_synchronous_and_shuts_down() {
     let h = bus.exchange(&out[..6], &mut inp[..6]);
     assert!(h.lost_cycle, "no exchange after shutdown");
 }
+
+/// A cable pulled between drives 3 and 4: frames still come back, but with working counter 12
+/// instead of 18. Each such cycle is lost (inputs kept), and after `bus_loss_cycles` of them
+/// the bridge quick-stops every axis and latches a bus loss.
+#[test]
+fn a_wrong_working_counter_is_a_lost_cycle_and_three_in_a_row_latch_a_bus_loss() {
+    let mut rig = Rig::enabled();
+    let before = rig.inp;
+    rig.bus.break_emulated_line_after(Some(4));
+    let h = rig.cycle(true);
+    assert!(!h.working_counter_ok && h.lost_cycle, "{h:?}");
+    assert_eq!(rig.bus.last_working_counter(), 12);
+    assert_eq!(rig.inp[5], before[5], "inputs of a lost cycle are kept");
+    assert_eq!(
+        rig.sup.latched(),
+        None,
+        "one lost cycle is not yet a bus loss"
+    );
+    rig.cycle(true);
+    rig.cycle(true);
+    assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+    // The next cycle's outputs carry the reaction.
+    rig.cycle(true);
+    assert!(
+        rig.all_quick_stopping_or_disabled(),
+        "outputs {:?}",
+        &rig.out[..rig.n]
+    );
+}
