@@ -31,7 +31,8 @@ pub struct PlanArgs {
 
 /// Runs `arm plan`.
 pub fn run(args: PlanArgs) -> Result<(), CliError> {
-    let task = arm_planner::Task::load(&args.task).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let task =
+        arm_planner::Task::load(&args.task).map_err(|e| CliError::BadInput(e.to_string()))?;
     let plan = arm_planner::plan(&task)
         .map_err(|e| CliError::BadInput(format!("{}: {e}", task.origin)))?;
     println!(
@@ -44,7 +45,12 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
     println!("{}", plan.report);
     if let Some(path) = &args.csv {
         write_csv(path, &plan.trajectory)?;
-        println!("wrote {} ({} rows at {} Hz)", path.display(), sample_times(&plan.trajectory).len(), SAMPLE_HZ);
+        println!(
+            "wrote {} ({} rows at {} Hz)",
+            path.display(),
+            sample_times(&plan.trajectory).len(),
+            SAMPLE_HZ
+        );
     }
     if let Some(path) = &args.plot {
         plot(path, &task.name, &plan.trajectory)?;
@@ -90,24 +96,32 @@ pub fn write_csv(path: &Path, t: &Trajectory) -> Result<(), CliError> {
 fn plot(path: &Path, name: &str, t: &Trajectory) -> Result<(), CliError> {
     let times = sample_times(t);
     let samples: Vec<_> = times.iter().map(|&x| t.sample_at(x)).collect();
-    let panel = |title: &str, y_label: &str, pick: fn(&arm_interfaces::Setpoint) -> &arm_interfaces::JointArray| Panel {
-        title: title.into(),
-        y_label: y_label.into(),
-        series: (0..t.n())
-            .map(|j| Series {
-                label: format!("joint {}", j + 1),
-                t: times.clone(),
-                y: samples.iter().map(|s| pick(s)[j]).collect(),
-            })
-            .collect(),
-    };
+    let panel =
+        |title: &str,
+         y_label: &str,
+         pick: fn(&arm_interfaces::Setpoint) -> &arm_interfaces::JointArray| Panel {
+            title: title.into(),
+            y_label: y_label.into(),
+            series: (0..t.n())
+                .map(|j| Series {
+                    label: format!("joint {}", j + 1),
+                    t: times.clone(),
+                    y: samples.iter().map(|s| pick(s)[j]).collect(),
+                })
+                .collect(),
+        };
     let panels = [
         panel("angular position", "angle (rad)", |s| &s.q),
         panel("angular velocity", "velocity (rad/s)", |s| &s.qd),
         panel("angular acceleration", "acceleration (rad/s²)", |s| &s.qdd),
     ];
-    plot_panels(path, &format!("planned trajectory: {name}"), "time (s)", &panels)
-        .map_err(|e| CliError::Io(e.to_string()))
+    plot_panels(
+        path,
+        &format!("planned trajectory: {name}"),
+        "time (s)",
+        &panels,
+    )
+    .map_err(|e| CliError::Io(e.to_string()))
 }
 
 #[cfg(test)]
@@ -115,7 +129,10 @@ mod tests {
     use super::*;
 
     fn paper_task() -> PathBuf {
-        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tasks/paper-table2.toml"))
+        PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tasks/paper-table2.toml"
+        ))
     }
 
     #[test]
