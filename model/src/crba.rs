@@ -17,30 +17,126 @@
 //! # Ok(()) }
 //! ```
 
-use crate::kinematics::JointTrig;
+use crate::kinematics::{trig_table, JointTrig};
 use crate::{DhConvention, JointMatrix, JointVector, Mat3, Robot, Vec3, MAX_JOINTS};
 
 /// M(q) with armature on the diagonal, kg·m². The block past `n` is the identity.
 pub fn mass_matrix(robot: &Robot, q: &JointVector) -> JointMatrix {
+    mass_matrix_with_trig(robot, &trig_table(robot, q))
+}
+
+/// [`mass_matrix`] from a precomputed trig table (shared with RNEA by forward dynamics).
+pub(crate) fn mass_matrix_with_trig(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
     match robot.convention {
-        DhConvention::Standard => crba::<false>(robot, q),
-        DhConvention::Modified => crba::<true>(robot, q),
+        DhConvention::Standard => crba::<false>(robot, trig),
+        DhConvention::Modified => crba::<true>(robot, trig),
+    }
+}
+
+/// A symmetric 3×3 matrix (rotational inertia), six numbers.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sym3 {
+    xx: f64,
+    yy: f64,
+    zz: f64,
+    xy: f64,
+    xz: f64,
+    yz: f64,
+}
+
+impl Sym3 {
+    fn from_mat(m: &Mat3) -> Sym3 {
+        Sym3 {
+            xx: m[(0, 0)],
+            yy: m[(1, 1)],
+            zz: m[(2, 2)],
+            xy: m[(0, 1)],
+            xz: m[(0, 2)],
+            yz: m[(1, 2)],
+        }
+    }
+
+    #[inline(always)]
+    fn mul(&self, v: &Vec3) -> Vec3 {
+        Vec3::new(
+            self.xx * v.x + self.xy * v.y + self.xz * v.z,
+            self.xy * v.x + self.yy * v.y + self.yz * v.z,
+            self.xz * v.x + self.yz * v.y + self.zz * v.z,
+        )
+    }
+
+    /// Rz(c, s) · self · Rzᵀ
+    #[inline(always)]
+    fn rot_z(&self, c: f64, s: f64) -> Sym3 {
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        Sym3 {
+            xx: cc * self.xx - 2.0 * cs * self.xy + ss * self.yy,
+            yy: ss * self.xx + 2.0 * cs * self.xy + cc * self.yy,
+            zz: self.zz,
+            xy: cs * (self.xx - self.yy) + (cc - ss) * self.xy,
+            xz: c * self.xz - s * self.yz,
+            yz: s * self.xz + c * self.yz,
+        }
+    }
+
+    /// Rx(c, s) · self · Rxᵀ (exact and cheap for the usual twists 0 and ±90°).
+    #[inline(always)]
+    fn rot_x(&self, c: f64, s: f64) -> Sym3 {
+        if s == 0.0 && c == 1.0 {
+            return *self;
+        }
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        Sym3 {
+            xx: self.xx,
+            yy: cc * self.yy - 2.0 * cs * self.yz + ss * self.zz,
+            zz: ss * self.yy + 2.0 * cs * self.yz + cc * self.zz,
+            xy: c * self.xy - s * self.xz,
+            xz: s * self.xy + c * self.xz,
+            yz: cs * (self.yy - self.zz) + (cc - ss) * self.yz,
+        }
+    }
+
+    /// self + (2 h·p + m|p|²) 𝟙 − (h pᵀ + p hᵀ) − m p pᵀ: the parallel-axis shift of a body with
+    /// mass m and first moment h (both about the old origin) to an origin moved by −p.
+    #[inline(always)]
+    fn shifted(&self, mass: f64, h: &Vec3, p: &Vec3) -> Sym3 {
+        let diag = 2.0 * h.dot(p) + mass * p.norm_squared();
+        let mp = p * mass;
+        Sym3 {
+            xx: self.xx + diag - 2.0 * h.x * p.x - mp.x * p.x,
+            yy: self.yy + diag - 2.0 * h.y * p.y - mp.y * p.y,
+            zz: self.zz + diag - 2.0 * h.z * p.z - mp.z * p.z,
+            xy: self.xy - (h.x * p.y + p.x * h.y) - mp.x * p.y,
+            xz: self.xz - (h.x * p.z + p.x * h.z) - mp.x * p.z,
+            yz: self.yz - (h.y * p.z + p.y * h.z) - mp.y * p.z,
+        }
+    }
+
+    #[inline(always)]
+    fn add(&self, o: &Sym3) -> Sym3 {
+        Sym3 {
+            xx: self.xx + o.xx,
+            yy: self.yy + o.yy,
+            zz: self.zz + o.zz,
+            xy: self.xy + o.xy,
+            xz: self.xz + o.xz,
+            yz: self.yz + o.yz,
+        }
     }
 }
 
 #[inline(always)]
-fn crba<const MODIFIED: bool>(robot: &Robot, q: &JointVector) -> JointMatrix {
+fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
     let n = robot.n();
-    let mut trig = [JointTrig::default(); MAX_JOINTS];
     let mut origin = [Vec3::zeros(); MAX_JOINTS]; // o(i) in frame i−1
     let mut s_ang = [Vec3::zeros(); MAX_JOINTS]; // motion subspace of joint i, frame i
     let mut s_lin = [Vec3::zeros(); MAX_JOINTS]; //   (velocity of o(i) per unit q̇_i)
     let mut mass = [0.0; MAX_JOINTS];
     let mut first = [Vec3::zeros(); MAX_JOINTS]; // m·c, frame i
-    let mut rot_inertia = [Mat3::zeros(); MAX_JOINTS]; // about o(i), frame i
+    let mut rot_inertia = [Sym3::default(); MAX_JOINTS]; // about o(i), frame i
 
     for (i, joint) in robot.joints.iter().enumerate() {
-        let t = JointTrig::new(joint, q[i]);
+        let t = trig[i];
         let (a, d) = (joint.dh.a, joint.dh.d);
         if MODIFIED {
             origin[i] = Vec3::new(a, -t.sa * d, t.ca * d);
@@ -52,20 +148,19 @@ fn crba<const MODIFIED: bool>(robot: &Robot, q: &JointVector) -> JointMatrix {
             s_ang[i] = z;
             s_lin[i] = z.cross(&Vec3::new(a, d * t.sa, d * t.ca));
         }
-        trig[i] = t;
         let link = &joint.inertial;
         let c = link.com;
         mass[i] = link.mass;
         first[i] = c * link.mass;
-        rot_inertia[i] =
-            link.inertia + (Mat3::identity() * c.norm_squared() - c * c.transpose()) * link.mass;
+        // about the origin: I_c + m (|c|² 𝟙 − c cᵀ) = shift of I_c by p = c with h = 0
+        rot_inertia[i] = Sym3::from_mat(&link.inertia).shifted(link.mass, &Vec3::zeros(), &c);
     }
 
     let mut m = JointMatrix::identity();
     for i in (0..n).rev() {
         let (w, v) = (s_ang[i], s_lin[i]);
         let mut f = v * mass[i] + w.cross(&first[i]);
-        let mut nn = rot_inertia[i] * w + first[i].cross(&v);
+        let mut nn = rot_inertia[i].mul(&w) + first[i].cross(&v);
         m[(i, i)] = w.dot(&nn) + v.dot(&f) + robot.joints[i].armature;
         for j in (0..i).rev() {
             let t = &trig[j + 1];
@@ -82,18 +177,22 @@ fn crba<const MODIFIED: bool>(robot: &Robot, q: &JointVector) -> JointMatrix {
         }
         if i > 0 {
             let t = &trig[i];
-            let r = if MODIFIED { t.rot_mod() } else { t.rot_std() };
+            let (h, rotated) = if MODIFIED {
+                (
+                    t.mul_mod(&first[i]),
+                    rot_inertia[i].rot_z(t.c, t.s).rot_x(t.ca, t.sa),
+                )
+            } else {
+                (
+                    t.mul_std(&first[i]),
+                    rot_inertia[i].rot_x(t.ca, t.sa).rot_z(t.c, t.s),
+                )
+            };
             let p = origin[i];
-            let h = r * first[i];
             let mi = mass[i];
             mass[i - 1] += mi;
             first[i - 1] += h + p * mi;
-            let hp = h * p.transpose();
-            rot_inertia[i - 1] += r * rot_inertia[i] * r.transpose()
-                + Mat3::identity() * (2.0 * h.dot(&p) + mi * p.norm_squared())
-                - hp
-                - hp.transpose()
-                - p * p.transpose() * mi;
+            rot_inertia[i - 1] = rot_inertia[i - 1].add(&rotated.shifted(mi, &h, &p));
         }
     }
     m

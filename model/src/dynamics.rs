@@ -31,8 +31,7 @@ use crate::{JointMatrix, JointVector, Mat3, Robot, Vec3, MAX_JOINTS};
 
 /// Gravity torque G(q), N·m (= `rnea` with q̇ = q̈ = 0, no friction).
 pub fn gravity(robot: &Robot, q: &JointVector) -> JointVector {
-    let zero = JointVector::zeros();
-    rnea_with(robot, q, &zero, &zero, Terms::NO_FRICTION)
+    crate::rnea::gravity_torque(robot, q)
 }
 
 /// Coriolis and centrifugal torque C(q, q̇) q̇, N·m.
@@ -149,8 +148,9 @@ pub fn forward_dynamics(
     terms: Terms,
 ) -> JointVector {
     let n = robot.n();
-    let mut m = crate::crba::mass_matrix(robot, q);
-    let bias = rnea_with(robot, q, qd, &JointVector::zeros(), terms);
+    let trig = crate::kinematics::trig_table(robot, q);
+    let mut m = crate::crba::mass_matrix_with_trig(robot, &trig);
+    let bias = crate::rnea::rnea_with_trig(robot, &trig, qd, &JointVector::zeros(), terms);
     let mut x = JointVector::zeros();
     for i in 0..n {
         x[i] = tau[i] - bias[i];
@@ -172,7 +172,7 @@ pub(crate) fn cholesky_solve_in_place(m: &mut JointMatrix, b: &mut JointVector, 
         for k in 0..j {
             d -= m[(j, k)] * m[(j, k)];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();

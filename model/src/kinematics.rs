@@ -84,6 +84,26 @@ pub(crate) fn to_isometry(rot: &Mat3, pos: &Vec3) -> Transform {
     )
 }
 
+/// sin and cos in one call: glibc's `sincos` where there is one (about half the cost of
+/// separate `sin` and `cos`, which is what `f64::sin_cos` does), else `f64::sin_cos`.
+#[inline(always)]
+pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
+        }
+        let (mut s, mut c) = (0.0, 0.0);
+        // SAFETY: glibc's libm `sincos` writes one f64 through each valid pointer.
+        unsafe { sincos(x, &mut s, &mut c) };
+        (s, c)
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        x.sin_cos()
+    }
+}
+
 /// sin and cos, exact for 0, ±90° and 180° (D-H twists), so that sparse rotations stay sparse.
 #[inline(always)]
 pub(crate) fn sin_cos_exact(x: f64) -> (f64, f64) {
@@ -113,7 +133,7 @@ pub(crate) struct JointTrig {
 impl JointTrig {
     #[inline(always)]
     pub fn new(joint: &crate::Joint, q: f64) -> JointTrig {
-        let (s, c) = (q + joint.dh.theta_offset).sin_cos();
+        let (s, c) = sin_cos(q + joint.dh.theta_offset);
         let (sa, ca) = sin_cos_exact(joint.dh.alpha);
         JointTrig { c, s, ca, sa }
     }
@@ -175,6 +195,16 @@ impl JointTrig {
         let y = self.s * v.x + self.c * v.y;
         Vec3::new(x, self.ca * y - self.sa * v.z, self.sa * y + self.ca * v.z)
     }
+}
+
+/// The trigonometry of every joint at `q` (entries past n are default).
+#[inline(always)]
+pub(crate) fn trig_table(robot: &Robot, q: &JointVector) -> [JointTrig; MAX_JOINTS] {
+    let mut trig = [JointTrig::default(); MAX_JOINTS];
+    for (i, joint) in robot.joints.iter().enumerate() {
+        trig[i] = JointTrig::new(joint, q[i]);
+    }
+    trig
 }
 
 /// The chain in the base frame: link frames, joint axes and a point on each axis.

@@ -21,7 +21,7 @@
 //! # Ok(()) }
 //! ```
 
-use crate::kinematics::JointTrig;
+use crate::kinematics::{trig_table, JointTrig};
 use crate::{DhConvention, JointVector, Robot, Vec3, MAX_JOINTS};
 
 /// Which terms inverse dynamics includes.
@@ -68,9 +68,20 @@ pub fn rnea_with(
     terms: Terms,
 ) -> JointVector {
     debug_assert!(robot.n() <= MAX_JOINTS);
+    rnea_with_trig(robot, &trig_table(robot, q), qd, qdd, terms)
+}
+
+/// [`rnea_with`] from a precomputed trig table (shared with CRBA by forward dynamics).
+pub(crate) fn rnea_with_trig(
+    robot: &Robot,
+    trig: &[JointTrig; MAX_JOINTS],
+    qd: &JointVector,
+    qdd: &JointVector,
+    terms: Terms,
+) -> JointVector {
     let mut tau = match robot.convention {
-        DhConvention::Standard => rnea_rigid::<false>(robot, q, qd, qdd, terms.gravity),
-        DhConvention::Modified => rnea_rigid::<true>(robot, q, qd, qdd, terms.gravity),
+        DhConvention::Standard => rnea_rigid::<false, true>(robot, trig, qd, qdd, terms.gravity),
+        DhConvention::Modified => rnea_rigid::<true, true>(robot, trig, qd, qdd, terms.gravity),
     };
     for (i, joint) in robot.joints.iter().enumerate() {
         tau[i] += joint.armature * qdd[i];
@@ -81,17 +92,27 @@ pub fn rnea_with(
     tau
 }
 
-/// Rigid-body RNEA without armature or friction. `MODIFIED` selects the D-H convention.
+/// The gravity torque alone: [`rnea_rigid`] at rest, with every velocity term skipped.
+pub(crate) fn gravity_torque(robot: &Robot, q: &JointVector) -> JointVector {
+    let trig = trig_table(robot, q);
+    let zero = JointVector::zeros();
+    match robot.convention {
+        DhConvention::Standard => rnea_rigid::<false, false>(robot, &trig, &zero, &zero, true),
+        DhConvention::Modified => rnea_rigid::<true, false>(robot, &trig, &zero, &zero, true),
+    }
+}
+
+/// Rigid-body RNEA without armature or friction. `MODIFIED` selects the D-H convention;
+/// `MOVING = false` assumes q̇ = q̈ = 0 and skips every velocity term.
 #[inline(always)]
-fn rnea_rigid<const MODIFIED: bool>(
+fn rnea_rigid<const MODIFIED: bool, const MOVING: bool>(
     robot: &Robot,
-    q: &JointVector,
+    trig: &[JointTrig; MAX_JOINTS],
     qd: &JointVector,
     qdd: &JointVector,
     gravity: bool,
 ) -> JointVector {
     let n = robot.n();
-    let mut trig = [JointTrig::default(); MAX_JOINTS];
     // Per joint: standard: o(i−1) → o(i) in frame i; modified: o(i) in frame i−1.
     let mut offset = [Vec3::zeros(); MAX_JOINTS];
     let mut force = [Vec3::zeros(); MAX_JOINTS];
@@ -105,8 +126,25 @@ fn rnea_rigid<const MODIFIED: bool>(
         Vec3::zeros()
     };
     for (i, joint) in robot.joints.iter().enumerate() {
-        let t = JointTrig::new(joint, q[i]);
+        let t = trig[i];
         let (a, d) = (joint.dh.a, joint.dh.d);
+        let link = &joint.inertial;
+        if !MOVING {
+            acc = if MODIFIED {
+                t.tmul_mod(&acc)
+            } else {
+                t.tmul_std(&acc)
+            };
+            offset[i] = if MODIFIED {
+                Vec3::new(a, -t.sa * d, t.ca * d)
+            } else {
+                Vec3::new(a, d * t.sa, d * t.ca)
+            };
+            let f = acc * link.mass;
+            force[i] = f;
+            moment[i] = link.com.cross(&f);
+            continue;
+        }
         if MODIFIED {
             let p = Vec3::new(a, -t.sa * d, t.ca * d);
             acc = t.tmul_mod(&(acc + dw.cross(&p) + w.cross(&w.cross(&p))));
@@ -125,8 +163,6 @@ fn rnea_rigid<const MODIFIED: bool>(
             acc = dw.cross(&r) + w.cross(&w.cross(&r)) + t.tmul_std(&acc);
             offset[i] = r;
         }
-        trig[i] = t;
-        let link = &joint.inertial;
         let c = link.com;
         let acc_com = acc + dw.cross(&c) + w.cross(&w.cross(&c));
         let f = acc_com * link.mass;

@@ -262,7 +262,7 @@ impl Robot {
     /// zero mass returns the robot unchanged.
     pub fn with_payload(&self, mass_kg: f64, com_in_flange: Vec3) -> Robot {
         let mut robot = self.clone();
-        if !(mass_kg > 0.0) || robot.joints.is_empty() {
+        if mass_kg.is_nan() || mass_kg <= 0.0 || robot.joints.is_empty() {
             return robot;
         }
         let link = &mut robot.joints.last_mut().expect("non-empty").inertial;

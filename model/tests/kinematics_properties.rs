@@ -137,7 +137,7 @@ fn ik_then_fk_returns_the_pose_for_all_eight_branches() {
             let found = all.iter().any(|s| {
                 (0..6).all(|i| {
                     let d = (s.q[i] - q[i]).rem_euclid(2.0 * std::f64::consts::PI);
-                    d < 1e-7 || d > 2.0 * std::f64::consts::PI - 1e-7
+                    !(1e-7..=2.0 * std::f64::consts::PI - 1e-7).contains(&d)
                 })
             });
             assert!(found, "{}: q = {q} not among the branches", sut.name);
