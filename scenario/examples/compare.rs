@@ -5,7 +5,11 @@ use arm_scenario::{metrics_table, run_in_process, Scenario};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let path = if args.is_empty() { "launch/scenarios/paper.toml".to_string() } else { args.remove(0) };
+    let path = if args.is_empty() {
+        "launch/scenarios/paper.toml".to_string()
+    } else {
+        args.remove(0)
+    };
     let mut laws = Vec::new();
     let mut sets = Vec::new();
     let mut it = args.into_iter();
@@ -19,7 +23,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     if laws.is_empty() {
-        laws = arm_interfaces::ControlLaw::ALL.iter().map(|l| l.name().to_string()).collect();
+        laws = arm_interfaces::ControlLaw::ALL
+            .iter()
+            .map(|l| l.name().to_string())
+            .collect();
     }
     let mut rows = Vec::new();
     for law in &laws {
@@ -30,12 +37,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.set("law", law)?;
         let t0 = std::time::Instant::now();
         let run = run_in_process(&s)?;
-        eprintln!("{law}: {:.2} s wall, rejected {}, latched {}", t0.elapsed().as_secs_f64(), run.rejected, run.plant_latched);
+        eprintln!(
+            "{law}: {:.2} s wall, rejected {}, latched {}",
+            t0.elapsed().as_secs_f64(),
+            run.rejected,
+            run.plant_latched
+        );
         let m = run.metrics();
-        eprintln!("  chattering per joint (N·m/s): {:?}", m.chattering_nm_per_s);
+        eprintln!(
+            "  chattering per joint (N·m/s): {:?}",
+            m.chattering_nm_per_s
+        );
         if let Ok(path) = std::env::var("DUMP_CSV") {
             use std::io::Write;
-            let mut f = std::io::BufWriter::new(std::fs::File::create(format!("{path}-{law}.csv"))?);
+            let mut f =
+                std::io::BufWriter::new(std::fs::File::create(format!("{path}-{law}.csv"))?);
             let n = run.log.n_joints;
             for k in 0..run.log.len() {
                 write!(f, "{}", run.log.t[k])?;

@@ -8,6 +8,9 @@
 //! does. The run ends `settle_s` after the trajectory. Nothing depends on wall-clock time except
 //! the logged compute times.
 
+// Errors name the file and field and are built once per run, never on a hot path.
+#![allow(clippy::result_large_err)]
+
 use crate::scenario::{Scenario, ScenarioValidateError, Validated};
 use arm_analysis::metrics::{self, MetricOptions, Metrics, TrackingLog};
 use arm_controller::{Controller, MeasuredState};
@@ -53,7 +56,8 @@ impl RunLog {
     /// True if every logged q, q̇ and τ is finite.
     pub fn all_finite(&self) -> bool {
         let n = self.log.n_joints;
-        let ok = |v: &Vec<[f64; MAX_JOINTS]>| v.iter().all(|a| a[..n].iter().all(|x| x.is_finite()));
+        let ok =
+            |v: &Vec<[f64; MAX_JOINTS]>| v.iter().all(|a| a[..n].iter().all(|x| x.is_finite()));
         ok(&self.log.q) && ok(&self.log.qd) && ok(&self.log.tau)
     }
 
@@ -62,10 +66,10 @@ impl RunLog {
         let n = self.log.n_joints;
         let mut worst: f64 = 0.0;
         for tau in &self.log.tau {
-            for i in 0..n {
-                let lim = self.robot.joints[i].limits.tau_max;
+            for (t, joint) in tau[..n].iter().zip(&self.robot.joints) {
+                let lim = joint.limits.tau_max;
                 if lim > 0.0 {
-                    worst = worst.max(tau[i].abs() / lim);
+                    worst = worst.max(t.abs() / lim);
                 }
             }
         }
@@ -107,7 +111,13 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
     let ticks = (end_ns / period_ns + 1) as usize;
     let mut log = TrackingLog::new(n);
     log.t.reserve(ticks);
-    for buf in [&mut log.q, &mut log.q_des, &mut log.qd, &mut log.qd_des, &mut log.tau] {
+    for buf in [
+        &mut log.q,
+        &mut log.q_des,
+        &mut log.qd,
+        &mut log.qd_des,
+        &mut log.tau,
+    ] {
         buf.reserve(ticks);
     }
     log.compute_s.reserve(ticks);
@@ -122,7 +132,8 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
             break;
         }
         let sp = trajectory.sample(state.stamp_ns);
-        controller.set_fault(state.status_bits().has(StatusBits::FAULT) || core.latched().is_some());
+        controller
+            .set_fault(state.status_bits().has(StatusBits::FAULT) || core.latched().is_some());
         let t0 = Instant::now();
         let result = controller.update(&MeasuredState::from_joint_state(&state), &sp);
         let compute_s = t0.elapsed().as_secs_f64();
@@ -174,7 +185,15 @@ pub fn metrics_table(rows: &[(String, Metrics)]) -> String {
     let _ = writeln!(
         s,
         "{:<28} {:>10} {:>9} {:>11} {:>11} {:>9} {:>11} {:>9} {:>9}",
-        "run", "max|e|", "t_a", "ss max|e|", "ss rms max", "ee max", "chatter", "cpu mean", "cpu p99"
+        "run",
+        "max|e|",
+        "t_a",
+        "ss max|e|",
+        "ss rms max",
+        "ee max",
+        "chatter",
+        "cpu mean",
+        "cpu p99"
     );
     let _ = writeln!(
         s,
@@ -206,7 +225,12 @@ pub fn metrics_table(rows: &[(String, Metrics)]) -> String {
             .iter()
             .map(|e| format!("{:.3}", e * 1e3))
             .collect();
-        let _ = writeln!(s, "{:<28}   ss max|e| per joint (mrad): {}", "", per_joint.join(", "));
+        let _ = writeln!(
+            s,
+            "{:<28}   ss max|e| per joint (mrad): {}",
+            "",
+            per_joint.join(", ")
+        );
     }
     s
 }

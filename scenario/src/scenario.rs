@@ -20,6 +20,9 @@
 //! # Ok(()) }
 //! ```
 
+// Errors name the file and field and are built once per run, never on a hot path.
+#![allow(clippy::result_large_err)]
+
 use arm_controller::ControllerConfig;
 use arm_model::{JointVector, Robot};
 use arm_planner::{PlannerConfig, Task};
@@ -277,7 +280,11 @@ impl Scenario {
     }
 
     /// Parses scenario text; `origin` names it in errors, `base_dir` resolves relative paths.
-    pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Scenario, ScenarioLoadError> {
+    pub fn from_toml(
+        text: &str,
+        origin: &str,
+        base_dir: &Path,
+    ) -> Result<Scenario, ScenarioLoadError> {
         let doc: toml::Table = toml::from_str(text).map_err(|e| ScenarioLoadError::Syntax {
             origin: origin.into(),
             reason: e.to_string().trim_end().to_string(),
@@ -285,13 +292,18 @@ impl Scenario {
         Self::from_doc(doc, origin, base_dir)
     }
 
-    fn from_doc(doc: toml::Table, origin: &str, base_dir: &Path) -> Result<Scenario, ScenarioLoadError> {
-        let f: ScenarioFile = toml::Value::Table(doc.clone()).try_into().map_err(
-            |e: toml::de::Error| ScenarioLoadError::Syntax {
-                origin: origin.into(),
-                reason: e.to_string().trim_end().to_string(),
-            },
-        )?;
+    fn from_doc(
+        doc: toml::Table,
+        origin: &str,
+        base_dir: &Path,
+    ) -> Result<Scenario, ScenarioLoadError> {
+        let f: ScenarioFile =
+            toml::Value::Table(doc.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| ScenarioLoadError::Syntax {
+                    origin: origin.into(),
+                    reason: e.to_string().trim_end().to_string(),
+                })?;
         Ok(Scenario {
             path: None,
             base_dir: base_dir.to_path_buf(),
@@ -341,7 +353,9 @@ impl Scenario {
                 let p = Path::new(s);
                 let is_file = key_path == "task" || s.contains('/') || s.ends_with(".toml");
                 if is_file && p.is_relative() {
-                    let abs = std::env::current_dir().map(|d| d.join(p)).unwrap_or(p.into());
+                    let abs = std::env::current_dir()
+                        .map(|d| d.join(p))
+                        .unwrap_or(p.into());
                     parsed = toml::Value::String(abs.display().to_string());
                 }
             }
@@ -414,12 +428,11 @@ impl Scenario {
                 reason: "must be a finite value >= 0 s",
             });
         }
-        let robot = Robot::load(&self.robot_source()).map_err(|source| {
-            ScenarioValidateError::Robot {
+        let robot =
+            Robot::load(&self.robot_source()).map_err(|source| ScenarioValidateError::Robot {
                 origin: origin.clone(),
                 source,
-            }
-        })?;
+            })?;
         let task_path = self
             .task_path()
             .ok_or_else(|| ScenarioValidateError::NoTask(origin.clone()))?;
@@ -475,7 +488,11 @@ impl Scenario {
 
     /// The plant's initial position: `[plant.initial] q_rad` if given, else the task's first
     /// node, plus `offset_rad`.
-    fn initial_q(&self, robot: &Robot, task: &Task) -> Result<JointVector, arm_plant::PlantConfigError> {
+    fn initial_q(
+        &self,
+        robot: &Robot,
+        task: &Task,
+    ) -> Result<JointVector, arm_plant::PlantConfigError> {
         let n = robot.n();
         let first = task.nodes[0].q;
         let base: Vec<f64> = match &self.plant.initial.q_rad {
@@ -524,15 +541,29 @@ mod tests {
     #[test]
     fn defaults_fill_every_missing_key() {
         let s = sut("").unwrap();
-        assert_eq!((s.robot.as_str(), s.rate_hz, s.mode, s.settle_s), ("paper6", 1000.0, Mode::Lockstep, 0.5));
+        assert_eq!(
+            (s.robot.as_str(), s.rate_hz, s.mode, s.settle_s),
+            ("paper6", 1000.0, Mode::Lockstep, 0.5)
+        );
         assert_eq!(s.controller, ControllerConfig::default());
     }
 
     #[test]
     fn unknown_keys_are_refused_at_every_level() {
-        for text in ["rate = 5", "[controller]\nlamda = 1", "[plant]\nsubstep = 1", "[planner]\nlead = 1"] {
+        for text in [
+            "rate = 5",
+            "[controller]\nlamda = 1",
+            "[plant]\nsubstep = 1",
+            "[planner]\nlead = 1",
+        ] {
             let err = sut(text).unwrap_err().to_string();
-            let key = text.rsplit(['\n', '[']).next().unwrap().split(' ').next().unwrap();
+            let key = text
+                .rsplit(['\n', '['])
+                .next()
+                .unwrap()
+                .split(' ')
+                .next()
+                .unwrap();
             assert!(err.contains(key), "{text}: {err}");
         }
     }

@@ -11,11 +11,16 @@ use arm_scenario::{metrics_table, run_validated, RunLog, Scenario};
 use std::path::PathBuf;
 
 fn scenario_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../launch/scenarios").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../launch/scenarios")
+        .join(name)
 }
 
 /// Runs `variants` (name, overrides) of a scenario in parallel; returns (name, log, metrics).
-fn run_variants(file: &str, variants: &[(&str, Vec<(&str, &str)>)]) -> Vec<(String, RunLog, Metrics)> {
+fn run_variants(
+    file: &str,
+    variants: &[(&str, Vec<(&str, &str)>)],
+) -> Vec<(String, RunLog, Metrics)> {
     let base = Scenario::load(&scenario_path(file)).expect("scenario loads");
     std::thread::scope(|scope| {
         let handles: Vec<_> = variants
@@ -33,7 +38,10 @@ fn run_variants(file: &str, variants: &[(&str, Vec<(&str, &str)>)]) -> Vec<(Stri
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().expect("run finished")).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("run finished"))
+            .collect()
     })
 }
 
@@ -49,10 +57,19 @@ fn paper_scenario_rbf_meets_the_floors_beats_pd_and_chatters_less_with_a_boundar
         .iter()
         .map(|l| (l.name(), vec![("law", l.name())]))
         .collect();
-    variants.push(("rbf, phi = 0 (sgn)", vec![("law", "rbf"), ("controller.robust.phi", "0")]));
+    variants.push((
+        "rbf, phi = 0 (sgn)",
+        vec![("law", "rbf"), ("controller.robust.phi", "0")],
+    ));
     let runs = run_variants("paper.toml", &variants);
-    let rows: Vec<(String, Metrics)> = runs.iter().map(|(n, _, m)| (n.clone(), m.clone())).collect();
-    println!("paper scenario (paper6, Table 2 task, 1 kHz lockstep, RK4):\n{}", metrics_table(&rows));
+    let rows: Vec<(String, Metrics)> = runs
+        .iter()
+        .map(|(n, _, m)| (n.clone(), m.clone()))
+        .collect();
+    println!(
+        "paper scenario (paper6, Table 2 task, 1 kHz lockstep, RK4):\n{}",
+        metrics_table(&rows)
+    );
 
     let find = |name: &str| runs.iter().find(|(n, _, _)| n == name).expect("run exists");
     let (_, rbf_log, rbf) = find("rbf");
@@ -61,14 +78,22 @@ fn paper_scenario_rbf_meets_the_floors_beats_pd_and_chatters_less_with_a_boundar
 
     for (name, log, _) in &runs {
         assert!(log.all_finite(), "{name}: NaN or infinity in the log");
-        assert!(log.torque_ratio() <= 1.0 + 1e-12, "{name}: |τ| over the limits ({})", log.torque_ratio());
+        assert!(
+            log.torque_ratio() <= 1.0 + 1e-12,
+            "{name}: |τ| over the limits ({})",
+            log.torque_ratio()
+        );
         assert_eq!(log.rejected, 0, "{name}: the plant rejected commands");
         assert!(!log.plant_latched, "{name}: the plant latched a hold");
     }
     let ta = rbf.approach_time_s.expect("rbf approaches within 0.01 rad");
     assert!(ta <= 0.2, "rbf approach time {ta} s > 0.2 s");
     for (i, e) in rbf.steady_state_max_error_per_joint_rad.iter().enumerate() {
-        assert!(*e <= 0.002, "rbf joint {} steady-state max |e| = {e} rad > 0.002", i + 1);
+        assert!(
+            *e <= 0.002,
+            "rbf joint {} steady-state max |e| = {e} rad > 0.002",
+            i + 1
+        );
     }
     assert!(
         rbf.steady_state_max_error_rad <= 0.5 * pd.steady_state_max_error_rad,
@@ -96,14 +121,29 @@ fn small_arms_converge_with_rbf() {
             ("computed-torque", vec![("law", "computed-torque")]),
         ];
         let runs = run_variants(file, &variants);
-        let rows: Vec<(String, Metrics)> = runs.iter().map(|(n, _, m)| (n.clone(), m.clone())).collect();
+        let rows: Vec<(String, Metrics)> = runs
+            .iter()
+            .map(|(n, _, m)| (n.clone(), m.clone()))
+            .collect();
         println!("{file}:\n{}", metrics_table(&rows));
         let (_, log, rbf) = &runs[0];
         let (_, _, pd) = &runs[1];
-        assert!(log.all_finite() && log.torque_ratio() <= 1.0 + 1e-12, "{file}: bad log");
-        let ta = rbf.approach_time_s.unwrap_or_else(|| panic!("{file}: rbf never approaches"));
+        assert!(
+            log.all_finite() && log.torque_ratio() <= 1.0 + 1e-12,
+            "{file}: bad log"
+        );
+        let ta = rbf
+            .approach_time_s
+            .unwrap_or_else(|| panic!("{file}: rbf never approaches"));
         assert!(ta <= 0.3, "{file}: approach time {ta} s");
-        assert!(rbf.steady_state_max_error_rad <= 0.002, "{file}: {} rad", rbf.steady_state_max_error_rad);
-        assert!(rbf.steady_state_max_error_rad < pd.steady_state_max_error_rad, "{file}: rbf no better than pd");
+        assert!(
+            rbf.steady_state_max_error_rad <= 0.002,
+            "{file}: {} rad",
+            rbf.steady_state_max_error_rad
+        );
+        assert!(
+            rbf.steady_state_max_error_rad < pd.steady_state_max_error_rad,
+            "{file}: rbf no better than pd"
+        );
     }
 }

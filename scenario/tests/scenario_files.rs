@@ -4,7 +4,9 @@ use arm_scenario::{run_in_process, Scenario, ScenarioValidateError};
 use std::path::PathBuf;
 
 fn scenario_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../launch/scenarios").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../launch/scenarios")
+        .join(name)
 }
 
 #[test]
@@ -22,7 +24,10 @@ fn resolve_writes_absolute_paths_and_the_initial_state_from_the_first_node() {
     let text = s.resolve().unwrap();
     let doc: toml::Table = toml::from_str(&text).unwrap();
     let task = doc["task"].as_str().unwrap();
-    assert!(PathBuf::from(task).is_absolute() && PathBuf::from(task).exists(), "{task}");
+    assert!(
+        PathBuf::from(task).is_absolute() && PathBuf::from(task).exists(),
+        "{task}"
+    );
     let q0: Vec<f64> = doc["plant"]["initial"]["q_rad"]
         .as_array()
         .unwrap()
@@ -49,14 +54,24 @@ fn a_bad_value_is_refused_naming_the_field() {
     let mut s = Scenario::load(&scenario_path("planar2.toml")).unwrap();
     s.set("controller.rbf.sigma", "0").unwrap();
     let err = s.validate().unwrap_err();
-    assert!(matches!(err, ScenarioValidateError::Controller { .. }), "{err}");
+    assert!(
+        matches!(err, ScenarioValidateError::Controller { .. }),
+        "{err}"
+    );
     assert!(err.to_string().contains("rbf.sigma = 0"), "{err}");
     let mut s = Scenario::load(&scenario_path("planar2.toml")).unwrap();
     s.set("rate_hz", "-5").unwrap();
-    assert!(s.validate().unwrap_err().to_string().contains("rate_hz = -5"));
+    assert!(s
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("rate_hz = -5"));
     let mut s = Scenario::load(&scenario_path("planar2.toml")).unwrap();
     s.set("robot", "paper6").unwrap();
-    assert!(matches!(s.validate().unwrap_err(), ScenarioValidateError::JointMismatch { .. }));
+    assert!(matches!(
+        s.validate().unwrap_err(),
+        ScenarioValidateError::JointMismatch { .. }
+    ));
 }
 
 #[test]

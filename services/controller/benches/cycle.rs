@@ -33,8 +33,10 @@ fn bench_laws(c: &mut Criterion) {
     let trajectory = fixture_trajectory(n);
     let mut group = c.benchmark_group("cycle_paper6");
     for law in ControlLaw::ALL {
-        let mut cfg = ControllerConfig::default();
-        cfg.law = law;
+        let mut cfg = ControllerConfig {
+            law,
+            ..Default::default()
+        };
         cfg.nominal.mass_scale = 0.8;
         cfg.nominal.inertia_scale = 0.8;
         let mut sut = Controller::new(&cfg, &robot, 1000.0).expect("valid controller");

@@ -45,7 +45,11 @@ impl JointGains {
             JointGains::PerJoint(v) => v,
         };
         if values.is_empty() {
-            return Err(ControllerConfigError::invalid(field, "[]", "needs at least one value"));
+            return Err(ControllerConfigError::invalid(
+                field,
+                "[]",
+                "needs at least one value",
+            ));
         }
         for v in values {
             check_value(field, *v, positive)?;
@@ -386,7 +390,11 @@ impl ControllerConfigError {
 
 fn check_value(field: &str, v: f64, positive: bool) -> Result<(), ControllerConfigError> {
     if !v.is_finite() {
-        return Err(ControllerConfigError::invalid(field, v, "must be a finite number"));
+        return Err(ControllerConfigError::invalid(
+            field,
+            v,
+            "must be a finite number",
+        ));
     }
     if positive && v <= 0.0 {
         return Err(ControllerConfigError::invalid(field, v, "must be > 0"));
@@ -421,7 +429,11 @@ impl ControllerConfig {
         let r = &self.rbf;
         check_value("rbf.centre_spacing_s", r.centre_spacing_s, true)?;
         if r.grid_nodes == 0 {
-            return Err(ControllerConfigError::invalid("rbf.grid_nodes", 0, "must be >= 1"));
+            return Err(ControllerConfigError::invalid(
+                "rbf.grid_nodes",
+                0,
+                "must be >= 1",
+            ));
         }
         if r.max_nodes < r.grid_nodes.max(2) || r.max_nodes > 4096 {
             return Err(ControllerConfigError::invalid(
@@ -445,7 +457,11 @@ impl ControllerConfig {
             check_value(&format!("saturation.torque_limits[{i}]"), *t, true)?;
         }
         if self.tau_env.nodes == 0 {
-            return Err(ControllerConfigError::invalid("tau_env.nodes", 0, "must be >= 1"));
+            return Err(ControllerConfigError::invalid(
+                "tau_env.nodes",
+                0,
+                "must be >= 1",
+            ));
         }
         check_value("tau_env.sigma", self.tau_env.sigma, true)?;
         check_value("tau_env.gain", self.tau_env.gain, false)?;
@@ -479,7 +495,9 @@ impl ControllerConfig {
         }
         // An integer where a float is expected deserialises fine; the reverse is refused.
         *slot = parsed;
-        *self = root.try_into().map_err(|e: toml::de::Error| err(e.message().to_string()))?;
+        *self = root
+            .try_into()
+            .map_err(|e: toml::de::Error| err(e.message().to_string()))?;
         Ok(())
     }
 }
@@ -500,6 +518,7 @@ mod law_name {
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
 
@@ -523,16 +542,32 @@ mod tests {
     fn negative_gain_zero_width_and_nan_are_refused_naming_the_field() {
         let mut sut = ControllerConfig::default();
         sut.lambda = JointGains::PerJoint(vec![40.0, -1.0]);
-        assert!(sut.validate().unwrap_err().to_string().contains("controller.lambda = -1"));
+        assert!(sut
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("controller.lambda = -1"));
         let mut sut = ControllerConfig::default();
         sut.rbf.sigma = 0.0;
-        assert!(sut.validate().unwrap_err().to_string().contains("rbf.sigma = 0"));
+        assert!(sut
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("rbf.sigma = 0"));
         let mut sut = ControllerConfig::default();
         sut.omega_v = f64::NAN;
-        assert!(sut.validate().unwrap_err().to_string().contains("omega_v = NaN"));
+        assert!(sut
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("omega_v = NaN"));
         let mut sut = ControllerConfig::default();
         sut.robust.phi = -0.1;
-        assert!(sut.validate().unwrap_err().to_string().contains("robust.phi"));
+        assert!(sut
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("robust.phi"));
     }
 
     #[test]

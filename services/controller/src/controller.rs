@@ -36,6 +36,9 @@
 //! # Ok(()) }
 //! ```
 
+// Joint-indexed loops over several vectors read like the equations.
+#![allow(clippy::needless_range_loop)]
+
 use crate::config::{
     AdaptationScaling, BoundaryLayer, CentrePlacement, ControllerConfig, ControllerConfigError,
     FaultPolicy, GainScaling, TauEnvSource,
@@ -120,7 +123,9 @@ pub enum ControllerCreateError {
         n: usize,
     },
     /// `saturation.torque_limits` does not match the robot.
-    #[error("controller.saturation.torque_limits has {given} values, robot '{robot}' has {n} joints")]
+    #[error(
+        "controller.saturation.torque_limits has {given} values, robot '{robot}' has {n} joints"
+    )]
     TorqueLimits {
         /// Robot name.
         robot: String,
@@ -226,7 +231,7 @@ impl Controller {
             } else {
                 limits[i]
             };
-            if !(tau_max[i] > 0.0) {
+            if tau_max[i].is_nan() || tau_max[i] <= 0.0 {
                 tau_max[i] = f64::INFINITY;
             }
             lambda[i] = cfg.lambda.get(i);
@@ -501,7 +506,8 @@ impl Controller {
                 for i in 0..n {
                     a[i] = sp.qdd[i] + self.lambda[i] * ed[i] + self.kv[i] / self.m_hat[i] * r[i];
                 }
-                tau = arm_model::rnea::rnea_with(&self.nominal, &state.q, &state.qd, &a, self.terms);
+                tau =
+                    arm_model::rnea::rnea_with(&self.nominal, &state.q, &state.qd, &a, self.terms);
             }
             ControlLaw::Rbf | ControlLaw::RbfNoRobust => {
                 for i in 0..n {
@@ -650,6 +656,7 @@ fn default_scale_into(
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
     use crate::config::{GainScaling, JointGains};
@@ -696,7 +703,9 @@ mod tests {
     #[test]
     fn torque_is_saturated_at_the_robot_limits_and_flagged() {
         let mut sut = Controller::new(&fixed(ControlLaw::Pd), &robot(), 1000.0).unwrap();
-        let out = sut.update(&state(&[-1.0, 0.0], &[0.0, 0.0]), &hold(&[0.0, 0.0])).unwrap();
+        let out = sut
+            .update(&state(&[-1.0, 0.0], &[0.0, 0.0]), &hold(&[0.0, 0.0]))
+            .unwrap();
         let limit = robot().joints[0].limits.tau_max;
         assert_eq!(out.tau[0], limit);
         assert!(out.saturated[0] && !out.saturated[1]);
@@ -719,12 +728,24 @@ mod tests {
         cfg.rbf.gamma = 0.0;
         let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
         // r_2 = Λ e = 20 · 0.001 = 0.02 < φ = 0.05: robust term 1.5 · 0.4
-        let out = sut.update(&state(&[0.0, -0.001], &[0.0, 0.0]), &hold(&[0.0, 0.0])).unwrap();
-        assert!((out.tau[1] - (5.0 * 0.02 + 1.5 * 0.4)).abs() < 1e-9, "{}", out.tau[1]);
+        let out = sut
+            .update(&state(&[0.0, -0.001], &[0.0, 0.0]), &hold(&[0.0, 0.0]))
+            .unwrap();
+        assert!(
+            (out.tau[1] - (5.0 * 0.02 + 1.5 * 0.4)).abs() < 1e-9,
+            "{}",
+            out.tau[1]
+        );
         cfg.robust.phi = 0.0;
         let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
-        let out = sut.update(&state(&[0.0, -0.001], &[0.0, 0.0]), &hold(&[0.0, 0.0])).unwrap();
-        assert!((out.tau[1] - (5.0 * 0.02 + 1.5)).abs() < 1e-9, "{}", out.tau[1]);
+        let out = sut
+            .update(&state(&[0.0, -0.001], &[0.0, 0.0]), &hold(&[0.0, 0.0]))
+            .unwrap();
+        assert!(
+            (out.tau[1] - (5.0 * 0.02 + 1.5)).abs() < 1e-9,
+            "{}",
+            out.tau[1]
+        );
     }
 
     #[test]
@@ -785,7 +806,12 @@ mod tests {
         let s = state(&[0.3, -0.2], &[0.5, 0.0]);
         let out = sut.update(&s, &sp).unwrap();
         let expected = arm_model::rnea::rnea(&r, &s.q, &s.qd, &to_vector(&sp.qdd, 2));
-        assert!((out.tau - expected).norm() < 1e-9, "{} vs {}", out.tau, expected);
+        assert!(
+            (out.tau - expected).norm() < 1e-9,
+            "{} vs {}",
+            out.tau,
+            expected
+        );
     }
 
     #[test]

@@ -47,7 +47,14 @@ fn main() -> ExitCode {
             return ExitCode::from(arm_runtime::exit::FAILED);
         }
     };
-    let args = ServiceArgs { domain: a.domain, scenario: a.scenario, robot: a.robot, law: a.law, set: a.set, spin: a.spin };
+    let args = ServiceArgs {
+        domain: a.domain,
+        scenario: a.scenario,
+        robot: a.robot,
+        law: a.law,
+        set: a.set,
+        spin: a.spin,
+    };
     match run(&args, &stop) {
         Ok(_) => ExitCode::from(arm_runtime::exit::OK),
         Err(e) => {

@@ -225,7 +225,11 @@ impl RbfNetwork {
             } else {
                 (1.0, dt)
             };
-            let b = if hold_learning[i] { 0.0 } else { gamma[i] * r[i] * gain };
+            let b = if hold_learning[i] {
+                0.0
+            } else {
+                gamma[i] * r[i] * gain
+            };
             let mut col = self.weights.column_mut(i);
             for (w, h) in col.iter_mut().zip(&self.h[..m]) {
                 *w = decay * *w + b * h;

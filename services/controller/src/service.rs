@@ -269,7 +269,12 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 }
                 Ok(()) => {
                     counters.rejected_trajectories += 1;
-                    tracing::warn!(id = t.id, joints = t.n(), robot_joints = n, "trajectory ignored: wrong joint count");
+                    tracing::warn!(
+                        id = t.id,
+                        joints = t.n(),
+                        robot_joints = n,
+                        "trajectory ignored: wrong joint count"
+                    );
                 }
                 Err(e) => {
                     counters.rejected_trajectories += 1;
@@ -288,7 +293,10 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         if now.saturating_sub(last_state_wall) > stale_ns && !stale {
             stale = true;
             counters.stale_episodes += 1;
-            tracing::warn!("no joint state for {} ms: not commanding", setup.config.stale_after_ms);
+            tracing::warn!(
+                "no joint state for {} ms: not commanding",
+                setup.config.stale_after_ms
+            );
         }
 
         if let Some(state) = pending {
@@ -296,7 +304,11 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 pending = None;
             } else if state.n() != n {
                 if !warned_size {
-                    tracing::warn!(state_joints = state.n(), robot_joints = n, "joint state ignored: wrong joint count");
+                    tracing::warn!(
+                        state_joints = state.n(),
+                        robot_joints = n,
+                        "joint state ignored: wrong joint count"
+                    );
                     warned_size = true;
                 }
                 pending = None;
@@ -316,9 +328,8 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                         progress: 0.0,
                     },
                 };
-                controller.set_fault(
-                    state.is_holding() || state.status_bits().has(StatusBits::FAULT),
-                );
+                controller
+                    .set_fault(state.is_holding() || state.status_bits().has(StatusBits::FAULT));
                 let measured = MeasuredState::from_joint_state(&state);
                 match controller.update(&measured, &sp) {
                     Ok(out) => {
@@ -381,6 +392,10 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
             reaction.reset();
         }
     }
-    tracing::info!(commands = counters.commands, faults = counters.faults, "controller stopped");
+    tracing::info!(
+        commands = counters.commands,
+        faults = counters.faults,
+        "controller stopped"
+    );
     Ok(counters)
 }

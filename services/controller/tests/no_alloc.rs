@@ -56,8 +56,10 @@ fn update_allocates_nothing_for_any_law() {
     let traj = trajectory(n);
     for law in ControlLaw::ALL {
         for estimator in [false, true] {
-            let mut cfg = ControllerConfig::default();
-            cfg.law = law;
+            let mut cfg = ControllerConfig {
+                law,
+                ..Default::default()
+            };
             if estimator {
                 cfg.tau_env.source = arm_controller::config::TauEnvSource::Estimator;
             }

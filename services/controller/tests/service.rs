@@ -4,7 +4,9 @@
 //! a non-finite state.
 
 use arm_controller::service::{run, ServiceArgs};
-use arm_interfaces::{services, ControlLaw, Domain, JointCommand, JointState, StatusBits, Trajectory};
+use arm_interfaces::{
+    services, ControlLaw, Domain, JointCommand, JointState, StatusBits, Trajectory,
+};
 use arm_runtime::StopFlag;
 use iceoryx2::prelude::PortFactory;
 use std::time::{Duration, Instant};
@@ -64,12 +66,19 @@ fn the_loop_follows_the_lockstep_protocol_and_echoes_every_answered_state() {
         .listener_builder()
         .create()
         .unwrap();
-    let traj_pub = services::trajectory(&node).unwrap().publisher_builder().create().unwrap();
+    let traj_pub = services::trajectory(&node)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
 
     // Wait (bounded) until the controller's state subscriber is connected.
     let t0 = Instant::now();
     while state_svc.dynamic_config().number_of_subscribers() == 0 {
-        assert!(t0.elapsed() < Duration::from_secs(20), "controller never subscribed");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "controller never subscribed"
+        );
         std::thread::yield_now();
     }
     let publish = |s: JointState| {
@@ -92,12 +101,18 @@ fn the_loop_follows_the_lockstep_protocol_and_echoes_every_answered_state() {
 
     // Lockstep, no trajectory yet: state 0 is not answered ...
     publish(state(0, [0.0, 0.0]));
-    assert!(next_command(Duration::from_millis(200)).is_none(), "answered before a trajectory");
+    assert!(
+        next_command(Duration::from_millis(200)).is_none(),
+        "answered before a trajectory"
+    );
     // ... an invalid trajectory does not count ...
     let mut bad = trajectory(1);
     bad.durations[0] = -1.0;
     traj_pub.send_copy(bad).unwrap();
-    assert!(next_command(Duration::from_millis(200)).is_none(), "answered with an invalid trajectory");
+    assert!(
+        next_command(Duration::from_millis(200)).is_none(),
+        "answered with an invalid trajectory"
+    );
     // ... and a valid one releases the answer to the waiting state 0.
     traj_pub.send_copy(trajectory(2)).unwrap();
     let cmd = next_command(Duration::from_secs(10)).expect("state 0 answered");
@@ -109,7 +124,10 @@ fn the_loop_follows_the_lockstep_protocol_and_echoes_every_answered_state() {
 
     // A non-finite state gets no command; the next good one does, with its seq and stamp.
     publish(state(1, [f64::NAN, 0.0]));
-    assert!(next_command(Duration::from_millis(200)).is_none(), "answered a NaN state");
+    assert!(
+        next_command(Duration::from_millis(200)).is_none(),
+        "answered a NaN state"
+    );
     publish(state(2, [0.1, 0.2]));
     let cmd2 = next_command(Duration::from_secs(10)).expect("state 2 answered");
     assert_eq!((cmd2.state_seq, cmd2.state_stamp_ns), (2, 2_000_000));
@@ -120,6 +138,8 @@ fn the_loop_follows_the_lockstep_protocol_and_echoes_every_answered_state() {
     assert_eq!(counters.commands, 2);
     assert_eq!(counters.faults, 1);
     assert_eq!(counters.rejected_trajectories, 1);
-    drop((state_pub, state_note, cmd_sub, cmd_listen, traj_pub, state_svc, node));
+    drop((
+        state_pub, state_note, cmd_sub, cmd_listen, traj_pub, state_svc, node,
+    ));
     domain.remove_leftovers();
 }
