@@ -7,10 +7,15 @@ use std::time::{Duration, Instant};
 
 /// Starts `arm launch sim` in realtime (a 12 s run) and waits until the planner is up.
 fn start_realtime(w: &mut World, extra: &[&str]) {
+    start_profile(w, "sim", extra)
+}
+
+/// Starts `arm launch <profile>` in realtime and waits until the planner is up.
+fn start_profile(w: &mut World, profile: &str, extra: &[&str]) {
     let mut cmd = w.arm();
     cmd.args([
         "launch",
-        "sim",
+        profile,
         "--quiet",
         "--no-report",
         "--mode",
@@ -82,7 +87,10 @@ fn kill_mid_run(process: &str) -> (World, std::process::Output) {
     let pid = w
         .wait_for_node(process, Duration::from_secs(30))
         .unwrap_or_else(|| panic!("no node '{process}'"));
-    std::thread::sleep(Duration::from_millis(700));
+    // A different point of the run each time (0.3 to 2.3 s in), printed for reproduction.
+    let delay = 300 + arm_interfaces::clock::monotonic_ns() % 2000;
+    eprintln!("killing {process} {delay} ms into the run");
+    std::thread::sleep(Duration::from_millis(delay));
     signal(pid, libc::SIGKILL);
     let out = wait_output(w.children_mut().last_mut().unwrap());
     (w, out)

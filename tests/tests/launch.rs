@@ -207,3 +207,45 @@ joints_unit = "deg"
     assert!(w.domain.nodes().is_empty());
     assert!(w.run_dirs().is_empty(), "a run directory was created");
 }
+
+/// `arm compare` runs every law on the same scenario through the real supervisor (separate
+/// processes, lockstep) and prints one row per law, as markdown and CSV, with an overlay plot.
+#[test]
+fn arm_compare_gives_one_row_per_law() {
+    let w = World::new("compare");
+    let out = w
+        .arm()
+        .args([
+            "compare",
+            "--robot",
+            "planar2",
+            "--domain",
+            w.domain.name(),
+            "--out",
+        ])
+        .arg(w.dir.path().join("cmp"))
+        .output()
+        .unwrap();
+    let msg = text(&out);
+    assert!(out.status.success(), "{msg}");
+    for law in [
+        "rbf",
+        "rbf-no-robust",
+        "computed-torque",
+        "pd-gravity",
+        "pd",
+    ] {
+        assert!(
+            msg.lines()
+                .any(|l| l.starts_with('|') && l.contains(&format!(" {law} "))),
+            "no row for {law}:\n{msg}"
+        );
+    }
+    let files: Vec<String> = std::fs::read_dir(w.dir.path().join("cmp"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .collect();
+    assert!(files.iter().any(|f| f.ends_with(".csv")), "{files:?}");
+    assert!(files.iter().any(|f| f.ends_with(".png")), "{files:?}");
+}
