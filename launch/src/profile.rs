@@ -97,8 +97,9 @@ impl Profile {
         let text = match name_or_path {
             "sim" => SIM.to_string(),
             "hardware" => HARDWARE.to_string(),
-            p if Path::new(p).is_file() => std::fs::read_to_string(p)
-                .map_err(|_| ProfileLoadError::Unknown(p.to_string()))?,
+            p if Path::new(p).is_file() => {
+                std::fs::read_to_string(p).map_err(|_| ProfileLoadError::Unknown(p.to_string()))?
+            }
             p => return Err(ProfileLoadError::Unknown(p.to_string())),
         };
         Profile::parse(&text, name_or_path)

@@ -22,13 +22,13 @@ impl<S: iceoryx2::service::Service> DiagnosticsReporter<S> {
         period_ns: u64,
     ) -> Result<Self, services::ServiceOpenError> {
         let svc = services::diagnostics(node)?;
-        let publisher = svc
-            .publisher_builder()
-            .create()
-            .map_err(|e| services::ServiceOpenError {
-                service: services::DIAGNOSTICS,
-                reason: format!("{e:?}"),
-            })?;
+        let publisher =
+            svc.publisher_builder()
+                .create()
+                .map_err(|e| services::ServiceOpenError {
+                    service: services::DIAGNOSTICS,
+                    reason: format!("{e:?}"),
+                })?;
         Ok(DiagnosticsReporter {
             publisher,
             report,

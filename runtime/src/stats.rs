@@ -66,7 +66,8 @@ impl CycleStats {
         let kept = &mut self.scratch[..self.len];
         kept.copy_from_slice(&self.samples[..self.len]);
         kept.sort_unstable_by(|a, b| a.total_cmp(b));
-        let pick = |p: f64| kept[((p * (kept.len() - 1) as f64).round() as usize).min(kept.len() - 1)];
+        let pick =
+            |p: f64| kept[((p * (kept.len() - 1) as f64).round() as usize).min(kept.len() - 1)];
         Summary {
             count: self.count,
             mean: self.sum / self.count as f64,
