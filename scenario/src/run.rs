@@ -177,60 +177,27 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
     }
 }
 
-/// The metrics table of several runs, one row per run (the columns of the paper's Table 1
-/// made precise, plus chattering and compute time).
+/// The metrics table of several runs, one row per run named by its label
+/// ([`arm_analysis::compare::markdown_table`] with the label as the law column), followed by
+/// the steady-state max |e| of every joint.
 pub fn metrics_table(rows: &[(String, Metrics)]) -> String {
     use std::fmt::Write;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{:<28} {:>10} {:>9} {:>11} {:>11} {:>9} {:>11} {:>9} {:>9}",
-        "run",
-        "max|e|",
-        "t_a",
-        "ss max|e|",
-        "ss rms max",
-        "ee max",
-        "chatter",
-        "cpu mean",
-        "cpu p99"
-    );
-    let _ = writeln!(
-        s,
-        "{:<28} {:>10} {:>9} {:>11} {:>11} {:>9} {:>11} {:>9} {:>9}",
-        "", "rad", "s", "mrad", "mrad", "mm", "N·m/s", "µs", "µs"
-    );
-    for (name, m) in rows {
-        let ta = m
-            .approach_time_s
-            .map(|t| format!("{t:.3}"))
-            .unwrap_or_else(|| "never".into());
-        let rms = m.rms_error_rad.iter().cloned().fold(0.0, f64::max);
-        let chatter: f64 = m.chattering_nm_per_s.iter().sum();
-        let _ = writeln!(
-            s,
-            "{:<28} {:>10.4} {:>9} {:>11.3} {:>11.3} {:>9.3} {:>11.1} {:>9.2} {:>9.2}",
-            name,
-            m.max_error_rad,
-            ta,
-            m.steady_state_max_error_rad * 1e3,
-            rms * 1e3,
-            m.ee_max_error_mm,
-            chatter,
-            m.compute_us.mean,
-            m.compute_us.p99,
-        );
+    let named: Vec<Metrics> = rows
+        .iter()
+        .map(|(label, m)| Metrics {
+            law: label.clone(),
+            ..m.clone()
+        })
+        .collect();
+    let mut s = arm_analysis::compare::markdown_table(&named);
+    let _ = writeln!(s, "\nsteady-state max |e| per joint (t >= 1 s), mrad:");
+    for (label, m) in rows {
         let per_joint: Vec<String> = m
             .steady_state_max_error_per_joint_rad
             .iter()
             .map(|e| format!("{:.3}", e * 1e3))
             .collect();
-        let _ = writeln!(
-            s,
-            "{:<28}   ss max|e| per joint (mrad): {}",
-            "",
-            per_joint.join(", ")
-        );
+        let _ = writeln!(s, "  {label:<24} {}", per_joint.join(", "));
     }
     s
 }
