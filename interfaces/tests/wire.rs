@@ -80,8 +80,7 @@ fn every_message_has_a_pinned_size_alignment_and_type_name() {
 
 #[test]
 fn capacities_cover_seven_joints_and_sixty_four_segments() {
-    assert_eq!(MAX_JOINTS, 7);
-    assert!(MAX_SEGMENTS >= 64);
+    const _: () = assert!(MAX_JOINTS == 7 && MAX_SEGMENTS >= 64);
     let s = JointState::zeroed(6);
     assert_eq!(s.n(), 6);
     assert_eq!(s.q.len(), MAX_JOINTS);
