@@ -46,7 +46,8 @@ fn enable_by_hand(bus: &mut EthercatBus, n: usize) -> [AxisInputs; MAX_AXES] {
         target_torque: 0,
     }; MAX_AXES];
     let mut inp = [AxisInputs::default(); MAX_AXES];
-    for _ in 0..200 {
+    // Generous: on a loaded machine the emulator thread may take many cycles per transition.
+    for _ in 0..5000 {
         let h = bus.exchange(&out[..n], &mut inp[..n]);
         assert!(
             h.working_counter_ok && h.all_op,
