@@ -250,6 +250,25 @@ impl Robot {
         Robot::from_toml_str(&text, name_or_path)
     }
 
+    /// As [`Robot::load`], with a relative file path resolved against `base_dir` (the folder of
+    /// the scenario or task file that names the robot) when that file exists there.
+    pub fn load_relative(
+        name_or_path: &str,
+        base_dir: Option<&std::path::Path>,
+    ) -> Result<Robot, RobotLoadError> {
+        let path = std::path::Path::new(name_or_path);
+        match base_dir {
+            Some(dir)
+                if Robot::builtin_toml(name_or_path).is_none()
+                    && path.is_relative()
+                    && dir.join(path).exists() =>
+            {
+                Robot::load(&dir.join(path).to_string_lossy())
+            }
+            _ => Robot::load(name_or_path),
+        }
+    }
+
     /// Parses and validates a robot description (format: the module doc). `origin` (a path or
     /// a built-in name) prefixes every error message.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Robot, RobotLoadError> {

@@ -138,24 +138,13 @@ pub struct BridgeSetup {
     pub auto_enable: bool,
 }
 
-fn load_robot(spec: &str, scenario_dir: Option<&Path>) -> Result<Robot, BridgeRunError> {
-    let builtin = Robot::BUILTINS.contains(&spec);
-    let path = match scenario_dir {
-        Some(dir) if !builtin && Path::new(spec).is_relative() => {
-            dir.join(spec).to_string_lossy().to_string()
-        }
-        _ => spec.to_string(),
-    };
-    Robot::load(&path).map_err(|e| BridgeRunError::Robot(e.to_string()))
-}
-
 impl BridgeSetup {
     /// Reads and validates the cabinet and the scenario.
     pub fn load(args: &Args) -> Result<BridgeSetup, BridgeRunError> {
         let domain = Domain::new(&args.domain).map_err(|_| BridgeRunError::Argument {
             flag: "domain",
             value: args.domain.clone(),
-            reason: "use 1 to 40 characters of A-Z, a-z, 0-9, '_' or '-'",
+            reason: "use 1 to 24 characters of A-Z, a-z, 0-9, '_' or '-'",
         })?;
         let cabinet = Cabinet::load(&args.cabinet)?;
         let (keys, dir) = match &args.scenario {
@@ -175,14 +164,13 @@ impl BridgeSetup {
             .clone()
             .or(keys.robot.clone())
             .unwrap_or_else(|| "paper6".to_string());
-        let robot = load_robot(
-            &spec,
-            if args.robot.is_some() {
-                None
-            } else {
-                dir.as_deref()
-            },
-        )?;
+        let base = if args.robot.is_some() {
+            None
+        } else {
+            dir.as_deref()
+        };
+        let robot =
+            Robot::load_relative(&spec, base).map_err(|e| BridgeRunError::Robot(e.to_string()))?;
         if robot.n() != cabinet.n() {
             return Err(BridgeRunError::Robot(format!(
                 "robot '{}' has {} joints, cabinet '{}' has {} axes",

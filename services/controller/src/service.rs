@@ -108,17 +108,6 @@ pub struct ControllerSetup {
     pub config: ControllerConfig,
 }
 
-/// Resolves `robot` (a built-in name, or a path relative to the scenario's folder).
-fn load_robot(robot: &str, base: Option<&Path>) -> Result<Robot, arm_model::RobotLoadError> {
-    let looks_like_path = robot.contains('/') || robot.ends_with(".toml");
-    match base {
-        Some(dir) if looks_like_path && Path::new(robot).is_relative() => {
-            Robot::load(&dir.join(robot).to_string_lossy())
-        }
-        _ => Robot::load(robot),
-    }
-}
-
 /// Reads `robot`, `rate_hz` and `[controller]` from the scenario (ignoring every other key),
 /// applies `--law` and `--set`, validates.
 pub fn setup(args: &ServiceArgs) -> Result<ControllerSetup, ControllerRunError> {
@@ -159,7 +148,7 @@ pub fn setup(args: &ServiceArgs) -> Result<ControllerSetup, ControllerRunError> 
         config.set(k, v)?;
     }
     config.validate()?;
-    let robot = load_robot(&robot_name, base.as_deref())?;
+    let robot = Robot::load_relative(&robot_name, base.as_deref())?;
     Ok(ControllerSetup {
         robot,
         rate_hz,

@@ -48,7 +48,7 @@ use crate::MAX_SEGMENTS;
 use arm_model::{JointVector, Robot, RobotLoadError, Transform};
 use nalgebra::{Quaternion, Rotation3, Translation3, UnitQuaternion};
 use serde::Deserialize;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Position error above which an IK solution is refused (m).
 pub const IK_POSITION_RESIDUAL_M: f64 = 1e-6;
@@ -424,24 +424,6 @@ fn check_scale(origin: &str, field: &'static str, v: Option<f64>) -> Result<f64,
     }
 }
 
-/// Loads a robot by built-in name, or from a file resolved relative to `base_dir`.
-pub fn load_robot(name_or_path: &str, base_dir: &Path) -> Result<Robot, RobotLoadError> {
-    if Robot::BUILTINS.contains(&name_or_path) {
-        return Robot::load(name_or_path);
-    }
-    let p = Path::new(name_or_path);
-    let resolved: PathBuf = if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        base_dir.join(p)
-    };
-    if resolved.exists() {
-        Robot::load(&resolved.to_string_lossy())
-    } else {
-        Robot::load(name_or_path)
-    }
-}
-
 impl Task {
     /// Reads and validates a task file; a relative robot file is resolved from its directory.
     pub fn load(path: &Path) -> Result<Task, TaskLoadError> {
@@ -467,9 +449,11 @@ impl Task {
             origin: origin.into(),
             reason: e.to_string().trim_end().to_string(),
         })?;
-        let robot = load_robot(&file.robot, base_dir).map_err(|source| TaskLoadError::Robot {
-            origin: origin.into(),
-            source: Box::new(source),
+        let robot = Robot::load_relative(&file.robot, Some(base_dir)).map_err(|source| {
+            TaskLoadError::Robot {
+                origin: origin.into(),
+                source: Box::new(source),
+            }
         })?;
         let velocity_scale = check_scale(origin, "velocity_scale", file.velocity_scale)?;
         let acceleration_scale =

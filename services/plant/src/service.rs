@@ -158,17 +158,6 @@ pub struct PlantSetup {
     pub spin_ns: u64,
 }
 
-fn load_robot(spec: &str, scenario_dir: Option<&Path>) -> Result<Robot, PlantRunError> {
-    let builtin = Robot::BUILTINS.contains(&spec);
-    let path = match scenario_dir {
-        Some(dir) if !builtin && Path::new(spec).is_relative() => {
-            dir.join(spec).to_string_lossy().to_string()
-        }
-        _ => spec.to_string(),
-    };
-    Robot::load(&path).map_err(|e| PlantRunError::Robot(e.to_string()))
-}
-
 impl PlantSetup {
     /// Reads the scenario file (if any), applies the command-line overrides and validates.
     pub fn load(args: &Args) -> Result<PlantSetup, PlantRunError> {
@@ -176,7 +165,7 @@ impl PlantSetup {
             flag: "domain",
             value: args.domain.clone(),
             reason: if matches!(e, arm_interfaces::DomainError::InvalidName(_)) {
-                "use 1 to 40 characters of A-Z, a-z, 0-9, '_' or '-'"
+                "use 1 to 24 characters of A-Z, a-z, 0-9, '_' or '-'"
             } else {
                 "invalid domain"
             },
@@ -198,14 +187,13 @@ impl PlantSetup {
             .clone()
             .or(keys.robot.clone())
             .unwrap_or_else(|| "paper6".to_string());
-        let robot = load_robot(
-            &spec,
-            if args.robot.is_some() {
-                None
-            } else {
-                dir.as_deref()
-            },
-        )?;
+        let base = if args.robot.is_some() {
+            None
+        } else {
+            dir.as_deref()
+        };
+        let robot =
+            Robot::load_relative(&spec, base).map_err(|e| PlantRunError::Robot(e.to_string()))?;
         let config = keys.plant;
         config.validate_for(robot.n())?;
         let rate_hz = args.rate_hz.or(keys.rate_hz).unwrap_or(1000.0);
