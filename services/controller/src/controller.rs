@@ -28,7 +28,8 @@
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let robot = arm_model::Robot::builtin("paper6")?;
 //! let mut sut = Controller::new(&ControllerConfig::default(), &robot, 1000.0)?;
-//! let trajectory: Trajectory = todo!("from the planner");
+//! // In the process this is the planner's, taken from the trajectory channel.
+//! let trajectory = Trajectory::empty(robot.n());
 //! sut.prepare(&trajectory);
 //! let state = MeasuredState::at_rest(0.0, &robot);
 //! let out = sut.update(&state, &trajectory.sample_at(0.0))?;
