@@ -282,10 +282,8 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     domain.remove_leftovers();
 
     let verdict = result?;
-    for (name, s) in &statuses {
-        if name != &plan.profile.job && !s.success() && s.code() != Some(0) {
-            tracing::debug!("{name} ended with {}", describe_status(s));
-        }
+    for (name, s) in statuses.iter().filter(|(_, s)| !s.success()) {
+        tracing::debug!("{name} ended with {}", describe_status(s));
     }
     let metrics = if plan.report {
         match report_run(&plan.run_dir, &plan.robot) {
