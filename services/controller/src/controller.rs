@@ -760,13 +760,19 @@ mod tests {
         for _ in 0..10 {
             sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
         }
-        let w = sut.network().weights();
-        assert_eq!(w.column(0).norm(), 0.0, "saturated joint learned");
-        assert!(w.column(1).norm() > 0.0, "free joint did not learn");
+        let net = sut.network();
+        assert!(
+            net.weights(0).iter().all(|w| *w == 0.0),
+            "saturated joint learned"
+        );
+        assert!(
+            net.weights(1).iter().any(|w| *w != 0.0),
+            "free joint did not learn"
+        );
         cfg.saturation.anti_windup = false;
         let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
         sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
-        assert!(sut.network().weights().column(0).norm() > 0.0);
+        assert!(sut.network().weights(0).iter().any(|w| *w != 0.0));
     }
 
     #[test]

@@ -4,8 +4,8 @@
 //! - Input x (dimension `d`, 5n for the control law: [e, ė, q_d, q̇_d, q̈_d]) is divided by a
 //!   per-component scale before the Gaussian, so every component counts about equally.
 //! - Node j: h_j = exp(−‖x/s − c_j‖² / (2σ²)), with the centres c_j in scaled units.
-//! - Output f̂ = Ŵᵀ H (n values), Ŵ is m × n, preallocated at construction (nalgebra `DMatrix`,
-//!   column-major: one joint's weights are contiguous).
+//! - Output f̂ = Ŵᵀ H (n values), Ŵ is m × n, preallocated at construction (flat, one output's
+//!   weights contiguous, so the per-cycle loops vectorise).
 //! - Adaptive law (eq. 27, with a per-joint gain Γ on the right): Ŵ̇ = F H rᵀ Γ − K F ‖r‖ Ŵ Γ.
 //!   Over one cycle of length T with H and r held, each column obeys ẇ = −a w + b with
 //!   a = K γ_i ‖r‖, b = γ_i r_i H, whose exact solution w(T) = e^{−aT} w(0) + (1 − e^{−aT})/a · b
@@ -26,19 +26,22 @@
 //! assert!(net.output(0) > before);
 //! ```
 
-use nalgebra::DMatrix;
-
 /// A Gaussian RBF network with `m` active nodes (capacity `max_nodes`), `d` inputs and `n`
 /// outputs.
+///
+/// Storage is flat and contiguous so that the per-cycle loops vectorise: node j's centre is
+/// `centres[j·d .. (j+1)·d]`, output i's weights are `weights[i·max_nodes ..][..m]`.
 #[derive(Debug, Clone)]
 pub struct RbfNetwork {
     d: usize,
     n: usize,
     m: usize,
-    /// Centres, scaled units: column j is c_j (d × max_nodes).
-    centres: DMatrix<f64>,
-    /// Weights Ŵ, N·m per unit activation (max_nodes × n; rows past `m` stay zero).
-    weights: DMatrix<f64>,
+    max_nodes: usize,
+    /// Centres, scaled units (max_nodes × d, node-major).
+    centres: Vec<f64>,
+    /// Weights Ŵ, N·m per unit activation (n × max_nodes, output-major; entries past `m` stay
+    /// zero).
+    weights: Vec<f64>,
     /// Activations H of the last [`Self::evaluate`] (length max_nodes).
     h: Vec<f64>,
     /// The last scaled input (length d).
@@ -49,6 +52,43 @@ pub struct RbfNetwork {
     neg_inv_two_sigma_sq: f64,
     sigma: f64,
     weight_bound: f64,
+}
+
+/// Σ (a_k − b_k)², with four partial sums so that the loop vectorises.
+#[inline]
+fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (a4.remainder(), b4.remainder());
+    for (x, y) in a4.zip(b4) {
+        for k in 0..4 {
+            let d = x[k] - y[k];
+            acc[k] += d * d;
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += (x - y) * (x - y);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Σ a_k b_k, with four partial sums so that the loop vectorises.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (a4.remainder(), b4.remainder());
+    for (x, y) in a4.zip(b4) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 impl RbfNetwork {
@@ -62,8 +102,9 @@ impl RbfNetwork {
             d,
             n,
             m: 0,
-            centres: DMatrix::zeros(d, max_nodes),
-            weights: DMatrix::zeros(max_nodes, n),
+            max_nodes,
+            centres: vec![0.0; d * max_nodes],
+            weights: vec![0.0; n * max_nodes],
             h: vec![0.0; max_nodes],
             xs: vec![0.0; d],
             inv_scale: vec![1.0; d],
@@ -92,14 +133,15 @@ impl RbfNetwork {
     /// Places `m` centres evenly on the diagonal of [−1, 1]^d (scaled units); one node sits at
     /// the origin. Ŵ restarts at zero.
     pub fn set_grid(&mut self, m: usize) {
-        let m = m.clamp(1, self.max_nodes());
+        let m = m.clamp(1, self.max_nodes);
+        let d = self.d;
         for j in 0..m {
             let c = if m == 1 {
                 0.0
             } else {
                 -1.0 + 2.0 * j as f64 / (m - 1) as f64
             };
-            self.centres.column_mut(j).fill(c);
+            self.centres[j * d..(j + 1) * d].fill(c);
         }
         self.m = m;
         self.reset_weights();
@@ -108,11 +150,13 @@ impl RbfNetwork {
     /// Places the centres at the given points, in *unscaled* input units (each of length `d`);
     /// at most `max_nodes` are kept. Ŵ restarts at zero.
     pub fn set_centres<'a>(&mut self, points: impl IntoIterator<Item = &'a [f64]>) {
+        let d = self.d;
         let mut m = 0;
-        for p in points.into_iter().take(self.max_nodes()) {
-            assert_eq!(p.len(), self.d);
-            for (k, v) in p.iter().enumerate() {
-                self.centres[(k, m)] = v * self.inv_scale[k];
+        for p in points.into_iter().take(self.max_nodes) {
+            assert_eq!(p.len(), d);
+            let c = &mut self.centres[m * d..(m + 1) * d];
+            for ((c, v), inv) in c.iter_mut().zip(p).zip(&self.inv_scale) {
+                *c = v * inv;
             }
             m += 1;
         }
@@ -132,7 +176,7 @@ impl RbfNetwork {
 
     /// Node capacity.
     pub fn max_nodes(&self) -> usize {
-        self.centres.ncols()
+        self.max_nodes
     }
 
     /// Input dimension d.
@@ -145,14 +189,17 @@ impl RbfNetwork {
         self.sigma
     }
 
-    /// The weights Ŵ (rows past [`Self::nodes`] are zero).
-    pub fn weights(&self) -> &DMatrix<f64> {
-        &self.weights
+    /// The weights of output `i`, one per active node (N·m per unit activation).
+    pub fn weights(&self, i: usize) -> &[f64] {
+        &self.weights[i * self.max_nodes..][..self.m]
     }
 
     /// ‖Ŵ‖_F, N·m.
     pub fn weight_norm(&self) -> f64 {
-        self.weights.rows(0, self.m).norm()
+        (0..self.n)
+            .map(|i| dot(self.weights(i), self.weights(i)))
+            .sum::<f64>()
+            .sqrt()
     }
 
     /// The activations H of the last evaluation (length [`Self::nodes`]).
@@ -167,26 +214,17 @@ impl RbfNetwork {
         for ((xs, x), inv) in self.xs.iter_mut().zip(x).zip(&self.inv_scale) {
             *xs = x * inv;
         }
-        for j in 0..self.m {
-            let c = self.centres.column(j);
-            let mut dist2 = 0.0;
-            for (xs, c) in self.xs.iter().zip(c.iter()) {
-                let dx = xs - c;
-                dist2 += dx * dx;
-            }
-            self.h[j] = (dist2 * self.neg_inv_two_sigma_sq).exp();
+        let d = self.d;
+        let centres = self.centres[..self.m * d].chunks_exact(d);
+        for (h, c) in self.h.iter_mut().zip(centres) {
+            *h = (squared_distance(&self.xs, c) * self.neg_inv_two_sigma_sq).exp();
         }
     }
 
     /// Output i of Ŵᵀ H for the last evaluation.
     #[inline]
     pub fn output(&self, i: usize) -> f64 {
-        let w = self.weights.column(i);
-        let mut y = 0.0;
-        for (w, h) in w.iter().zip(&self.h[..self.m]) {
-            y += w * h;
-        }
-        y
+        dot(self.weights(i), &self.h[..self.m])
     }
 
     /// One cycle of the adaptive law with the last H: per output i, gain `gamma[i]` (F γ_i),
@@ -217,6 +255,7 @@ impl RbfNetwork {
         hold_learning: &[bool],
     ) {
         let m = self.m;
+        let mut norm_sq = 0.0;
         for i in 0..self.n {
             let a = k_norm * gamma[i];
             let (decay, gain) = if a * dt > 1e-12 {
@@ -230,14 +269,16 @@ impl RbfNetwork {
             } else {
                 gamma[i] * r[i] * gain
             };
-            let mut col = self.weights.column_mut(i);
-            for (w, h) in col.iter_mut().zip(&self.h[..m]) {
+            let w = &mut self.weights[i * self.max_nodes..][..m];
+            for (w, h) in w.iter_mut().zip(&self.h[..m]) {
                 *w = decay * *w + b * h;
             }
+            norm_sq += dot(w, w);
         }
-        let norm = self.weight_norm();
+        let norm = norm_sq.sqrt();
         if norm > self.weight_bound {
-            self.weights.scale_mut(self.weight_bound / norm);
+            let s = self.weight_bound / norm;
+            self.weights.iter_mut().for_each(|w| *w *= s);
         }
     }
 }

@@ -240,9 +240,15 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let mut last_fault = FaultCode::None;
     let mut warned_size = false;
 
+    let mut polls = 0u32;
     while !stop.is_set() {
         if args.spin {
             std::hint::spin_loop();
+            // The event is not waited for; drain it now and then so its socket never fills.
+            polls = polls.wrapping_add(1);
+            if polls % 4096 == 0 {
+                let _ = state_listener.try_wait(|_| {});
+            }
         } else {
             let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(5));
         }

@@ -16,7 +16,8 @@
 //!   (zero-order hold). A tick that starts more than one period late is an overrun; the schedule
 //!   then restarts from now instead of bursting.
 //! - **lockstep**: publishes state k, waits on the joint-command event (`Listener::timed_wait`)
-//!   until a valid command answers k, then integrates and publishes k + 1. The first command
+//!   (or busy-polls the subscriber, with `--spin`) until a valid command answers k, then
+//!   integrates and publishes k + 1. The first command
 //!   gets `startup_timeout_s` of wall-clock grace, every later one `peer_timeout_s`; when it
 //!   expires the plant holds, latched, with `PeerLost`, and keeps publishing at 100 Hz so that
 //!   observers see the hold. It never hangs.
@@ -84,6 +85,10 @@ pub struct Args {
     /// Realtime: busy-spin over the last N µs before each deadline (0 = sleep only).
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
+    /// Lockstep: busy-poll for the answering command instead of sleeping on its event (the
+    /// fastest loop, at the price of a core; pair it with the controller's `--spin`).
+    #[arg(long)]
+    pub spin: bool,
 }
 
 /// Why the plant could not start (or stopped with an error).
@@ -156,6 +161,8 @@ pub struct PlantSetup {
     pub q0: crate::JointVector,
     /// Realtime busy-spin margin, ns.
     pub spin_ns: u64,
+    /// Lockstep: busy-poll for commands instead of waiting on their event.
+    pub spin: bool,
 }
 
 impl PlantSetup {
@@ -214,6 +221,7 @@ impl PlantSetup {
             rate_hz,
             q0,
             spin_ns: args.spin_us.saturating_mul(1000),
+            spin: args.spin,
         })
     }
 }
@@ -275,6 +283,10 @@ struct Shell {
     ports: Ports,
     stats: Stats,
     stop: StopFlag,
+    /// Lockstep busy-poll ([`PlantSetup::spin`]).
+    spin: bool,
+    /// Busy-poll iterations, for the occasional housekeeping.
+    polls: u32,
 }
 
 impl Shell {
@@ -384,14 +396,29 @@ impl Shell {
     /// current state) only on the publisher's next send or `update_connections`, and a lockstep
     /// plant does not send while it waits. A new subscriber also gets a wake-up notification,
     /// so a controller blocked on the state event sees the waiting state at once.
+    ///
+    /// With `spin` it only connects late subscribers every 4096th call and returns at once: the
+    /// caller polls the subscriber again.
     fn wait_for_command(&mut self, timeout: Duration) {
         let ports = &mut self.ports;
+        if self.spin {
+            self.polls = self.polls.wrapping_add(1);
+            if self.polls % 4096 != 0 {
+                std::hint::spin_loop();
+                return;
+            }
+        }
         let _ = ports.state_pub.update_connections();
         let subscribers = ports.state_svc.dynamic_config().number_of_subscribers();
         if subscribers > ports.state_subscribers {
             let _ = ports.state_notifier.notify();
         }
         ports.state_subscribers = subscribers;
+        if self.spin {
+            // Events are not waited for, so they are only drained.
+            let _ = ports.cmd_listener.try_wait(|_| {});
+            return;
+        }
         let _ = ports
             .cmd_listener
             .timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
@@ -590,6 +617,7 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         robot = %setup.robot.name,
         mode = ?setup.mode,
         rate_hz = setup.rate_hz,
+        spin = setup.spin,
         "plant running"
     );
     let mut shell = Shell {
@@ -597,6 +625,8 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         ports,
         stats: Stats::new(setup.rate_hz),
         stop,
+        spin: setup.spin && lockstep,
+        polls: 0,
     };
     shell.publish();
     match setup.mode {
