@@ -147,3 +147,37 @@ fn small_arms_converge_with_rbf() {
         );
     }
 }
+
+/// The plant's integration error in the paper scenario: the scenario's substeps against an
+/// 8-substep reference (RK4's error at 8 is below 1e-10 rad once tracking). The largest
+/// difference comes in the saturated approach (the first 0.1 s); once the arm tracks it must be
+/// negligible next to the tracking error the metrics report (tens of µrad).
+#[test]
+fn paper_scenario_substeps_integrate_like_a_fine_reference() {
+    let runs = run_variants(
+        "paper.toml",
+        &[
+            ("scenario", vec![]),
+            ("reference", vec![("plant.substeps", "8")]),
+        ],
+    );
+    let (sut, reference) = (&runs[0].1.log, &runs[1].1.log);
+    assert_eq!(sut.len(), reference.len());
+    let n = sut.n_joints;
+    let (mut worst, mut worst_tracking) = (0.0f64, 0.0f64);
+    for k in 0..sut.len() {
+        let d = (0..n)
+            .map(|i| (sut.q[k][i] - reference.q[k][i]).abs())
+            .fold(0.0, f64::max);
+        worst = worst.max(d);
+        if sut.t[k] >= 1.0 {
+            worst_tracking = worst_tracking.max(d);
+        }
+    }
+    eprintln!("max |q − q_ref| {worst:.2e} rad; for t ≥ 1 s {worst_tracking:.2e} rad");
+    assert!(worst < 1e-5, "max |q − q_ref| = {worst:.2e} rad");
+    assert!(
+        worst_tracking < 1e-7,
+        "max |q − q_ref| for t ≥ 1 s = {worst_tracking:.2e} rad"
+    );
+}

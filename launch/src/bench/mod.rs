@@ -330,9 +330,10 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
     progress(&format!(
         "measuring {path} (the paper task until the planner's verdict)"
     ));
-    match system::run_full_stack(&logs, lockstep_rate, Duration::from_secs(180)) {
+    let spin = opts.wait == Wait::Spin;
+    match system::run_full_stack(&logs, lockstep_rate, spin, Duration::from_secs(180)) {
         Ok(m) => {
-            let mut row = PathResult::from_latency(&path, "event", &m.period).with_note(format!(
+            let mut row = PathResult::from_latency(&path, wait, &m.period).with_note(format!(
                 "loop period (state to state); {}; planner: {}",
                 m.processes.join(", "),
                 m.planner_exit
@@ -342,7 +343,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             row.extra.insert("wall_s".into(), m.wall_s);
             rep.push(row, Some(m.period));
         }
-        Err(e) => rep.push(PathResult::skipped(&path, "event", skip_reason(&e)), None),
+        Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)), None),
     }
 
     fill_ratios(&mut rep.rows);

@@ -610,11 +610,13 @@ pub struct StackMeasurement {
 }
 
 /// Runs planner, controller, plant (lockstep) and recorder on the paper task until the planner
-/// gives its verdict, and measures the simulation speed. This process only polls the state
+/// gives its verdict, and measures the simulation speed. With `spin`, the plant and the
+/// controller busy-poll for each other's messages (the others poll on timers). This process only polls the state
 /// channel every 20 ms (no event wake-ups), so it adds no work to the loop.
 pub fn run_full_stack(
     log_dir: &Path,
     rate_hz: f64,
+    spin: bool,
     timeout: Duration,
 ) -> Result<StackMeasurement, BenchRunError> {
     let plant_exe = find_binary("arm-plant").map_err(BenchRunError::Skipped)?;
@@ -641,6 +643,10 @@ pub fn run_full_stack(
         if let Some(s) = &scenario {
             common.extend(to_args(&["--scenario", &s.display().to_string()]));
         }
+        let mut looped = common.clone();
+        if spin {
+            looped.push("--spin".into());
+        }
         let q0: Vec<String> = task_first_node_rad(&task)
             .map_err(BenchRunError::Skipped)?
             .iter()
@@ -663,8 +669,8 @@ pub fn run_full_stack(
         let mut a = common.clone();
         a.extend(to_args(&["--task", &task.display().to_string()]));
         let mut planner = Proc::spawn(&planner_exe, &a, log_dir, "stack")?;
-        procs.push(Proc::spawn(&controller_exe, &common, log_dir, "stack")?);
-        let mut a = common.clone();
+        procs.push(Proc::spawn(&controller_exe, &looped, log_dir, "stack")?);
+        let mut a = looped.clone();
         a.extend(to_args(&[
             "--mode",
             "lockstep",

@@ -15,9 +15,9 @@
 //!    one: in lockstep the controller must first take the trajectory and answer). SIGINT/SIGTERM
 //!    end it with [`exit::OK`].
 //!
-//! Wake-ups are event-driven (the plant's joint-state event) with a short pacing pause after
-//! each batch, so in lockstep the planner drains hundreds of states per wake-up instead of
-//! waking for each one.
+//! The planner polls the joint state (every 1 ms before the first state, every 5 ms after) and
+//! drains the whole batch each time, so in lockstep it reads hundreds of states per wake-up
+//! and never adds a notification to the plant's tick.
 
 use crate::config::PlannerSettings;
 use crate::{plan, plan_from, Monitor, Plan, Task};
@@ -49,9 +49,11 @@ pub struct Args {
     pub task: Option<PathBuf>,
 }
 
-/// Longest wait for one wake-up, so that a stop request is seen promptly.
-const WAKE_TIMEOUT: Duration = Duration::from_millis(50);
-/// Pause after a batch of states, bounding the planner's wake-ups to ~200 per second.
+/// Poll period before the first state (how late the plan can follow it).
+const STARTUP_POLL: Duration = Duration::from_millis(1);
+/// Poll period while tracking: ~200 wake-ups per second. The planner does not listen to the
+/// joint-state event: a listener costs the plant one more notification per tick on the loop's
+/// critical path, and the lossless subscriber buffer holds every state between two polls.
 const PACING: Duration = Duration::from_millis(5);
 
 /// A failure with its exit code, logged once by [`run`].
@@ -120,11 +122,6 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         .buffer_size(services::LOSSLESS_BUFFER)
         .create()
         .map_err(|e| ipc(format!("joint-state subscriber: {e:?}")))?;
-    let state_listener = services::event(&node, services::JOINT_STATE)
-        .map_err(ipc)?
-        .listener_builder()
-        .create()
-        .map_err(|e| ipc(format!("joint-state listener: {e:?}")))?;
     let traj_pub = services::trajectory(&node)
         .map_err(ipc)?
         .publisher_builder()
@@ -187,8 +184,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
                 ),
             ));
         }
-        let wait = Duration::from_nanos(deadline - now).min(WAKE_TIMEOUT);
-        let _ = state_listener.timed_wait(|_| {}, wait);
+        std::thread::sleep(Duration::from_nanos(deadline - now).min(STARTUP_POLL));
     };
     if state.n() != task.robot.n() {
         return Err(bad(format!(
@@ -311,10 +307,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         if diag.due() {
             diag.publish();
         }
-        let _ = state_listener.timed_wait(|_| {}, WAKE_TIMEOUT);
-        if got {
-            std::thread::sleep(PACING);
-        }
+        std::thread::sleep(PACING);
     }
 }
 

@@ -7,15 +7,20 @@
 //! cargo bench -p arm-plant --bench lockstep -- --help
 //! ```
 //!
-//! 1. **plant**: spawns `arm-plant --mode lockstep` (paper6, default 4 RK4 substeps) and acts as
+//! 1. **plant**: spawns `arm-plant --mode lockstep` (paper6, default 2 RK4 substeps) and acts as
 //!    a minimal echo controller: for each JointState it sends a zero-torque JointCommand
 //!    answering it and notifies the command event. Steps/s = answered states / wall time.
 //! 2. **ping-pong**: spawns this binary again as an echo peer; the parent sends a JointState and
 //!    waits for a JointCommand back. Both sides wait as the plant does: drain the subscriber,
 //!    else `Listener::timed_wait` on the peer's event.
 //!
-//! The difference between the two per-step times is what the plant adds per step: the RK4
-//! physics plus its watchdog and bookkeeping.
+//! Each is measured with both wait strategies (`--wait both`, the default): **event** (sleep on
+//! the iceoryx2 event, as above) and **spin** (busy-poll the subscriber on both sides; the plant
+//! runs with `--spin`). The difference between the plant's and the ping-pong's per-step times
+//! is what the plant adds per step: the RK4 physics plus its watchdog and bookkeeping.
+//!
+//! The floor is 40 000 steps/s (40× real time at 1 kHz). With events the raw ping-pong alone
+//! is a wake-up of each process per step, which caps the loop before any physics runs.
 
 use arm_interfaces::{clock::monotonic_ns, services, ControlLaw, Domain, JointCommand, JointState};
 use arm_runtime::CycleStats;
@@ -32,7 +37,8 @@ usage: cargo bench -p arm-plant --bench lockstep -- [--steps N] [--warmup N] [--
   --steps N    measured steps per run (default 20000)
   --warmup N   unmeasured steps before each run (default 2000)
   --repeat N   runs of each kind, reported one by one (default 1)
-  --substeps N RK4 substeps of the plant (default 4, the plant's default)
+  --substeps N RK4 substeps of the plant (default 2, the plant's default)
+  --wait W     event, spin or both (default both)
   --help       this text
 ";
 
@@ -40,6 +46,7 @@ const PING: &str = "rbf-arm-bench/ping";
 const PONG: &str = "rbf-arm-bench/pong";
 
 struct Opts {
+    waits: Vec<bool>,
     substeps: u64,
     steps: u64,
     warmup: u64,
@@ -48,7 +55,8 @@ struct Opts {
 
 fn parse() -> Result<Option<Opts>, String> {
     let mut o = Opts {
-        substeps: 4,
+        waits: vec![false, true],
+        substeps: 2,
         steps: 20_000,
         warmup: 2_000,
         repeat: 1,
@@ -66,10 +74,19 @@ fn parse() -> Result<Option<Opts>, String> {
             "--warmup" => o.warmup = num("--warmup")?,
             "--repeat" => o.repeat = num("--repeat")? as u32,
             "--substeps" => o.substeps = num("--substeps")?,
+            "--wait" => {
+                o.waits = match it.next().as_deref() {
+                    Some("event") => vec![false],
+                    Some("spin") => vec![true],
+                    Some("both") => vec![false, true],
+                    _ => return Err("--wait needs event, spin or both".into()),
+                }
+            }
             "--bench" => {} // added by cargo bench
             "--pong" => {
                 let domain = it.next().ok_or("--pong needs a domain")?;
-                pong(&domain);
+                let spin = it.next().as_deref() == Some("spin");
+                pong(&domain, spin);
                 std::process::exit(0);
             }
             other => return Err(format!("unknown argument '{other}'\n\n{HELP}")),
@@ -101,18 +118,30 @@ fn wait_for_service(node: &Node<ipc::Service>, name: &str, pattern: MessagingPat
     }
 }
 
-/// Waits like the plant: take a sample if there is one, else block on the event briefly.
+/// Waits like the plant: take a sample if there is one, else block on the event briefly (or,
+/// with `spin`, poll again).
 fn receive<T: std::fmt::Debug + Copy + ZeroCopySend>(
     sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
     listener: &Listener<ipc::Service>,
+    spin: bool,
 ) -> T {
     let t = Instant::now();
+    let mut polls = 0u32;
     loop {
         if let Some(s) = sub.receive().unwrap() {
             return *s.payload();
         }
+        polls = polls.wrapping_add(1);
+        if spin && polls % 4096 != 0 {
+            std::hint::spin_loop();
+            continue;
+        }
         assert!(t.elapsed() < Duration::from_secs(20), "peer went silent");
-        let _ = listener.timed_wait(|_| {}, Duration::from_millis(5));
+        if spin {
+            let _ = listener.try_wait(|_| {});
+        } else {
+            let _ = listener.timed_wait(|_| {}, Duration::from_millis(5));
+        }
     }
 }
 
@@ -122,7 +151,7 @@ struct Result_ {
     p99_us: f64,
 }
 
-fn run_plant(o: &Opts) -> Result_ {
+fn run_plant(o: &Opts, spin: bool) -> Result_ {
     let domain = Domain::unique("lsb");
     let dir = std::env::temp_dir().join(format!("arm-plant-bench-{}", domain.name()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -132,10 +161,14 @@ fn run_plant(o: &Opts) -> Result_ {
         o.substeps
     );
     std::fs::write(&scenario, text).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_arm-plant"))
-        .args(["--domain", domain.name(), "--scenario"])
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-plant"));
+    cmd.args(["--domain", domain.name(), "--scenario"])
         .arg(&scenario)
-        .args(["--q0", "0,0.5,-1,0,0.5,0"])
+        .args(["--q0", "0,0.5,-1,0,0.5,0"]);
+    if spin {
+        cmd.arg("--spin");
+    }
+    let child = cmd
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
         .spawn()
@@ -177,7 +210,7 @@ fn run_plant(o: &Opts) -> Result_ {
             t0 = Instant::now();
             stats.reset();
         }
-        let s: JointState = receive(&sub, &listener);
+        let s: JointState = receive(&sub, &listener, spin);
         let now = monotonic_ns();
         stats.record((now - last) as f64 * 1e-9);
         last = now;
@@ -248,13 +281,13 @@ fn ports<
 }
 
 /// The echo peer of the ping-pong (a child process).
-fn pong(domain: &str) {
+fn pong(domain: &str, spin: bool) {
     let domain = Domain::new(domain).unwrap();
     let node = domain.node("bench-pong").unwrap();
     let (publisher, notifier, sub, listener) = ports::<JointCommand, JointState>(&node, PONG, PING);
     let mut cmd = JointCommand::zeroed(6, ControlLaw::None);
     loop {
-        let s: JointState = receive(&sub, &listener);
+        let s: JointState = receive(&sub, &listener, spin);
         if s.seq == u64::MAX {
             return;
         }
@@ -265,12 +298,12 @@ fn pong(domain: &str) {
     }
 }
 
-fn run_ping_pong(o: &Opts) -> Result_ {
+fn run_ping_pong(o: &Opts, spin: bool) -> Result_ {
     let domain = Domain::unique("lsp");
     let node = domain.node("bench-ping").unwrap();
     let (publisher, notifier, sub, listener) = ports::<JointState, JointCommand>(&node, PING, PONG);
     let child = Command::new(std::env::current_exe().unwrap())
-        .args(["--pong", domain.name()])
+        .args(["--pong", domain.name(), if spin { "spin" } else { "event" }])
         .spawn()
         .expect("spawn the echo peer");
     let _guard = Guard(child, domain.clone());
@@ -296,7 +329,7 @@ fn run_ping_pong(o: &Opts) -> Result_ {
         state.publish_mono_ns = start;
         publisher.send_copy(state).unwrap();
         notifier.notify().unwrap();
-        let c: JointCommand = receive(&sub, &listener);
+        let c: JointCommand = receive(&sub, &listener, spin);
         assert_eq!(c.state_seq, k);
         stats.record((monotonic_ns() - start) as f64 * 1e-9);
     }
@@ -341,18 +374,34 @@ fn main() {
         std::mem::size_of::<JointState>(),
         std::mem::size_of::<JointCommand>()
     );
+    const FLOOR: f64 = 40_000.0;
+    let mut best = [0.0f64; 2];
     for r in 0..o.repeat {
-        let plant = run_plant(&o);
-        let pp = run_ping_pong(&o);
+        for &spin in &o.waits {
+            let plant = run_plant(&o, spin);
+            let pp = run_ping_pong(&o, spin);
+            let wait = if spin { "spin " } else { "event" };
+            println!(
+                "run {r} {wait}: plant lockstep {:>8.0} steps/s (step period p50 {:.1} µs, p99 {:.1} µs) | raw ping-pong {:>8.0} round trips/s (p50 {:.1} µs, p99 {:.1} µs) | plant adds {:.1} µs/step",
+                plant.steps_per_s,
+                plant.p50_us,
+                plant.p99_us,
+                pp.steps_per_s,
+                pp.p50_us,
+                pp.p99_us,
+                1e6 / plant.steps_per_s - 1e6 / pp.steps_per_s
+            );
+            let b = &mut best[usize::from(spin)];
+            *b = b.max(plant.steps_per_s);
+        }
+    }
+    for &spin in &o.waits {
+        let b = best[usize::from(spin)];
         println!(
-            "run {r}: plant lockstep {:>8.0} steps/s (step period p50 {:.1} µs, p99 {:.1} µs) | raw ping-pong {:>8.0} round trips/s (p50 {:.1} µs, p99 {:.1} µs) | plant adds {:.1} µs/step",
-            plant.steps_per_s,
-            plant.p50_us,
-            plant.p99_us,
-            pp.steps_per_s,
-            pp.p50_us,
-            pp.p99_us,
-            1e6 / plant.steps_per_s - 1e6 / pp.steps_per_s
+            "floor {:.0} steps/s, {}: best {b:.0} steps/s, {}",
+            FLOOR,
+            if spin { "spin" } else { "event" },
+            if b >= FLOOR { "ok" } else { "MISSED" }
         );
     }
 }

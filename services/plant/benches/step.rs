@@ -1,12 +1,12 @@
-//! One plant step (RK4, default 4 substeps per 1 ms period) for `paper6` (criterion), plain and
+//! One plant step (RK4, default 2 substeps per 1 ms period) for `paper6` (criterion), plain and
 //! with the paper's disturbance plus a contact plane (which adds FK and a Jacobian per stage).
 //!
 //! ```sh
 //! cargo bench -p arm-plant --bench step -- --warm-up-time 1 --measurement-time 3
 //! ```
 //!
-//! One step is 16 forward-dynamics evaluations (4 substeps × 4 RK4 stages), each a mass
-//! matrix, a bias RNEA and a 6×6 Cholesky solve, so it should cost about 16× the model's
+//! One step is 8 forward-dynamics evaluations (2 substeps × 4 RK4 stages), each a mass
+//! matrix, a bias RNEA and a 6×6 Cholesky solve, so it should cost about 8× the model's
 //! `forward_dynamics` (see `cargo bench -p arm-model`).
 
 use arm_model::{JointVector, Robot};
@@ -29,9 +29,9 @@ fn bench(c: &mut Criterion) {
     for (name, cfg) in [
         ("paper6/step", PlantConfig::default()),
         (
-            "paper6/step_1_substep",
+            "paper6/step_4_substeps",
             PlantConfig {
-                substeps: 1,
+                substeps: 4,
                 ..Default::default()
             },
         ),

@@ -33,7 +33,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// RK4 substeps per control period (1..=1000), default 4.
+    /// RK4 substeps per control period (1..=1000), default 2. In the paper scenario 2 substeps
+    /// stay within 5 µrad of an 8-substep reference in the saturated approach and 5 nrad while
+    /// tracking (`scenario/tests/paper.rs`); stiff contact (`spring_plane`) may want more.
     pub substeps: u32,
     /// An extra point mass at the flange (the true robot carries it, a nominal model may not).
     pub payload: Option<Payload>,
@@ -61,7 +63,7 @@ pub struct PlantConfig {
 impl Default for PlantConfig {
     fn default() -> Self {
         PlantConfig {
-            substeps: 4,
+            substeps: 2,
             payload: None,
             mass_scale: 1.0,
             inertia_scale: 1.0,
@@ -495,7 +497,7 @@ mod tests {
     #[test]
     fn defaults_are_the_documented_ones() {
         let sut = PlantConfig::default();
-        assert_eq!(sut.substeps, 4);
+        assert_eq!(sut.substeps, 2);
         assert_eq!(sut.hold_after, 3);
         assert_eq!(sut.startup_timeout_s, 10.0);
         assert!(sut.validate().is_ok());
