@@ -142,6 +142,9 @@ pub struct StateJson {
     commands_rejected: u64,
     sequence_gaps: u64,
     stale_ticks: u64,
+    /// Absent in recordings made before the field existed.
+    #[serde(default)]
+    loop_latency_ns: u64,
 }
 
 impl Recordable for JointState {
@@ -167,6 +170,10 @@ impl Recordable for JointState {
                 ("commands_rejected", int("commands rejected so far")),
                 ("sequence_gaps", int("command sequence gaps so far")),
                 ("stale_ticks", int("ticks without a fresh command")),
+                (
+                    "loop_latency_ns",
+                    int("state publish to command receipt, ns"),
+                ),
             ],
         )
     }
@@ -188,6 +195,7 @@ impl Recordable for JointState {
             commands_rejected: self.commands_rejected,
             sequence_gaps: self.sequence_gaps,
             stale_ticks: self.stale_ticks,
+            loop_latency_ns: self.loop_latency_ns,
         }
     }
     fn from_record(j: Self::Json) -> Result<Self, serde_json::Error> {
@@ -207,6 +215,7 @@ impl Recordable for JointState {
             commands_rejected: j.commands_rejected,
             sequence_gaps: j.sequence_gaps,
             stale_ticks: j.stale_ticks,
+            loop_latency_ns: j.loop_latency_ns,
         })
     }
     fn publish_stamp_ns(&self) -> Option<u64> {

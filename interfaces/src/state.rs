@@ -143,7 +143,7 @@ impl std::fmt::Display for FaultCode {
 /// The measured joint state, published every tick by the plant (simulator) or the bridge
 /// (real cabinet). Its `stamp_ns` is the system's time base.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rbf_arm::JointState/v1")]
+#[type_name("rbf_arm::JointState/v2")]
 #[repr(C)]
 pub struct JointState {
     /// Tick number, starting at 0, +1 per tick (gaps mean lost ticks).
@@ -177,6 +177,10 @@ pub struct JointState {
     pub sequence_gaps: u64,
     /// Ticks that reused or held a command because none valid was fresh.
     pub stale_ticks: u64,
+    /// Loop round trip of the newest accepted command as the loop closer saw it: its receipt
+    /// minus the `publish_mono_ns` of the state it answered (`CLOCK_MONOTONIC`), ns; 0 if none
+    /// yet or not measured. In lockstep this is the whole loop, timed where it closes.
+    pub loop_latency_ns: u64,
 }
 
 impl JointState {
@@ -199,6 +203,7 @@ impl JointState {
             commands_rejected: 0,
             sequence_gaps: 0,
             stale_ticks: 0,
+            loop_latency_ns: 0,
         }
     }
 

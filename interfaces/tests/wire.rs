@@ -67,7 +67,7 @@ fn every_message_has_a_pinned_size_alignment_and_type_name() {
     ];
     let expected: [(&str, usize, usize, &str); 8] = [
         ("RecorderProgress", 24, 8, "rbf_arm::RecorderProgress/v1"),
-        ("JointState", 296, 8, "rbf_arm::JointState/v1"),
+        ("JointState", 304, 8, "rbf_arm::JointState/v2"),
         ("JointCommand", 112, 8, "rbf_arm::JointCommand/v1"),
         ("Trajectory", 22_040, 8, "rbf_arm::Trajectory/v1"),
         ("PlannerStatus", 136, 8, "rbf_arm::PlannerStatus/v1"),

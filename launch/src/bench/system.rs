@@ -2,13 +2,19 @@
 //! law, lockstep and realtime), the same loop with the recorder and planner reading along
 //! (fan-out), and the full stack in lockstep (simulated seconds per wall second).
 //!
-//! The benchmark process joins the system's fresh domain as one more reader. It subscribes to
-//! the joint-state and joint-command channels and waits on the joint-command event (or polls,
-//! with `--wait spin`). Each command echoes `state_publish_mono_ns`, the `CLOCK_MONOTONIC`
-//! stamp the plant put on the state it answers, so the receipt time minus that stamp is one
-//! full loop: plant publish → controller wake-up, sample, control law, publish → wake-up here.
-//! A wake-up that finds more than one new command is not counted (this process was late, not
-//! the loop); the count of such wake-ups is reported as `late_wakeups`. The controller's own
+//! The benchmark process joins the system's fresh domain as one more reader of the joint-state
+//! and joint-command channels. Each command echoes `state_publish_mono_ns`, the
+//! `CLOCK_MONOTONIC` stamp the plant put on the state it answers, so a receipt time minus that
+//! stamp is one full loop: plant publish → controller wake-up, sample, control law, publish →
+//! wake-up of the receiver.
+//! - **lockstep**: the receiver is the plant, which closes the loop and reports the round trip
+//!   of each command in the next state (`JointState::loop_latency_ns`). This process only polls
+//!   every millisecond, so it adds no listener, no wake-up and no core to the loop. With
+//!   `--wait spin` both plant and controller busy-poll.
+//! - **realtime**: the plant reads commands only at its tick, so the receiver is this process,
+//!   waiting on the joint-command event (or polling, with `--wait spin`). A wake-up that finds
+//!   more than one new command is not counted (this process was late, not the loop); the count
+//!   of such wake-ups is reported as `late_wakeups`. The controller's own
 //! compute time comes from `JointCommand::compute_ns`. In realtime, the spacing of consecutive
 //! states' `publish_mono_ns` gives the tick jitter (|spacing − period|) and the deadline misses
 //! (a spacing over 1.5 periods, or a gap in `seq`).
@@ -196,7 +202,8 @@ pub struct LoopSpec {
 /// What one loop run measured.
 #[derive(Debug, Clone, Default)]
 pub struct LoopMeasurement {
-    /// Loop latency: command receipt here − the answered state's `publish_mono_ns`.
+    /// Loop latency: command receipt − the answered state's `publish_mono_ns` (by the plant in
+    /// lockstep, by this process in realtime).
     pub latency: Latency,
     /// The controller's compute time per command (`compute_ns`).
     pub compute: Latency,
@@ -351,11 +358,19 @@ fn run_loop_in(
         .buffer_size(4096)
         .create()
         .map_err(ipc("command subscriber"))?;
-    let cmd_listener = services::event(&node, services::JOINT_COMMAND)
-        .map_err(ipc("command event"))?
-        .listener_builder()
-        .create()
-        .map_err(ipc("command listener"))?;
+    let lockstep = spec.mode == LoopMode::Lockstep;
+    // A listener costs the controller one more notification per command: lockstep has none.
+    let cmd_listener = if lockstep {
+        None
+    } else {
+        Some(
+            services::event(&node, services::JOINT_COMMAND)
+                .map_err(ipc("command event"))?
+                .listener_builder()
+                .create()
+                .map_err(ipc("command listener"))?,
+        )
+    };
     let state_listener = services::event(&node, services::JOINT_STATE)
         .map_err(ipc("state event"))?
         .listener_builder()
@@ -394,6 +409,9 @@ fn run_loop_in(
     ctrl_args.extend(to_args(&["--law", spec.law.name()]));
     if spec.spin {
         ctrl_args.push("--spin".into());
+        if lockstep {
+            plant_args.push("--spin".into());
+        }
     }
 
     let mut procs: Vec<Proc> = Vec::new();
@@ -505,10 +523,12 @@ fn run_loop_in(
     let mut measured_first: Option<JointState> = None;
     let mut polls = 0u32;
     while m.latency.len() < spec.samples as u64 {
-        if spec.spin {
-            std::thread::yield_now();
-        } else {
-            let _ = cmd_listener.timed_wait(|_| {}, Duration::from_millis(100));
+        match &cmd_listener {
+            None => std::thread::sleep(Duration::from_millis(1)),
+            Some(_) if spec.spin => std::thread::yield_now(),
+            Some(l) => {
+                let _ = l.timed_wait(|_| {}, Duration::from_millis(100));
+            }
         }
         let t_recv = monotonic_ns();
         let mut fresh = 0u32;
@@ -526,7 +546,7 @@ fn run_loop_in(
             }
             newest = Some(c);
         }
-        if let Some(c) = newest {
+        if let (Some(c), false) = (newest, lockstep) {
             if commands > spec.warmup && c.state_publish_mono_ns > 0 {
                 if fresh == 1 {
                     m.latency
@@ -538,6 +558,12 @@ fn run_loop_in(
         }
         while let Ok(Some(s)) = state_sub.receive() {
             let s: JointState = *s.payload();
+            if lockstep && s.seq > spec.warmup as u64 && s.loop_latency_ns > 0 {
+                let answered = last_state.is_some_and(|p| p.last_command_seq != s.last_command_seq);
+                if answered && m.latency.len() < spec.samples as u64 {
+                    m.latency.record_ns(s.loop_latency_ns);
+                }
+            }
             if commands > spec.warmup {
                 if measured_first.is_none() {
                     measured_first = Some(s);

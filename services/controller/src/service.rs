@@ -197,10 +197,18 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         .publisher_builder()
         .create()
         .map_err(|e| open_err(services::JOINT_COMMAND)(&e))?;
-    let state_listener = services::event(&node, services::JOINT_STATE)?
-        .listener_builder()
-        .create()
-        .map_err(|e| open_err(services::JOINT_STATE)(&e))?;
+    // Spinning, nothing waits on the state event, and a listener would still cost the plant a
+    // notification syscall per state.
+    let state_listener = if args.spin {
+        None
+    } else {
+        Some(
+            services::event(&node, services::JOINT_STATE)?
+                .listener_builder()
+                .create()
+                .map_err(|e| open_err(services::JOINT_STATE)(&e))?,
+        )
+    };
     let cmd_notifier = services::event(&node, services::JOINT_COMMAND)?
         .notifier_builder()
         .default_event_id(services::EVENT_NEW_SAMPLE)
@@ -240,17 +248,19 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let mut last_fault = FaultCode::None;
     let mut warned_size = false;
 
-    let mut polls = 0u32;
     while !stop.is_set() {
-        if args.spin {
-            std::hint::spin_loop();
-            // The event is not waited for; drain it now and then so its socket never fills.
-            polls = polls.wrapping_add(1);
-            if polls % 4096 == 0 {
-                let _ = state_listener.try_wait(|_| {});
+        match &state_listener {
+            Some(l) => {
+                let _ = l.timed_wait(|_| {}, Duration::from_millis(5));
             }
-        } else {
-            let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(5));
+            None => {
+                // Busy-poll until a state arrives (or a stop, a trajectory, a report is due).
+                let mut polls = 0u32;
+                while !state_sub.has_samples().unwrap_or(true) && polls < 100_000 {
+                    std::hint::spin_loop();
+                    polls += 1;
+                }
+            }
         }
 
         // The newest trajectory, if a valid one arrived.

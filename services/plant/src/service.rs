@@ -237,7 +237,9 @@ struct Ports {
     state_pub: Publisher<ipc::Service, JointState, ()>,
     state_notifier: Notifier<ipc::Service>,
     cmd_sub: Subscriber<ipc::Service, JointCommand, ()>,
-    cmd_listener: Listener<ipc::Service>,
+    /// None with `--spin`: a listener nobody waits on would still cost the controller a
+    /// notification syscall per command.
+    cmd_listener: Option<Listener<ipc::Service>>,
     op_sub: Subscriber<ipc::Service, OperatorRequest, ()>,
     progress_sub: Subscriber<ipc::Service, RecorderProgress, ()>,
     /// The newest recorder progress (lockstep flow control), if a recorder reports.
@@ -256,6 +258,8 @@ struct Stats {
     last_tick_ns: u64,
     cmd_age_max_ns: u64,
     last_cmd_publish_ns: u64,
+    /// Round trip of the newest accepted command (published in the next state), ns.
+    last_loop_latency_ns: u64,
     last_fault: Option<FaultCode>,
 }
 
@@ -272,6 +276,7 @@ impl Stats {
             last_tick_ns: 0,
             cmd_age_max_ns: 0,
             last_cmd_publish_ns: 0,
+            last_loop_latency_ns: 0,
             last_fault: None,
         }
     }
@@ -285,13 +290,12 @@ struct Shell {
     stop: StopFlag,
     /// Lockstep busy-poll ([`PlantSetup::spin`]).
     spin: bool,
-    /// Busy-poll iterations, for the occasional housekeeping.
-    polls: u32,
 }
 
 impl Shell {
     fn publish(&mut self) {
         let mut s = *self.core.state();
+        s.loop_latency_ns = self.stats.last_loop_latency_ns;
         s.publish_mono_ns = monotonic_ns();
         let _ = self.ports.state_pub.send_copy(s);
         let _ = self.ports.state_notifier.notify();
@@ -325,9 +329,9 @@ impl Shell {
             if self.core.offer(cmd).is_ok() {
                 let now = monotonic_ns();
                 if cmd.state_publish_mono_ns > 0 && now >= cmd.state_publish_mono_ns {
-                    self.stats
-                        .latency
-                        .record((now - cmd.state_publish_mono_ns) as f64 * 1e-9);
+                    let rtt = now - cmd.state_publish_mono_ns;
+                    self.stats.latency.record(rtt as f64 * 1e-9);
+                    self.stats.last_loop_latency_ns = rtt;
                 }
                 self.stats.last_cmd_publish_ns = cmd.publish_mono_ns;
             }
@@ -397,15 +401,16 @@ impl Shell {
     /// plant does not send while it waits. A new subscriber also gets a wake-up notification,
     /// so a controller blocked on the state event sees the waiting state at once.
     ///
-    /// With `spin` it only connects late subscribers every 4096th call and returns at once: the
-    /// caller polls the subscriber again.
+    /// With `spin` it busy-polls the command subscriber instead, and connects late subscribers
+    /// only when 4096 polls found nothing.
     fn wait_for_command(&mut self, timeout: Duration) {
         let ports = &mut self.ports;
         if self.spin {
-            self.polls = self.polls.wrapping_add(1);
-            if self.polls % 4096 != 0 {
+            for _ in 0..4096 {
+                if ports.cmd_sub.has_samples().unwrap_or(true) {
+                    return;
+                }
                 std::hint::spin_loop();
-                return;
             }
         }
         let _ = ports.state_pub.update_connections();
@@ -414,14 +419,9 @@ impl Shell {
             let _ = ports.state_notifier.notify();
         }
         ports.state_subscribers = subscribers;
-        if self.spin {
-            // Events are not waited for, so they are only drained.
-            let _ = ports.cmd_listener.try_wait(|_| {});
-            return;
+        if let Some(l) = &ports.cmd_listener {
+            let _ = l.timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
         }
-        let _ = ports
-            .cmd_listener
-            .timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
     }
 
     /// Lockstep flow control: waits while the recorder is more than half its buffer behind, so
@@ -545,7 +545,7 @@ fn sleep_until(deadline_ns: u64) {
     {}
 }
 
-fn open_ports(domain: &Domain) -> Result<(Node<ipc::Service>, Ports), PlantRunError> {
+fn open_ports(domain: &Domain, spin: bool) -> Result<(Node<ipc::Service>, Ports), PlantRunError> {
     domain.cleanup_dead_nodes();
     let node = domain.node("plant").map_err(ipc("node"))?;
     let state = services::joint_state(&node).map_err(ipc("joint state"))?;
@@ -565,10 +565,16 @@ fn open_ports(domain: &Domain) -> Result<(Node<ipc::Service>, Ports), PlantRunEr
         .create()
         .map_err(ipc("command subscriber"))?;
     let cmd_ev = services::event(&node, services::JOINT_COMMAND).map_err(ipc("command event"))?;
-    let cmd_listener = cmd_ev
-        .listener_builder()
-        .create()
-        .map_err(ipc("command listener"))?;
+    let cmd_listener = if spin {
+        None
+    } else {
+        Some(
+            cmd_ev
+                .listener_builder()
+                .create()
+                .map_err(ipc("command listener"))?,
+        )
+    };
     let op = services::operator(&node).map_err(ipc("operator"))?;
     let op_sub = op
         .subscriber_builder()
@@ -611,7 +617,8 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
     let lockstep = setup.mode == Mode::Lockstep;
     let settings = CoreSettings::from_config(&setup.config, setup.rate_hz, lockstep);
     let core = PlantCore::new(plant, settings);
-    let (_node, ports) = open_ports(&setup.domain)?;
+    let spin = setup.spin && lockstep;
+    let (_node, ports) = open_ports(&setup.domain, spin)?;
     tracing::info!(
         domain = setup.domain.name(),
         robot = %setup.robot.name,
@@ -625,8 +632,7 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         ports,
         stats: Stats::new(setup.rate_hz),
         stop,
-        spin: setup.spin && lockstep,
-        polls: 0,
+        spin,
     };
     shell.publish();
     match setup.mode {

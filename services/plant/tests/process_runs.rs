@@ -160,8 +160,10 @@ fn control(nominal: &Robot, s: &JointState) -> JointVector {
     out
 }
 
-fn lockstep_run(scenario: &Path, steps: u64) -> Vec<JointState> {
-    let mut rig = Rig::spawn(&["--q0", Q0_ARG], Some(scenario));
+fn lockstep_run(scenario: &Path, steps: u64, extra: &[&str]) -> Vec<JointState> {
+    let mut args = vec!["--q0", Q0_ARG];
+    args.extend_from_slice(extra);
+    let mut rig = Rig::spawn(&args, Some(scenario));
     let nominal = Robot::builtin("paper6").unwrap().scaled(0.8, 0.8);
     let mut states = Vec::new();
     for k in 0..steps {
@@ -176,7 +178,7 @@ fn lockstep_run(scenario: &Path, steps: u64) -> Vec<JointState> {
 }
 
 #[test]
-fn two_lockstep_process_runs_give_bit_identical_states() {
+fn two_lockstep_process_runs_event_driven_and_busy_polling_give_bit_identical_states() {
     let dir = tempfile::tempdir().unwrap();
     let scenario = dir.path().join("scenario.toml");
     std::fs::write(
@@ -201,15 +203,24 @@ sensors = { encoder_resolution_rad = 1e-6, position_noise_rad = 1e-5, velocity_n
 "#,
     )
     .unwrap();
-    let a = lockstep_run(&scenario, 300);
-    let b = lockstep_run(&scenario, 300);
+    let a = lockstep_run(&scenario, 300, &[]);
+    let b = lockstep_run(&scenario, 300, &["--spin"]);
     assert_eq!(a.len(), b.len());
+    for s in a.iter().chain(&b).filter(|s| s.seq > 0) {
+        assert!(
+            s.loop_latency_ns > 0,
+            "state {} reports no loop round trip",
+            s.seq
+        );
+    }
     for (x, y) in a.iter().zip(&b) {
-        // Everything but the wall-clock publish stamp, compared bit for bit.
+        // Everything but the wall-clock stamps, compared bit for bit.
         let mut x = *x;
         let mut y = *y;
         x.publish_mono_ns = 0;
         y.publish_mono_ns = 0;
+        x.loop_latency_ns = 0;
+        y.loop_latency_ns = 0;
         let bits = |s: &JointState| {
             s.q.iter()
                 .chain(&s.qd)
