@@ -14,10 +14,11 @@
 //! - **realtime**: the plant reads commands only at its tick, so the receiver is this process,
 //!   waiting on the joint-command event (or polling, with `--wait spin`). A wake-up that finds
 //!   more than one new command is not counted (this process was late, not the loop); the count
-//!   of such wake-ups is reported as `late_wakeups`. The controller's own
-//! compute time comes from `JointCommand::compute_ns`. In realtime, the spacing of consecutive
-//! states' `publish_mono_ns` gives the tick jitter (|spacing − period|) and the deadline misses
-//! (a spacing over 1.5 periods, or a gap in `seq`).
+//!   of such wake-ups is reported as `late_wakeups`.
+//!
+//! The controller's own compute time comes from `JointCommand::compute_ns`. In realtime, the
+//! spacing of consecutive states' `publish_mono_ns` gives the tick jitter (|spacing − period|)
+//! and the deadline misses (a spacing over 1.5 periods, or a gap in `seq`).
 //!
 //! Without a planner the benchmark publishes the trajectory itself (a quintic of 0.2 rad per
 //! joint over the run, starting from the first state), so the controller tracks a moving
