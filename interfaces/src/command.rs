@@ -20,7 +20,9 @@ pub struct JointCommand {
     /// `publish_mono_ns` of that state, ns: `publish_mono_ns - state_publish_mono_ns` is the
     /// controller's reaction time, receipt time minus it the full loop latency.
     pub state_publish_mono_ns: u64,
-    /// Time the controller spent computing this command, ns.
+    /// Time the controller took from taking the state to this command being ready (setpoint
+    /// and control law), ns. An adaptive law's learning step runs after the send and is not
+    /// in it; the controller's Diagnostics `exec_*` cover both.
     pub compute_ns: u64,
     /// Number of meaningful joints; must equal the plant's.
     pub n_joints: u32,

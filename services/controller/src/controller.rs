@@ -183,6 +183,19 @@ pub struct Controller {
     last_t: Option<f64>,
     fault: bool,
     prepared_id: Option<u64>,
+    /// What the adaptation step of the last [`Controller::command`] needs, until
+    /// [`Controller::learn`] applies it.
+    pending: Option<PendingLearning>,
+}
+
+/// The inputs of one adaptation step (eq. 27 and the τ_e estimator), kept from
+/// [`Controller::command`] for [`Controller::learn`].
+#[derive(Debug, Clone, Copy)]
+struct PendingLearning {
+    r: JointVector,
+    hold: [bool; MAX_JOINTS],
+    dt: f64,
+    tau_env: JointVector,
 }
 
 impl Controller {
@@ -272,6 +285,7 @@ impl Controller {
             last_t: None,
             fault: false,
             prepared_id: None,
+            pending: None,
         };
         sut.set_inertia_estimate(None);
         Ok(sut)
@@ -342,6 +356,7 @@ impl Controller {
             return;
         }
         self.prepared_id = Some(trajectory.id);
+        self.pending = None;
         let n = self.n.min(trajectory.n());
         if n != self.n {
             return;
@@ -437,15 +452,31 @@ impl Controller {
             e.reset();
         }
         self.last_t = None;
+        self.pending = None;
     }
 
-    /// One control cycle: τ for the measured `state` and the setpoint `sp` sampled at the
-    /// state's time, saturated; then one adaptation step (RBF laws). Allocation-free.
+    /// One control cycle: [`Self::command`] then [`Self::learn`]. Allocation-free.
     pub fn update(
         &mut self,
         state: &MeasuredState,
         sp: &Setpoint,
     ) -> Result<ControlOutput, ControlUpdateError> {
+        let out = self.command(state, sp)?;
+        self.learn();
+        Ok(out)
+    }
+
+    /// The command half of a cycle: τ for the measured `state` and the setpoint `sp` sampled
+    /// at the state's time, saturated. The adaptation step it implies waits for
+    /// [`Self::learn`], so that a process can send τ first: learning is off the loop's
+    /// critical path and the result is bit for bit that of [`Self::update`]. A second
+    /// `command` without `learn` drops the first one's step. Allocation-free.
+    pub fn command(
+        &mut self,
+        state: &MeasuredState,
+        sp: &Setpoint,
+    ) -> Result<ControlOutput, ControlUpdateError> {
+        self.pending = None;
         let n = self.n;
         for i in 0..n {
             if !(state.q[i].is_finite()
@@ -554,29 +585,45 @@ impl Controller {
             }
         }
 
-        // Adaptation (eq. 27) after saturation, so anti-windup knows what was applied.
-        let adapting = !self.fault || self.cfg.rbf.on_fault == FaultPolicy::Keep;
-        if matches!(self.law, ControlLaw::Rbf | ControlLaw::RbfNoRobust) && adapting {
-            let mut hold = [false; MAX_JOINTS];
-            if self.cfg.saturation.anti_windup {
-                for i in 0..n {
-                    hold[i] = out.saturated[i] && r[i] * tau[i] > 0.0;
-                }
+        // Anti-windup is decided after saturation, from what is applied.
+        let mut hold = [false; MAX_JOINTS];
+        if self.cfg.saturation.anti_windup {
+            for i in 0..n {
+                hold[i] = out.saturated[i] && r[i] * tau[i] > 0.0;
             }
+        }
+        self.pending = Some(PendingLearning {
+            r,
+            hold,
+            dt,
+            tau_env: state.tau_env,
+        });
+        Ok(out)
+    }
+
+    /// The adaptation half of a cycle (eq. 27 for the RBF laws, and the τ_e estimator) with
+    /// what the last [`Self::command`] saw; nothing if there is none. Allocation-free.
+    pub fn learn(&mut self) {
+        let Some(p) = self.pending.take() else {
+            return;
+        };
+        let n = self.n;
+        let adapting = !self.fault || self.cfg.rbf.on_fault == FaultPolicy::Keep;
+        if !adapting {
+            return;
+        }
+        if matches!(self.law, ControlLaw::Rbf | ControlLaw::RbfNoRobust) {
             self.net.adapt(
                 &self.gamma[..n],
-                &r.as_slice()[..n],
+                &p.r.as_slice()[..n],
                 self.cfg.rbf.leakage,
-                dt,
-                &hold[..n],
+                p.dt,
+                &p.hold[..n],
             );
         }
         if let Some(est) = &mut self.estimator {
-            if adapting {
-                est.adapt(&state.tau_env, dt);
-            }
+            est.adapt(&p.tau_env, p.dt);
         }
-        Ok(out)
     }
 
     /// The boundary layer s(r) replacing sgn(r) (φ = 0: sgn).
@@ -686,6 +733,31 @@ mod tests {
         s.q.as_mut_slice()[..q.len()].copy_from_slice(q);
         s.qd.as_mut_slice()[..qd.len()].copy_from_slice(qd);
         s
+    }
+
+    #[test]
+    fn command_then_learn_is_update_bit_for_bit_and_learning_waits_for_learn() {
+        let cfg = fixed(ControlLaw::Rbf);
+        let mut whole = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+        let mut split = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+        for k in 0..200 {
+            let mut s = state(&[0.02 * (k as f64 * 0.1).sin(), -0.01], &[0.1, 0.0]);
+            s.t = k as f64 * 1e-3;
+            let sp = hold(&[0.0, 0.0]);
+            let a = whole.update(&s, &sp).unwrap();
+            let before = split.network().weight_norm();
+            let b = split.command(&s, &sp).unwrap();
+            assert_eq!(
+                split.network().weight_norm(),
+                before,
+                "learned before learn()"
+            );
+            split.learn();
+            assert_eq!(a.tau, b.tau, "cycle {k}");
+        }
+        assert!(whole.network().weight_norm() > 0.0);
+        assert_eq!(whole.network().weights(0), split.network().weights(0));
+        assert_eq!(whole.network().weights(1), split.network().weights(1));
     }
 
     #[test]

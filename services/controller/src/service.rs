@@ -2,10 +2,12 @@
 //! a [`Controller`].
 //!
 //! Each cycle: wait for the joint-state event (`Listener::timed_wait`, or busy-poll with
-//! `--spin`), take the newest [`Trajectory`] (invalid ones are ignored with a warning), take the
-//! newest [`JointState`], sample the trajectory at the state's stamp, compute and saturate,
-//! publish a [`JointCommand`] echoing the state's `seq` and stamps, notify the joint-command
-//! event.
+//! `--spin`, opening no listener), take the newest [`JointState`], sample the trajectory at the
+//! state's stamp, compute and saturate, publish a [`JointCommand`] echoing the state's `seq`
+//! and stamps, notify the joint-command event; only then run the law's learning step and take
+//! a newer [`Trajectory`] if one arrived (invalid ones are ignored with a warning), so that
+//! neither delays the answer. Without a trajectory or a state to answer, a trajectory is
+//! looked for at once.
 //!
 //! - Before a trajectory: hold the first measured position. After it ends: hold its last
 //!   point (the trajectory samples at rest there).
@@ -25,6 +27,8 @@ use arm_interfaces::{
 };
 use arm_model::Robot;
 use arm_runtime::{CycleStats, DiagnosticsReporter, StopFlag};
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ipc;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -263,36 +267,21 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
             }
         }
 
-        // The newest trajectory, if a valid one arrived.
-        while let Ok(Some(sample)) = traj_sub.receive() {
-            let t: &Trajectory = sample.payload();
-            match t.validate() {
-                Ok(()) if t.n() == n => {
-                    controller.prepare(t);
-                    trajectory = Some(*t);
-                    tracing::info!(id = t.id, segments = t.n_segments, "trajectory taken");
-                }
-                Ok(()) => {
-                    counters.rejected_trajectories += 1;
-                    tracing::warn!(
-                        id = t.id,
-                        joints = t.n(),
-                        robot_joints = n,
-                        "trajectory ignored: wrong joint count"
-                    );
-                }
-                Err(e) => {
-                    counters.rejected_trajectories += 1;
-                    tracing::warn!(id = t.id, "trajectory ignored: {e}");
-                }
-            }
-        }
-
-        // The newest state.
+        // The newest state, then (only while there is no trajectory or no state to answer:
+        // otherwise after the answer, off the critical path) the newest valid trajectory.
         while let Ok(Some(sample)) = state_sub.receive() {
             pending = Some(*sample.payload());
             last_state_wall = monotonic_ns();
             stale = false;
+        }
+        if trajectory.is_none() || pending.is_none() {
+            take_trajectory(
+                &traj_sub,
+                &mut controller,
+                &mut trajectory,
+                &mut counters,
+                n,
+            );
         }
         let now = monotonic_ns();
         if now.saturating_sub(last_state_wall) > stale_ns && !stale {
@@ -336,7 +325,8 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 controller
                     .set_fault(state.is_holding() || state.status_bits().has(StatusBits::FAULT));
                 let measured = MeasuredState::from_joint_state(&state);
-                match controller.update(&measured, &sp) {
+                // τ first; the adaptation step runs once the command is on its way.
+                match controller.command(&measured, &sp) {
                     Ok(out) => {
                         let compute_ns = monotonic_ns() - t0;
                         let mut cmd = JointCommand::zeroed(n, law);
@@ -352,9 +342,11 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                             seq += 1;
                             counters.commands += 1;
                         }
-                        let compute_s = compute_ns as f64 * 1e-9;
-                        exec.record(compute_s);
-                        if compute_s > period_s {
+                        let t1 = monotonic_ns();
+                        controller.learn();
+                        let cycle_s = (compute_ns + (monotonic_ns() - t1)) as f64 * 1e-9;
+                        exec.record(cycle_s);
+                        if cycle_s > period_s {
                             counters.overruns += 1;
                         }
                         reaction.record(
@@ -371,6 +363,13 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 }
                 last_answered = Some(state.seq);
                 cycles += 1;
+                take_trajectory(
+                    &traj_sub,
+                    &mut controller,
+                    &mut trajectory,
+                    &mut counters,
+                    n,
+                );
             }
         }
 
@@ -403,4 +402,38 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         "controller stopped"
     );
     Ok(counters)
+}
+
+/// Takes the newest valid trajectory waiting on `sub` (preparing the law for it); invalid ones
+/// are counted and logged.
+fn take_trajectory(
+    sub: &Subscriber<ipc::Service, Trajectory, ()>,
+    controller: &mut Controller,
+    trajectory: &mut Option<Trajectory>,
+    counters: &mut RunCounters,
+    n: usize,
+) {
+    while let Ok(Some(sample)) = sub.receive() {
+        let t: &Trajectory = sample.payload();
+        match t.validate() {
+            Ok(()) if t.n() == n => {
+                controller.prepare(t);
+                *trajectory = Some(*t);
+                tracing::info!(id = t.id, segments = t.n_segments, "trajectory taken");
+            }
+            Ok(()) => {
+                counters.rejected_trajectories += 1;
+                tracing::warn!(
+                    id = t.id,
+                    joints = t.n(),
+                    robot_joints = n,
+                    "trajectory ignored: wrong joint count"
+                );
+            }
+            Err(e) => {
+                counters.rejected_trajectories += 1;
+                tracing::warn!(id = t.id, "trajectory ignored: {e}");
+            }
+        }
+    }
 }

@@ -326,8 +326,9 @@ impl Shell {
         }
         while let Ok(Some(sample)) = self.ports.cmd_sub.receive() {
             let cmd: &JointCommand = sample.payload();
+            // Receipt is stamped before validation, as a transport baseline stamps it.
+            let now = monotonic_ns();
             if self.core.offer(cmd).is_ok() {
-                let now = monotonic_ns();
                 if cmd.state_publish_mono_ns > 0 && now >= cmd.state_publish_mono_ns {
                     let rtt = now - cmd.state_publish_mono_ns;
                     self.stats.latency.record(rtt as f64 * 1e-9);
