@@ -21,8 +21,8 @@
 //! and the deadline misses (a spacing over 1.5 periods, or a gap in `seq`).
 //!
 //! Without a planner the benchmark publishes the trajectory itself (a quintic of 0.2 rad per
-//! joint over the run, starting from the first state), so the controller tracks a moving
-//! reference and, in lockstep, starts answering.
+//! joint over 11 s, the paper task's length, from the first state; then it holds), so the
+//! controller tracks a moving reference and, in lockstep, starts answering.
 
 use super::stats::Latency;
 use super::BenchRunError;
@@ -33,6 +33,9 @@ use arm_interfaces::{
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
+
+/// Duration of the benchmark's own trajectory, s: the paper task's 11 segments of 1 s.
+const BENCH_TRAJECTORY_S: f64 = 11.0;
 
 /// Longest wait for the plant's first state.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(15);
@@ -499,13 +502,9 @@ fn run_loop_in(
     };
     drop(state_listener);
     if let Some(p) = &traj_pub {
-        let total = (spec.samples + spec.warmup) as f64;
-        let duration = match spec.mode {
-            LoopMode::Lockstep => total / spec.lockstep_rate_hz,
-            LoopMode::Realtime(hz) => total / hz,
-        }
-        .max(0.5);
-        p.send_copy(move_trajectory(&first, 0.2, duration, first.stamp_ns))
+        // The paper task's length whatever `--samples`: the RBF laws place a centre every
+        // 0.5 s of trajectory, so their cost per cycle (23 centres) must not depend on the run.
+        p.send_copy(move_trajectory(&first, 0.2, BENCH_TRAJECTORY_S, first.stamp_ns))
             .map_err(ipc("trajectory send"))?;
     }
 
