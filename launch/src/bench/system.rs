@@ -504,8 +504,13 @@ fn run_loop_in(
     if let Some(p) = &traj_pub {
         // The paper task's length whatever `--samples`: the RBF laws place a centre every
         // 0.5 s of trajectory, so their cost per cycle (23 centres) must not depend on the run.
-        p.send_copy(move_trajectory(&first, 0.2, BENCH_TRAJECTORY_S, first.stamp_ns))
-            .map_err(ipc("trajectory send"))?;
+        p.send_copy(move_trajectory(
+            &first,
+            0.2,
+            BENCH_TRAJECTORY_S,
+            first.stamp_ns,
+        ))
+        .map_err(ipc("trajectory send"))?;
     }
 
     let period_ns = match spec.mode {
