@@ -33,12 +33,22 @@ fn state(seq: u64, q: [f64; 2]) -> JointState {
 
 #[test]
 fn the_loop_follows_the_lockstep_protocol_and_echoes_every_answered_state() {
-    let domain = Domain::unique("ctl-svc");
+    lockstep_protocol(false);
+}
+
+#[test]
+fn busy_polling_follows_the_same_lockstep_protocol() {
+    lockstep_protocol(true);
+}
+
+fn lockstep_protocol(spin: bool) {
+    let domain = Domain::unique(if spin { "ctl-spin" } else { "ctl-svc" });
     let stop = StopFlag::new();
     let args = ServiceArgs {
         domain: domain.name().to_string(),
         robot: "planar2".into(),
         law: Some(ControlLaw::Pd),
+        spin,
         ..ServiceArgs::default()
     };
     let controller = {
