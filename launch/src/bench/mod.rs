@@ -180,6 +180,15 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         Transport::Uds,
         Transport::Udp,
     ] {
+        if t == Transport::IoxSpin && pin_pair.is_some_and(|(a, b)| a == b) {
+            let why =
+                "both sides pinned to one CPU: two busy-pollers only take turns at time slices";
+            rep.push(
+                PathResult::skipped(t.path(), t.wait(), why.to_string()),
+                None,
+            );
+            continue;
+        }
         progress(&format!(
             "measuring {} ({} round trips)",
             t.path(),
@@ -331,7 +340,13 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         "measuring {path} (the paper task until the planner's verdict)"
     ));
     let spin = opts.wait == Wait::Spin;
-    match system::run_full_stack(&logs, lockstep_rate, spin, Duration::from_secs(180)) {
+    match system::run_full_stack(
+        &logs,
+        lockstep_rate,
+        spin,
+        &opts.pin,
+        Duration::from_secs(180),
+    ) {
         Ok(m) => {
             let mut row = PathResult::from_latency(&path, wait, &m.period).with_note(format!(
                 "loop period (state to state); {}; planner: {}",

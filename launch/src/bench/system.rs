@@ -287,7 +287,7 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> BenchRunError {
     move |e| BenchRunError::Ipc(format!("{what}: {e:?}"))
 }
 
-fn pin(pid: i32, cpu: usize) {
+fn pin_to(pid: i32, cpu: usize) {
     for w in arm_runtime::realtime::apply_to(
         pid,
         &arm_runtime::realtime::RtSettings {
@@ -470,9 +470,9 @@ fn run_loop_in(
     let plant_pid = procs.last().map(|p| p.pid());
     if let (Some(&a), Some(c), Some(p)) = (spec.pin.first(), ctrl_pid, plant_pid) {
         let b = spec.pin.get(1).copied().unwrap_or(a);
-        pin(p, a);
-        pin(c, b);
-        pin(0, a);
+        pin_to(p, a);
+        pin_to(c, b);
+        pin_to(0, a);
     }
 
     // The planner ends on its own after its verdict; the others must keep running.
@@ -642,12 +642,14 @@ pub struct StackMeasurement {
 
 /// Runs planner, controller, plant (lockstep) and recorder on the paper task until the planner
 /// gives its verdict, and measures the simulation speed. With `spin`, the plant and the
-/// controller busy-poll for each other's messages (the others poll on timers). This process only polls the state
+/// controller busy-poll for each other's messages (the others poll on timers). `pin`: the plant
+/// on the first CPU, the controller on the second (or the first); the others are not pinned. This process only polls the state
 /// channel every 20 ms (no event wake-ups), so it adds no work to the loop.
 pub fn run_full_stack(
     log_dir: &Path,
     rate_hz: f64,
     spin: bool,
+    pin: &[usize],
     timeout: Duration,
 ) -> Result<StackMeasurement, BenchRunError> {
     let plant_exe = find_binary("arm-plant").map_err(BenchRunError::Skipped)?;
@@ -701,6 +703,7 @@ pub fn run_full_stack(
         a.extend(to_args(&["--task", &task.display().to_string()]));
         let mut planner = Proc::spawn(&planner_exe, &a, log_dir, "stack")?;
         procs.push(Proc::spawn(&controller_exe, &looped, log_dir, "stack")?);
+        let ctrl_pid = procs.last().map(Proc::pid);
         let mut a = looped.clone();
         a.extend(to_args(&[
             "--mode",
@@ -710,6 +713,10 @@ pub fn run_full_stack(
         ]));
         a.push(format!("--q0={}", q0.join(",")));
         procs.push(Proc::spawn(&plant_exe, &a, log_dir, "stack")?);
+        if let (Some(&p), Some(c), Some(plant)) = (pin.first(), ctrl_pid, procs.last()) {
+            pin_to(plant.pid(), p);
+            pin_to(c, pin.get(1).copied().unwrap_or(p));
+        }
         m.processes
             .extend(["planner", "controller", "plant"].map(String::from));
 

@@ -85,6 +85,18 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
             cpus - 1
         )));
     }
+    let one_cpu = a.pin.len() == 1 || (a.pin.len() >= 2 && a.pin[0] == a.pin[1]);
+    if a.wait == Wait::Spin && one_cpu {
+        return Err(CliError::BadInput(format!(
+            "--wait spin --pin {}: two busy-polling sides on one CPU only take turns at the \
+             scheduler's time slices; give two CPUs, or use --wait event to co-locate the loop",
+            a.pin
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        )));
+    }
     let mut o = BenchOptions {
         wait: a.wait,
         samples: a.samples,
@@ -197,6 +209,11 @@ mod tests {
         assert!(e.to_string().contains("--samples 0"), "{e}");
         let e = options(&parse(&["arm", "bench", "latency", "--rate", "0"])).unwrap_err();
         assert!(e.to_string().contains("--rate 0"), "{e}");
+        let e = options(&parse(&[
+            "arm", "bench", "latency", "--wait", "spin", "--pin", "0,0",
+        ]))
+        .unwrap_err();
+        assert!(e.to_string().contains("--wait spin --pin 0,0"), "{e}");
         let e = options(&parse(&["arm", "bench", "latency", "--pin", "4096"])).unwrap_err();
         assert!(e.to_string().contains("--pin 4096"), "{e}");
     }
