@@ -87,6 +87,7 @@ fn kill_mid_run(process: &str) -> (World, std::process::Output) {
     let pid = w
         .wait_for_node(process, Duration::from_secs(30))
         .unwrap_or_else(|| panic!("no node '{process}'"));
+    states_flow(&w);
     // A different point of the run each time (0.3 to 2.3 s in), printed for reproduction.
     let delay = 300 + arm_interfaces::clock::monotonic_ns() % 2000;
     eprintln!("killing {process} {delay} ms into the run");
@@ -96,13 +97,27 @@ fn kill_mid_run(process: &str) -> (World, std::process::Output) {
     (w, out)
 }
 
+/// Waits until joint states reach a subscriber that connected after the recorder did, so that
+/// the recorder has states too whenever the test then kills something (a loaded machine can
+/// delay the first ticks past the start of the planner).
+fn states_flow(w: &World) {
+    let node = w.domain.node("flow-observer").unwrap();
+    let sub = state_subscriber(&node);
+    let seen = watch(&sub, Duration::from_secs(30), |v| v.len() >= 10);
+    assert!(seen.len() >= 10, "joint states do not flow");
+}
+
 /// The recording of the newest run reads (up to its last chunk if it was cut short) and holds
 /// joint states.
 fn recording_readable(w: &World) -> usize {
     let run = w.run_dirs().pop().expect("a run directory");
     let rec = arm_analysis::mcap_read::read_run(&run.join("recording.mcap"))
         .expect("the recording reads");
-    assert!(!rec.states.is_empty(), "no joint state recorded");
+    assert!(
+        !rec.states.is_empty(),
+        "no joint state recorded; recorder log:\n{}",
+        std::fs::read_to_string(run.join("logs/recorder.log")).unwrap_or_default()
+    );
     rec.states.len()
 }
 
@@ -176,6 +191,7 @@ fn kill_9_of_the_planner_fails_the_run_naming_it() {
 fn kill_9_of_the_supervisor_stops_every_child() {
     let mut w = World::new("kill-arm");
     start_realtime(&mut w, &[]);
+    states_flow(&w);
     let pids: Vec<i32> = w.domain.nodes().into_iter().filter_map(|n| n.pid).collect();
     let sup = w.children_mut().last().unwrap().id() as i32;
     signal(sup, libc::SIGKILL);
@@ -202,7 +218,15 @@ fn a_frozen_controller_makes_the_plant_hold_and_sigcont_restarts_nothing() {
         .unwrap();
     let node = w.domain.node("observer").unwrap();
     let sub = state_subscriber(&node);
-    std::thread::sleep(Duration::from_millis(300));
+    // Freeze the controller only once the loop runs: before its first command the plant holds
+    // "not enabled", which a loaded machine can stretch past any fixed delay.
+    let running = watch(&sub, Duration::from_secs(30), |v| {
+        v.iter().filter(|s| !s.is_holding()).count() >= 50
+    });
+    assert!(
+        running.iter().filter(|s| !s.is_holding()).count() >= 50,
+        "the loop never ran"
+    );
     signal(ctl, libc::SIGSTOP);
     let states = watch(&sub, Duration::from_secs(5), |v| {
         v.iter().any(|s| s.is_holding())
