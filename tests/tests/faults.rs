@@ -225,7 +225,9 @@ fn a_frozen_controller_makes_the_plant_hold_and_sigcont_restarts_nothing() {
     });
     assert!(
         running.iter().filter(|s| !s.is_holding()).count() >= 50,
-        "the loop never ran"
+        "the loop never ran: {} states, the last {:?}",
+        running.len(),
+        running.last()
     );
     signal(ctl, libc::SIGSTOP);
     let states = watch(&sub, Duration::from_secs(5), |v| {

@@ -20,7 +20,10 @@
 //! is what the plant adds per step: the RK4 physics plus its watchdog and bookkeeping.
 //!
 //! The floor is 40 000 steps/s (40× real time at 1 kHz). With events the raw ping-pong alone
-//! is a wake-up of each process per step, which caps the loop before any physics runs.
+//! is a wake-up of each process per step, which caps the loop before any physics runs; a
+//! wake-up across vCPUs costs far more than one on the same CPU, so `--pin CPU` puts both
+//! sides of each pair on that CPU (lockstep runs one side at a time). `--pin` with spin waits
+//! is refused: two busy-pollers on one CPU only take turns at time slices.
 
 use arm_interfaces::{clock::monotonic_ns, services, ControlLaw, Domain, JointCommand, JointState};
 use arm_runtime::CycleStats;
@@ -39,6 +42,7 @@ usage: cargo bench -p arm-plant --bench lockstep -- [--steps N] [--warmup N] [--
   --repeat N   runs of each kind, reported one by one (default 1)
   --substeps N RK4 substeps of the plant (default 2, the plant's default)
   --wait W     event, spin or both (default both)
+  --pin CPU    both sides of each pair on this CPU (event waits only)
   --help       this text
 ";
 
@@ -47,6 +51,7 @@ const PONG: &str = "rbf-arm-bench/pong";
 
 struct Opts {
     waits: Vec<bool>,
+    pin: Option<usize>,
     substeps: u64,
     steps: u64,
     warmup: u64,
@@ -56,6 +61,7 @@ struct Opts {
 fn parse() -> Result<Option<Opts>, String> {
     let mut o = Opts {
         waits: vec![false, true],
+        pin: None,
         substeps: 2,
         steps: 20_000,
         warmup: 2_000,
@@ -74,6 +80,7 @@ fn parse() -> Result<Option<Opts>, String> {
             "--warmup" => o.warmup = num("--warmup")?,
             "--repeat" => o.repeat = num("--repeat")? as u32,
             "--substeps" => o.substeps = num("--substeps")?,
+            "--pin" => o.pin = Some(num("--pin")? as usize),
             "--wait" => {
                 o.waits = match it.next().as_deref() {
                     Some("event") => vec![false],
@@ -85,6 +92,9 @@ fn parse() -> Result<Option<Opts>, String> {
             "--bench" => {} // added by cargo bench
             "--pong" => {
                 let domain = it.next().ok_or("--pong needs a domain")?;
+                if let Some(cpu) = std::env::var("ARM_BENCH_PIN").ok().and_then(|c| c.parse().ok()) {
+                    pin(0, cpu);
+                }
                 let spin = it.next().as_deref() == Some("spin");
                 pong(&domain, spin);
                 std::process::exit(0);
@@ -92,7 +102,25 @@ fn parse() -> Result<Option<Opts>, String> {
             other => return Err(format!("unknown argument '{other}'\n\n{HELP}")),
         }
     }
+    if o.pin.is_some() {
+        if o.waits.contains(&true) && o.waits.len() == 1 {
+            return Err("--pin with --wait spin: two busy-pollers on one CPU only take turns".into());
+        }
+        o.waits = vec![false];
+    }
     Ok(Some(o))
+}
+
+/// Pins `pid` (0: this process) to `cpu`, or says why not.
+fn pin(pid: i32, cpu: usize) {
+    let settings = arm_runtime::realtime::RtSettings {
+        fifo_priority: None,
+        cpus: vec![cpu],
+        mlockall: false,
+    };
+    for w in arm_runtime::realtime::apply_to(pid, &settings) {
+        eprintln!("lockstep: {w}");
+    }
 }
 
 struct Guard(Child, Domain);
@@ -173,6 +201,9 @@ fn run_plant(o: &Opts, spin: bool) -> Result_ {
         .stdout(Stdio::null())
         .spawn()
         .expect("spawn arm-plant");
+    if let Some(cpu) = o.pin {
+        pin(child.id() as i32, cpu);
+    }
     let _guard = Guard(child, domain.clone());
     let node = domain.node("bench-controller").unwrap();
     wait_for_service(
@@ -304,6 +335,7 @@ fn run_ping_pong(o: &Opts, spin: bool) -> Result_ {
     let (publisher, notifier, sub, listener) = ports::<JointState, JointCommand>(&node, PING, PONG);
     let child = Command::new(std::env::current_exe().unwrap())
         .args(["--pong", domain.name(), if spin { "spin" } else { "event" }])
+        .envs(o.pin.map(|c| ("ARM_BENCH_PIN", c.to_string())))
         .spawn()
         .expect("spawn the echo peer");
     let _guard = Guard(child, domain.clone());
@@ -374,6 +406,10 @@ fn main() {
         std::mem::size_of::<JointState>(),
         std::mem::size_of::<JointCommand>()
     );
+    if let Some(cpu) = o.pin {
+        pin(0, cpu);
+        println!("pinned: both sides of each pair on CPU {cpu}");
+    }
     const FLOOR: f64 = 40_000.0;
     let mut best = [0.0f64; 2];
     for r in 0..o.repeat {
