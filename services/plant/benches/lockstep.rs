@@ -92,7 +92,10 @@ fn parse() -> Result<Option<Opts>, String> {
             "--bench" => {} // added by cargo bench
             "--pong" => {
                 let domain = it.next().ok_or("--pong needs a domain")?;
-                if let Some(cpu) = std::env::var("ARM_BENCH_PIN").ok().and_then(|c| c.parse().ok()) {
+                if let Some(cpu) = std::env::var("ARM_BENCH_PIN")
+                    .ok()
+                    .and_then(|c| c.parse().ok())
+                {
                     pin(0, cpu);
                 }
                 let spin = it.next().as_deref() == Some("spin");
@@ -104,7 +107,9 @@ fn parse() -> Result<Option<Opts>, String> {
     }
     if o.pin.is_some() {
         if o.waits.contains(&true) && o.waits.len() == 1 {
-            return Err("--pin with --wait spin: two busy-pollers on one CPU only take turns".into());
+            return Err(
+                "--pin with --wait spin: two busy-pollers on one CPU only take turns".into(),
+            );
         }
         o.waits = vec![false];
     }
