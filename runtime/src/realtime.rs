@@ -21,6 +21,17 @@ pub fn apply(settings: &RtSettings) -> Vec<String> {
     apply_to(0, settings)
 }
 
+/// Pins process `pid` (0 = the caller) to one CPU, as [`apply_to`] with only `cpus` set.
+pub fn pin_to_cpu(pid: i32, cpu: usize) -> Vec<String> {
+    apply_to(
+        pid,
+        &RtSettings {
+            cpus: vec![cpu],
+            ..RtSettings::default()
+        },
+    )
+}
+
 /// Applies the scheduling settings to process `pid` (0 = the caller), as [`apply`]. `mlockall`
 /// only ever applies to the caller.
 pub fn apply_to(pid: i32, settings: &RtSettings) -> Vec<String> {

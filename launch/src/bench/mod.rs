@@ -134,6 +134,15 @@ impl BenchOptions {
     pub fn warmup(&self) -> usize {
         (self.samples / 10).clamp(20, 2000)
     }
+
+    /// True when `pin` puts both sides (plant and controller) on one CPU.
+    pub fn one_cpu(&self) -> bool {
+        match self.pin.as_slice() {
+            [_] => true,
+            [a, b, ..] => a == b,
+            [] => false,
+        }
+    }
 }
 
 /// Every row of a run and the distributions behind the measured ones (for the figure).
@@ -180,7 +189,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         Transport::Uds,
         Transport::Udp,
     ] {
-        if t == Transport::IoxSpin && pin_pair.is_some_and(|(a, b)| a == b) {
+        if t == Transport::IoxSpin && opts.one_cpu() {
             let why =
                 "both sides pinned to one CPU: two busy-pollers only take turns at time slices";
             rep.push(

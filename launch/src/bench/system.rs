@@ -288,14 +288,7 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> BenchRunError {
 }
 
 fn pin_to(pid: i32, cpu: usize) {
-    for w in arm_runtime::realtime::apply_to(
-        pid,
-        &arm_runtime::realtime::RtSettings {
-            fifo_priority: None,
-            cpus: vec![cpu],
-            mlockall: false,
-        },
-    ) {
+    for w in arm_runtime::realtime::pin_to_cpu(pid, cpu) {
         tracing::warn!("{w}");
     }
 }
@@ -643,8 +636,9 @@ pub struct StackMeasurement {
 /// Runs planner, controller, plant (lockstep) and recorder on the paper task until the planner
 /// gives its verdict, and measures the simulation speed. With `spin`, the plant and the
 /// controller busy-poll for each other's messages (the others poll on timers). `pin`: the plant
-/// on the first CPU, the controller on the second (or the first); the others are not pinned. This process only polls the state
-/// channel every 20 ms (no event wake-ups), so it adds no work to the loop.
+/// on the first CPU, the controller on the second (or the first); the others are not pinned.
+/// This process only polls the state channel every 20 ms (no event wake-ups), so it adds no
+/// work to the loop.
 pub fn run_full_stack(
     log_dir: &Path,
     rate_hz: f64,

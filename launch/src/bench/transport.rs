@@ -162,12 +162,7 @@ fn spawn_peer(opts: &PingPongOptions, t: Transport, addr: &str) -> Result<Peer, 
 
 /// Pins the calling thread to `cpu`, returning a warning if that is not possible.
 pub fn pin_self(cpu: usize) -> Option<String> {
-    let w = arm_runtime::realtime::apply(&arm_runtime::realtime::RtSettings {
-        fifo_priority: None,
-        cpus: vec![cpu],
-        mlockall: false,
-    });
-    w.into_iter().next()
+    arm_runtime::realtime::pin_to_cpu(0, cpu).into_iter().next()
 }
 
 /// Runs one ping-pong over `t` against a fresh peer process and returns the round trips.

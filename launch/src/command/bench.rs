@@ -85,8 +85,15 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
             cpus - 1
         )));
     }
-    let one_cpu = a.pin.len() == 1 || (a.pin.len() >= 2 && a.pin[0] == a.pin[1]);
-    if a.wait == Wait::Spin && one_cpu {
+    let mut o = BenchOptions {
+        wait: a.wait,
+        samples: a.samples,
+        rates_hz: a.rate.clone(),
+        pin: a.pin.clone(),
+        out: a.out.clone(),
+        ..BenchOptions::default()
+    };
+    if o.wait == Wait::Spin && o.one_cpu() {
         return Err(CliError::BadInput(format!(
             "--wait spin --pin {}: two busy-polling sides on one CPU only take turns at the \
              scheduler's time slices; give two CPUs, or use --wait event to co-locate the loop",
@@ -97,14 +104,6 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
                 .join(",")
         )));
     }
-    let mut o = BenchOptions {
-        wait: a.wait,
-        samples: a.samples,
-        rates_hz: a.rate.clone(),
-        pin: a.pin.clone(),
-        out: a.out.clone(),
-        ..BenchOptions::default()
-    };
     if !a.law.is_empty() {
         o.laws = a.law.clone();
     }

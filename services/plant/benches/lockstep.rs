@@ -118,12 +118,7 @@ fn parse() -> Result<Option<Opts>, String> {
 
 /// Pins `pid` (0: this process) to `cpu`, or says why not.
 fn pin(pid: i32, cpu: usize) {
-    let settings = arm_runtime::realtime::RtSettings {
-        fifo_priority: None,
-        cpus: vec![cpu],
-        mlockall: false,
-    };
-    for w in arm_runtime::realtime::apply_to(pid, &settings) {
+    for w in arm_runtime::realtime::pin_to_cpu(pid, cpu) {
         eprintln!("lockstep: {w}");
     }
 }

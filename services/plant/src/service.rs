@@ -237,8 +237,8 @@ struct Ports {
     state_pub: Publisher<ipc::Service, JointState, ()>,
     state_notifier: Notifier<ipc::Service>,
     cmd_sub: Subscriber<ipc::Service, JointCommand, ()>,
-    /// None with `--spin`: a listener nobody waits on would still cost the controller a
-    /// notification syscall per command.
+    /// None with `--spin` in lockstep, which busy-polls instead: a listener nobody waits on
+    /// would still cost the controller a notification syscall per command.
     cmd_listener: Option<Listener<ipc::Service>>,
     op_sub: Subscriber<ipc::Service, OperatorRequest, ()>,
     progress_sub: Subscriber<ipc::Service, RecorderProgress, ()>,
@@ -288,8 +288,6 @@ struct Shell {
     ports: Ports,
     stats: Stats,
     stop: StopFlag,
-    /// Lockstep busy-poll ([`PlantSetup::spin`]).
-    spin: bool,
 }
 
 impl Shell {
@@ -406,7 +404,7 @@ impl Shell {
     /// only when 4096 polls found nothing.
     fn wait_for_command(&mut self, timeout: Duration) {
         let ports = &mut self.ports;
-        if self.spin {
+        if ports.cmd_listener.is_none() {
             for _ in 0..4096 {
                 if ports.cmd_sub.has_samples().unwrap_or(true) {
                     return;
@@ -633,7 +631,6 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         ports,
         stats: Stats::new(setup.rate_hz),
         stop,
-        spin,
     };
     shell.publish();
     match setup.mode {
