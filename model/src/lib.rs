@@ -35,6 +35,7 @@
 
 pub mod crba;
 pub mod dynamics;
+pub mod file_error;
 pub mod ik;
 pub mod jacobian;
 pub mod kinematics;
@@ -42,6 +43,7 @@ pub mod rnea;
 pub mod robot;
 mod robot_file;
 
+pub use file_error::{FileKind, FileLoadCause, FileLoadError};
 pub use robot::{Dh, DhConvention, Inertial, Joint, JointLimits, Robot, RobotLoadError};
 
 /// Capacity of every joint vector (equal to `arm_interfaces::MAX_JOINTS`).

@@ -8,15 +8,20 @@
 //! - [`report`]: publishes a process's [`arm_interfaces::Diagnostics`] once a second.
 //! - [`realtime`]: SCHED_FIFO priority, CPU affinity and `mlockall`, with one clear warning when
 //!   the process may not have them.
+//! - [`scenario_file`]: the scenario file parsed once ([`ScenarioFile`]), every default written
+//!   once; [`FileLoadError`] (defined in `arm-model`) for any input file.
 #![warn(missing_docs)]
 
 pub mod logging;
 pub mod realtime;
 pub mod report;
+pub mod scenario_file;
 pub mod stats;
 pub mod stop;
 
+pub use arm_model::{FileKind, FileLoadCause, FileLoadError};
 pub use report::DiagnosticsReporter;
+pub use scenario_file::{Mode, RobotSpec, ScenarioFile};
 pub use stats::CycleStats;
 pub use stop::StopFlag;
 
