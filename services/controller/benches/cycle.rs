@@ -69,7 +69,7 @@ fn bench_laws(c: &mut Criterion) {
             "{:<16} per-cycle over 20000 cycles: mean {mean:.3} µs, p50 {:.3} µs, p99 {p99:.3} µs (nodes {})",
             law.name(),
             samples[samples.len() / 2],
-            sut.network().nodes()
+            sut.network().map_or(0, |net| net.nodes())
         );
         let mut k = 0usize;
         group.bench_function(law.name(), |b| {

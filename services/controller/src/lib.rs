@@ -5,9 +5,12 @@
 //! - [`config`]: [`ControllerConfig`], the scenario's `[controller]` table (serde, defaults,
 //!   `validate()`, `key=value` overrides).
 //! - [`controller`]: [`Controller`], every law behind one interface —
-//!   [`Controller::update`]`(&MeasuredState, &Setpoint) -> ControlOutput` — `pd`, `pd-gravity`,
-//!   `computed-torque` (nominal model), `rbf` (eqs. 17–30) and `rbf-no-robust`, with torque
-//!   saturation, adaptation anti-windup and a fault policy for Ŵ.
+//!   [`Controller::update`]`(&MeasuredState, &Setpoint) -> ControlOutput` — with torque
+//!   saturation, adaptation anti-windup and a fault policy for what the law learned.
+//! - [`laws`]: the [`laws::Law`] trait, one file per law (`pd`, `pd-gravity`,
+//!   `computed-torque` with the nominal model, `rbf` (eqs. 17–30), `rbf-no-robust`), the
+//!   parts they share ([`laws::shared`]: e, ė, r, saturation, anti-windup) and the
+//!   [`laws::REGISTRY`]: a new law is one file and one registration line.
 //! - [`network`]: [`network::RbfNetwork`], the Gaussian network and its exactly integrated
 //!   adaptive law.
 //! - [`estimator`]: the implementable environment-torque estimator (eqs. 8–11).
@@ -42,6 +45,7 @@
 pub mod config;
 pub mod controller;
 pub mod estimator;
+pub mod laws;
 pub mod network;
 pub mod service;
 

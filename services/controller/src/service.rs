@@ -233,7 +233,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         law = law.name(),
         robot = setup.robot.name.as_str(),
         rate_hz = setup.rate_hz,
-        nodes = controller.network().nodes(),
+        nodes = controller.network().map_or(0, |net| net.nodes()),
         spin = args.spin,
         "controller ready"
     );

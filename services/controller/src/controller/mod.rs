@@ -1,0 +1,410 @@
+//! [`Controller`]: every control law behind one interface — measured state and setpoint in,
+//! saturated joint torque out.
+//!
+//! With e = q_d − q, ė = q̇_d − q̇, r = ė + Λe (eq. 17–18) and τ̂_e the environment torque
+//! (measured, estimated or none, see [`crate::config::TauEnvSource`]), each cycle is:
+//!
+//! 1. check the inputs, compute e, ė, r ([`crate::laws::shared::Tracking`]) and τ̂_e;
+//! 2. the law's torque ([`crate::laws::Law::torque`]; one file per law under
+//!    [`crate::laws`], see the table there), minus τ̂_e;
+//! 3. saturation at the torque limits, and the anti-windup hold decided from what is sent;
+//! 4. after the command is sent, [`Controller::learn`]: the law's adaptation step (eq. 27 for
+//!    the RBF laws; joints held by anti-windup do not learn) and the τ_e estimator.
+//!
+//! K_v is per joint: K_v,i = ω_v M̂_ii by default (M̂ the mean nominal mass-matrix diagonal
+//! along the path, [`gains`]).
+//!
+//! [`Controller::update`] does not allocate, lock or log.
+//!
+//! # Examples
+//!
+//! ```no_run
+//! use arm_controller::{Controller, ControllerConfig, MeasuredState};
+//! use arm_interfaces::Trajectory;
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let robot = arm_model::Robot::builtin("paper6")?;
+//! let mut sut = Controller::new(&ControllerConfig::default(), &robot, 1000.0)?;
+//! // In the process this is the planner's, taken from the trajectory channel.
+//! let trajectory = Trajectory::empty(robot.n());
+//! sut.prepare(&trajectory);
+//! let state = MeasuredState::at_rest(0.0, &robot);
+//! let out = sut.update(&state, &trajectory.sample_at(0.0))?;
+//! println!("τ = {:?}", out.tau);
+//! # Ok(()) }
+//! ```
+
+// Joint-indexed loops over several vectors read like the equations.
+#![allow(clippy::needless_range_loop)]
+
+pub mod gains;
+mod types;
+
+pub use gains::nominal_model;
+pub use types::{ControlOutput, ControlUpdateError, ControllerCreateError, MeasuredState};
+
+use crate::config::{ControllerConfig, FaultPolicy, GainScaling, TauEnvSource};
+use crate::estimator::TauEnvEstimator;
+use crate::laws::{self, shared, Gains, Law, LawInput, LawSetup, LawTorque, LearnStep, Tracking};
+use crate::network::RbfNetwork;
+use arm_interfaces::{ControlLaw, Setpoint, Trajectory, MAX_JOINTS};
+use arm_model::rnea::Terms;
+use arm_model::{JointVector, Robot};
+
+/// A configured control law with its state (the law's own, the estimator, last time).
+#[derive(Debug, Clone)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    law: Box<dyn Law>,
+    nominal: Robot,
+    terms: Terms,
+    n: usize,
+    nominal_dt: f64,
+    gains: Gains,
+    tau_max: JointVector,
+    estimator: Option<TauEnvEstimator>,
+    last_t: Option<f64>,
+    fault: bool,
+    prepared_id: Option<u64>,
+    /// What the adaptation step of the last [`Controller::command`] needs, until
+    /// [`Controller::learn`] applies it.
+    pending: Option<PendingLearning>,
+}
+
+/// The inputs of one adaptation step (the law's and the τ_e estimator's), kept from
+/// [`Controller::command`] for [`Controller::learn`].
+#[derive(Debug, Clone, Copy)]
+struct PendingLearning {
+    track: Tracking,
+    hold: [bool; MAX_JOINTS],
+    dt: f64,
+    tau_env: JointVector,
+}
+
+impl Controller {
+    /// Builds the law of `cfg` for the true robot `robot`: the nominal model is `robot` scaled
+    /// by `[controller.nominal]` (no payload). `rate_hz` is the control rate (the adaptation
+    /// step when state stamps do not give one).
+    pub fn new(
+        cfg: &ControllerConfig,
+        robot: &Robot,
+        rate_hz: f64,
+    ) -> Result<Self, ControllerCreateError> {
+        let nominal = nominal_model(robot, cfg.nominal.mass_scale, cfg.nominal.inertia_scale);
+        Self::with_nominal(cfg, nominal, rate_hz)
+    }
+
+    /// Builds the law of `cfg` with `nominal` as the controller's model, used as given.
+    pub fn with_nominal(
+        cfg: &ControllerConfig,
+        nominal: Robot,
+        rate_hz: f64,
+    ) -> Result<Self, ControllerCreateError> {
+        cfg.validate()?;
+        let n = nominal.n();
+        if n == 0 || n > MAX_JOINTS {
+            return Err(ControllerCreateError::JointCount {
+                robot: nominal.name.clone(),
+                n,
+            });
+        }
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return Err(ControllerCreateError::Rate(rate_hz));
+        }
+        let limits = &cfg.saturation.torque_limits;
+        if !limits.is_empty() && limits.len() != n {
+            return Err(ControllerCreateError::TorqueLimits {
+                robot: nominal.name.clone(),
+                given: limits.len(),
+                n,
+            });
+        }
+        let mut tau_max = JointVector::zeros();
+        for i in 0..n {
+            tau_max[i] = if limits.is_empty() {
+                nominal.joints[i].limits.tau_max
+            } else {
+                limits[i]
+            };
+            if tau_max[i].is_nan() || tau_max[i] <= 0.0 {
+                tau_max[i] = f64::INFINITY;
+            }
+        }
+        let scale = gains::default_scale(n, cfg, None);
+        let setup = LawSetup {
+            cfg,
+            n,
+            scale: &scale,
+        };
+        let law = laws::build(cfg.law, &setup).ok_or(ControllerCreateError::Law(cfg.law))?;
+        let estimator = (cfg.tau_env.source == TauEnvSource::Estimator)
+            .then(|| TauEnvEstimator::new(n, &cfg.tau_env));
+        let terms = Terms {
+            gravity: true,
+            friction: cfg.nominal.friction,
+        };
+        let mut sut = Controller {
+            cfg: cfg.clone(),
+            law,
+            nominal,
+            terms,
+            n,
+            nominal_dt: 1.0 / rate_hz,
+            gains: gains::initial_gains(cfg, n),
+            tau_max,
+            estimator,
+            last_t: None,
+            fault: false,
+            prepared_id: None,
+            pending: None,
+        };
+        sut.set_inertia_estimate(None);
+        Ok(sut)
+    }
+
+    fn needs_inertia(&self) -> bool {
+        self.cfg.gain_scaling == GainScaling::Inertia
+            || self.cfg.rbf.adaptation == crate::config::AdaptationScaling::Inertia
+            || self.law.needs_inertia()
+    }
+
+    /// Sets M̂ (along `trajectory`, or at q = 0 without one) and the gains that follow.
+    fn set_inertia_estimate(&mut self, trajectory: Option<&Trajectory>) {
+        let m_hat =
+            gains::inertia_estimate(&self.nominal, self.n, trajectory, self.needs_inertia());
+        gains::apply_inertia(&mut self.gains, &self.cfg, m_hat, self.n);
+    }
+
+    /// Prepares the law for `trajectory` (start-up work, allocation-free but not cheap: call
+    /// it when a new trajectory is taken, not every cycle): M̂ along the path, the per-joint
+    /// gains, automatic input scales, and — with `rbf.centres = "trajectory"` — the centres on
+    /// the planned path (Ŵ restarts at zero). Calling it again with the same `id` does nothing.
+    pub fn prepare(&mut self, trajectory: &Trajectory) {
+        if self.prepared_id == Some(trajectory.id) && trajectory.id != 0 {
+            return;
+        }
+        self.prepared_id = Some(trajectory.id);
+        self.pending = None;
+        let n = self.n.min(trajectory.n());
+        if n != self.n {
+            return;
+        }
+        self.set_inertia_estimate(Some(trajectory));
+        let mut scale = [0.0; 5 * MAX_JOINTS];
+        gains::default_scale_into(&mut scale[..5 * n], n, &self.cfg, Some(trajectory));
+        if let Some(est) = &mut self.estimator {
+            est.set_scale(&scale[..5 * n]);
+        }
+        self.law.prepare(trajectory, &scale[..5 * n]);
+    }
+
+    /// The law.
+    pub fn law(&self) -> ControlLaw {
+        self.law.id()
+    }
+
+    /// Number of joints.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The configuration it was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The nominal model.
+    pub fn nominal(&self) -> &Robot {
+        &self.nominal
+    }
+
+    /// K_v per joint, N·m·s/rad.
+    pub fn kv(&self) -> &JointVector {
+        &self.gains.kv
+    }
+
+    /// Λ per joint, s⁻¹.
+    pub fn lambda(&self) -> &JointVector {
+        &self.gains.lambda
+    }
+
+    /// The boundary-layer width per joint, rad/s (0: the paper's sgn).
+    pub fn boundary_width(&self) -> &JointVector {
+        &self.gains.phi
+    }
+
+    /// Every per-joint gain the laws read.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// The torque limits, N·m.
+    pub fn torque_limits(&self) -> &JointVector {
+        &self.tau_max
+    }
+
+    /// The law's RBF network (centres, Ŵ), for the RBF laws.
+    pub fn network(&self) -> Option<&RbfNetwork> {
+        self.law.network()
+    }
+
+    /// Tells the law the plant holds or reports a fault (`true`) or runs again (`false`);
+    /// applies `rbf.on_fault` to what the law learned.
+    pub fn set_fault(&mut self, active: bool) {
+        if active && !self.fault && self.cfg.rbf.on_fault == FaultPolicy::Reset {
+            self.law.reset();
+        }
+        self.fault = active;
+    }
+
+    /// What the law learned and the estimator forgotten (a fresh start of the same law).
+    pub fn reset(&mut self) {
+        self.law.reset();
+        if let Some(e) = &mut self.estimator {
+            e.reset();
+        }
+        self.last_t = None;
+        self.pending = None;
+    }
+
+    /// One control cycle: [`Self::command`] then [`Self::learn`]. Allocation-free.
+    pub fn update(
+        &mut self,
+        state: &MeasuredState,
+        sp: &Setpoint,
+    ) -> Result<ControlOutput, ControlUpdateError> {
+        let out = self.command(state, sp)?;
+        self.learn();
+        Ok(out)
+    }
+
+    /// The command half of a cycle: τ for the measured `state` and the setpoint `sp` sampled
+    /// at the state's time, saturated. The adaptation step it implies waits for
+    /// [`Self::learn`], so that a process can send τ first: learning is off the loop's
+    /// critical path and the result is bit for bit that of [`Self::update`]. A second
+    /// `command` without `learn` drops the first one's step. Allocation-free.
+    pub fn command(
+        &mut self,
+        state: &MeasuredState,
+        sp: &Setpoint,
+    ) -> Result<ControlOutput, ControlUpdateError> {
+        self.pending = None;
+        let n = self.n;
+        check_inputs(state, sp, n)?;
+        let dt = match self.last_t {
+            Some(t0) if state.t > t0 && state.t - t0 <= 10.0 * self.nominal_dt => state.t - t0,
+            _ => self.nominal_dt,
+        };
+        self.last_t = Some(state.t);
+
+        let track = Tracking::new(state, sp, &self.gains.lambda, n);
+        let tau_env = self.environment_torque(state, sp);
+        let mut law_out = LawTorque {
+            tau: JointVector::zeros(),
+            network: JointVector::zeros(),
+        };
+        let input = LawInput {
+            n,
+            state,
+            sp,
+            track: &track,
+            gains: &self.gains,
+            nominal: &self.nominal,
+            terms: self.terms,
+        };
+        self.law.torque(&input, &mut law_out);
+        let mut tau = law_out.tau;
+        for i in 0..n {
+            tau[i] -= tau_env[i];
+        }
+        for i in n..MAX_JOINTS {
+            tau[i] = 0.0;
+        }
+        for i in 0..n {
+            if !tau[i].is_finite() {
+                return Err(ControlUpdateError::NonFiniteOutput { joint: i });
+            }
+        }
+        let mut sent = tau;
+        let saturated = shared::saturate(&mut sent, &self.tau_max, n);
+        let out = ControlOutput {
+            tau: sent,
+            tau_unsaturated: tau,
+            saturated,
+            r: track.r,
+            network: law_out.network,
+        };
+
+        // Anti-windup is decided after saturation, from what is applied.
+        let hold = if self.cfg.saturation.anti_windup {
+            shared::anti_windup_hold(&saturated, &track.r, &tau, &sent, n)
+        } else {
+            [false; MAX_JOINTS]
+        };
+        self.pending = Some(PendingLearning {
+            track,
+            hold,
+            dt,
+            tau_env: state.tau_env,
+        });
+        Ok(out)
+    }
+
+    /// The environment torque the law compensates (measured, estimated or none).
+    fn environment_torque(&mut self, state: &MeasuredState, sp: &Setpoint) -> JointVector {
+        let mut tau_env = JointVector::zeros();
+        match self.cfg.tau_env.source {
+            TauEnvSource::Measured => tau_env = state.tau_env,
+            TauEnvSource::None => {}
+            TauEnvSource::Estimator => {
+                if let Some(est) = &mut self.estimator {
+                    est.evaluate(&state.q, &state.qd, sp);
+                    for i in 0..self.n {
+                        tau_env[i] = est.output(i);
+                    }
+                }
+            }
+        }
+        tau_env
+    }
+
+    /// The adaptation half of a cycle (the law's step, e.g. eq. 27, and the τ_e estimator)
+    /// with what the last [`Self::command`] saw; nothing if there is none. Allocation-free.
+    pub fn learn(&mut self) {
+        let Some(p) = self.pending.take() else {
+            return;
+        };
+        let adapting = !self.fault || self.cfg.rbf.on_fault == FaultPolicy::Keep;
+        if !adapting {
+            return;
+        }
+        self.law.learn(&LearnStep {
+            n: self.n,
+            track: &p.track,
+            hold: &p.hold,
+            dt: p.dt,
+            gains: &self.gains,
+        });
+        if let Some(est) = &mut self.estimator {
+            est.adapt(&p.tau_env, p.dt);
+        }
+    }
+}
+
+/// Refuses a NaN or an infinity in the state or the setpoint, naming the first joint.
+fn check_inputs(state: &MeasuredState, sp: &Setpoint, n: usize) -> Result<(), ControlUpdateError> {
+    for i in 0..n {
+        if !(state.q[i].is_finite()
+            && state.qd[i].is_finite()
+            && state.tau_env[i].is_finite()
+            && sp.q[i].is_finite()
+            && sp.qd[i].is_finite()
+            && sp.qdd[i].is_finite())
+        {
+            return Err(ControlUpdateError::NonFiniteInput { joint: i });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;
