@@ -15,7 +15,7 @@ use crate::scenario::{Scenario, ScenarioValidateError, Validated};
 use arm_analysis::metrics::{self, MetricOptions, Metrics, TrackingLog};
 use arm_controller::{Controller, MeasuredState};
 use arm_interfaces::{clock, JointCommand, StatusBits, Trajectory, MAX_JOINTS};
-use arm_plant::{CoreSettings, Plant, PlantCore};
+use arm_plant::{plant_core, Plant};
 use std::time::Instant;
 
 /// The log of one in-process run and what it ran.
@@ -97,9 +97,11 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
     let n = v.robot.n();
     let rate = scenario.rate_hz;
     let plant = Plant::new(&v.robot, &scenario.plant, v.q0).expect("validated plant");
-    let settings = CoreSettings::from_config(&scenario.plant, rate, true);
-    let period_ns = settings.period_ns;
-    let mut core = PlantCore::new(plant, settings);
+    let mut core = plant_core(plant, &scenario.plant, rate, true);
+    let period_ns = core.settings().period_ns;
+    // Enabled from the start, as the supervisor enables a lockstep plant before time runs.
+    core.operator(arm_interfaces::OperatorCommand::Enable as u32)
+        .expect("a new plant core enables");
     let mut controller =
         Controller::new(&scenario.controller, &v.robot, rate).expect("validated controller");
     let mut trajectory = v.plan.trajectory;
@@ -170,8 +172,8 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
         robot: v.robot.clone(),
         trajectory,
         log,
-        rejected: core.rejected(),
-        stale_ticks: core.stale_ticks(),
+        rejected: core.gate_counters().rejected,
+        stale_ticks: core.state().stale_ticks,
         controller_faults,
         plant_latched,
     }

@@ -190,7 +190,7 @@ fn run_plant(o: &Opts, spin: bool) -> Result_ {
     );
     std::fs::write(&scenario, text).unwrap();
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-plant"));
-    cmd.args(["--domain", domain.name(), "--scenario"])
+    cmd.args(["--auto-enable", "--domain", domain.name(), "--scenario"])
         .arg(&scenario)
         .args(["--q0", "0,0.5,-1,0,0.5,0"]);
     if spin {

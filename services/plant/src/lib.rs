@@ -5,12 +5,13 @@
 //!   parameter scaling ([`PlantConfig`]) — integrated with RK4, with disturbances
 //!   ([`Disturbance`]), environment torque ([`Environment`]), sensor effects ([`SensorConfig`]),
 //!   torque saturation, hard joint stops and a brake.
-//! - [`PlantCore`] ([`core`]): the cabinet-like state machine around it — the watchdog that
-//!   validates commands, enable, latched hold on timeout, stop and operator reset — producing the
+//! - [`SimulatedArm`] ([`sim`]): the plant as the [`arm_loop::Hardware`] that closes the loop,
+//!   and [`PlantCore`], the shared loop core around it — the same command gate, watchdog, latch,
+//!   reset and operator requests as the cabinet bridge — producing the
 //!   [`arm_interfaces::JointState`] of every tick. The process and the in-process scenario runner
 //!   both drive it.
-//! - [`service`]: the `arm-plant` process: iceoryx2 ports, the realtime and lockstep clocks,
-//!   signals and diagnostics.
+//! - [`service`]: the `arm-plant` process: its setup, then the shared clock-master shell
+//!   ([`arm_loop::shell`]).
 //!
 //! # Examples
 //!
@@ -30,19 +31,20 @@
 #![warn(missing_docs)]
 
 pub mod config;
-pub mod core;
 pub mod disturbance;
 pub mod environment;
 pub mod plant;
 pub mod sensors;
 pub mod service;
+pub mod sim;
 
-pub use crate::core::{CommandRejectError, CoreSettings, OperatorRequestError, PlantCore};
+pub use arm_loop::{CommandRejectError, OperatorRequestError};
 pub use config::{
     Disturbance, Environment, InitialState, JointOffset, Payload, PlantConfig, PlantConfigError,
     SensorConfig,
 };
 pub use plant::{true_robot, Plant};
 pub use sensors::Measurement;
+pub use sim::{loop_settings, plant_core, PlantCore, SimulatedArm};
 
 pub use arm_model::{JointVector, MAX_JOINTS};

@@ -1,5 +1,5 @@
-//! The `arm-plant` process: iceoryx2 ports, the realtime and lockstep clocks, signals and
-//! diagnostics around a [`PlantCore`].
+//! The `arm-plant` process: its command line and setup, then the shared clock-master shell
+//! ([`arm_loop::shell`]) around a [`PlantCore`](crate::PlantCore).
 //!
 //! Stages: [`Args`] (command line) → [`PlantSetup::load`] (scenario file read and validated, the
 //! robot loaded, the initial state resolved; nothing is opened yet) → [`run`] (ports opened,
@@ -10,37 +10,18 @@
 //! where the base is `--q0` (the supervisor passes the task's first node there; the plant does
 //! not read task files) or else `plant.initial.q_rad`.
 //!
-//! Clocks:
-//! - **realtime**: ticks every `1/rate_hz` s of `CLOCK_MONOTONIC` (absolute-deadline sleep, and
-//!   optionally a busy spin over the last `--spin-us` µs), applying the newest valid command
-//!   (zero-order hold). A tick that starts more than one period late is an overrun; the schedule
-//!   then restarts from now instead of bursting.
-//! - **lockstep**: publishes state k, waits on the joint-command event (`Listener::timed_wait`)
-//!   (or busy-polls the subscriber, with `--spin`) until a valid command answers k, then
-//!   integrates and publishes k + 1. The first command
-//!   gets `startup_timeout_s` of wall-clock grace, every later one `peer_timeout_s`; when it
-//!   expires the plant holds, latched, with `PeerLost`, and keeps publishing at 100 Hz so that
-//!   observers see the hold. It never hangs.
-//!
-//! On SIGINT/SIGTERM the plant engages the brake (`StopRequested`), publishes one last state and
-//! returns. After start-up nothing on the loop allocates or logs, except on state transitions.
+//! The plant starts disabled (brake on) like the cabinet, and enables on the supervisor's
+//! operator Enable (or `--auto-enable`). The clocks, the lockstep waits and their timeouts
+//! (`startup_timeout_s`, `peer_timeout_s`) are the shell's, documented in [`arm_loop::shell`].
+//! On SIGINT/SIGTERM the plant brakes (`StopRequested`), publishes one last state and returns.
 
 use crate::config::{PlantConfig, PlantConfigError};
-use crate::core::{CoreSettings, PlantCore};
 use crate::plant::Plant;
-use arm_interfaces::clock::monotonic_ns;
-use arm_interfaces::{
-    services, Diagnostics, Domain, FaultCode, JointCommand, JointState, OperatorRequest,
-    ProcessRole, RecorderProgress,
-};
+use crate::sim::plant_core;
+use arm_interfaces::{Domain, ProcessRole};
+use arm_loop::shell::{self, Clock, PortError, ShellConfig};
 use arm_model::Robot;
-use arm_runtime::{CycleStats, DiagnosticsReporter, StopFlag};
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
+use arm_runtime::StopFlag;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -89,10 +70,14 @@ pub struct Args {
     /// fastest loop, at the price of a core; pair it with the controller's `--spin`).
     #[arg(long)]
     pub spin: bool,
+    /// Enable at once instead of waiting for an operator Enable (tests and benches; a realtime
+    /// plant enabled before its controller runs times out and latches).
+    #[arg(long)]
+    pub auto_enable: bool,
 }
 
 /// Why the plant could not start (or stopped with an error).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlantRunError {
     /// The scenario file could not be read or parsed.
@@ -120,8 +105,8 @@ pub enum PlantRunError {
         reason: &'static str,
     },
     /// iceoryx2 set-up failed.
-    #[error("ipc: {0}")]
-    Ipc(String),
+    #[error(transparent)]
+    Ipc(#[from] PortError),
 }
 
 impl PlantRunError {
@@ -163,6 +148,8 @@ pub struct PlantSetup {
     pub spin_ns: u64,
     /// Lockstep: busy-poll for commands instead of waiting on their event.
     pub spin: bool,
+    /// Enable at once instead of waiting for the supervisor's request.
+    pub auto_enable: bool,
 }
 
 impl PlantSetup {
@@ -222,424 +209,42 @@ impl PlantSetup {
             q0,
             spin_ns: args.spin_us.saturating_mul(1000),
             spin: args.spin,
+            auto_enable: args.auto_enable,
         })
     }
 }
 
-fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> PlantRunError {
-    move |e| PlantRunError::Ipc(format!("{what}: {e:?}"))
-}
-
-/// The process's ports.
-struct Ports {
-    state_svc: services::PubSub<ipc::Service, JointState>,
-    state_subscribers: usize,
-    state_pub: Publisher<ipc::Service, JointState, ()>,
-    state_notifier: Notifier<ipc::Service>,
-    cmd_sub: Subscriber<ipc::Service, JointCommand, ()>,
-    /// None with `--spin` in lockstep, which busy-polls instead: a listener nobody waits on
-    /// would still cost the controller a notification syscall per command.
-    cmd_listener: Option<Listener<ipc::Service>>,
-    op_sub: Subscriber<ipc::Service, OperatorRequest, ()>,
-    progress_sub: Subscriber<ipc::Service, RecorderProgress, ()>,
-    /// The newest recorder progress (lockstep flow control), if a recorder reports.
-    recorded: Option<RecorderProgress>,
-    diag: DiagnosticsReporter<ipc::Service>,
-}
-
-/// Loop statistics for the diagnostics report.
-struct Stats {
-    period: CycleStats,
-    exec: CycleStats,
-    latency: CycleStats,
-    overruns: u64,
-    cycles: u64,
-    faults: u64,
-    last_tick_ns: u64,
-    cmd_age_max_ns: u64,
-    last_cmd_publish_ns: u64,
-    /// Round trip of the newest accepted command (published in the next state), ns.
-    last_loop_latency_ns: u64,
-    last_fault: Option<FaultCode>,
-}
-
-impl Stats {
-    fn new(rate_hz: f64) -> Self {
-        let cap = (rate_hz as usize).clamp(1000, 100_000);
-        Stats {
-            period: CycleStats::with_capacity(cap),
-            exec: CycleStats::with_capacity(cap),
-            latency: CycleStats::with_capacity(cap),
-            overruns: 0,
-            cycles: 0,
-            faults: 0,
-            last_tick_ns: 0,
-            cmd_age_max_ns: 0,
-            last_cmd_publish_ns: 0,
-            last_loop_latency_ns: 0,
-            last_fault: None,
-        }
-    }
-}
-
-/// The running process: core, ports, statistics.
-struct Shell {
-    core: PlantCore,
-    ports: Ports,
-    stats: Stats,
-    stop: StopFlag,
-}
-
-impl Shell {
-    fn publish(&mut self) {
-        let mut s = *self.core.state();
-        s.loop_latency_ns = self.stats.last_loop_latency_ns;
-        s.publish_mono_ns = monotonic_ns();
-        let _ = self.ports.state_pub.send_copy(s);
-        let _ = self.ports.state_notifier.notify();
-        self.note_transition();
-    }
-
-    /// Logs a hold once, when it begins (transitions only: never per tick).
-    fn note_transition(&mut self) {
-        let latched = self.core.latched();
-        if latched != self.stats.last_fault {
-            if let Some(f) = latched {
-                self.stats.faults += 1;
-                let s = self.core.state();
-                tracing::warn!(seq = s.seq, reason = %f, "plant holds (latched until reset)");
-            } else if self.stats.last_fault.is_some() {
-                tracing::info!("plant reset: waiting for a valid command");
-            }
-            self.stats.last_fault = latched;
-        }
-    }
-
-    /// Offers every received command and operator request to the core.
-    fn drain(&mut self) {
-        while let Ok(Some(sample)) = self.ports.op_sub.receive() {
-            if let Err(e) = self.core.operator(sample.payload()) {
-                tracing::warn!("operator request refused: {e}");
-            }
-        }
-        while let Ok(Some(sample)) = self.ports.cmd_sub.receive() {
-            let cmd: &JointCommand = sample.payload();
-            // Receipt is stamped before validation, as a transport baseline stamps it.
-            let now = monotonic_ns();
-            if self.core.offer(cmd).is_ok() {
-                if cmd.state_publish_mono_ns > 0 && now >= cmd.state_publish_mono_ns {
-                    let rtt = now - cmd.state_publish_mono_ns;
-                    self.stats.latency.record(rtt as f64 * 1e-9);
-                    self.stats.last_loop_latency_ns = rtt;
-                }
-                self.stats.last_cmd_publish_ns = cmd.publish_mono_ns;
-            }
-        }
-    }
-
-    fn tick(&mut self) {
-        let start = monotonic_ns();
-        if self.stats.last_tick_ns > 0 {
-            self.stats
-                .period
-                .record((start - self.stats.last_tick_ns) as f64 * 1e-9);
-        }
-        self.stats.last_tick_ns = start;
-        if self.stats.last_cmd_publish_ns > 0 && start > self.stats.last_cmd_publish_ns {
-            let age = start - self.stats.last_cmd_publish_ns;
-            self.stats.cmd_age_max_ns = self.stats.cmd_age_max_ns.max(age);
-        }
-        self.core.tick();
-        self.publish();
-        self.stats.cycles += 1;
-        self.stats
-            .exec
-            .record((monotonic_ns() - start) as f64 * 1e-9);
-        if self.ports.diag.due() {
-            self.report();
-        }
-    }
-
-    fn report(&mut self) {
-        let st = &mut self.stats;
-        let (p, e, l) = (st.period.summary(), st.exec.summary(), st.latency.summary());
-        let r = &mut self.ports.diag.report;
-        r.cycles = st.cycles;
-        r.overruns = st.overruns;
-        r.faults = st.faults;
-        r.last_fault = st.last_fault.map_or(0, |f| f as u32);
-        r.period_mean_s = p.mean;
-        r.period_p99_s = p.p99;
-        r.period_max_s = p.max;
-        r.exec_mean_s = e.mean;
-        r.exec_p99_s = e.p99;
-        r.exec_max_s = e.max;
-        r.latency_p50_s = l.p50;
-        r.latency_p99_s = l.p99;
-        r.latency_max_s = l.max;
-        let s = self.core.state();
-        r.set_counter(0, "rejected", s.commands_rejected);
-        r.set_counter(1, "gaps", s.sequence_gaps);
-        r.set_counter(2, "stale", s.stale_ticks);
-        r.set_counter(3, "accepted", self.core.accepted());
-        r.set_counter(4, "cmd_age_max_us", st.cmd_age_max_ns / 1000);
-        r.set_counter(5, "holding", u64::from(s.is_holding()));
-        r.set_counter(6, "fault_code", u64::from(s.fault_code));
-        r.set_counter(7, "seq", s.seq);
-        self.ports.diag.publish();
-        st.period.reset();
-        st.exec.reset();
-        st.latency.reset();
-        st.cmd_age_max_ns = 0;
-    }
-
-    /// Waits on the command event for at most `timeout` (returns early on any notification).
-    ///
-    /// Before it waits, it connects late subscribers: iceoryx2 hands them the history (the
-    /// current state) only on the publisher's next send or `update_connections`, and a lockstep
-    /// plant does not send while it waits. A new subscriber also gets a wake-up notification,
-    /// so a controller blocked on the state event sees the waiting state at once.
-    ///
-    /// With `spin` it busy-polls the command subscriber instead, and connects late subscribers
-    /// only when 4096 polls found nothing.
-    fn wait_for_command(&mut self, timeout: Duration) {
-        let ports = &mut self.ports;
-        if ports.cmd_listener.is_none() {
-            for _ in 0..4096 {
-                if ports.cmd_sub.has_samples().unwrap_or(true) {
-                    return;
-                }
-                std::hint::spin_loop();
-            }
-        }
-        let _ = ports.state_pub.update_connections();
-        let subscribers = ports.state_svc.dynamic_config().number_of_subscribers();
-        if subscribers > ports.state_subscribers {
-            let _ = ports.state_notifier.notify();
-        }
-        ports.state_subscribers = subscribers;
-        if let Some(l) = &ports.cmd_listener {
-            let _ = l.timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
-        }
-    }
-
-    /// Lockstep flow control: waits while the recorder is more than half its buffer behind, so
-    /// the recording loses nothing however fast the loop runs. A recorder that stops reporting
-    /// for a second is no longer waited for (the supervisor handles a dead recorder).
-    fn wait_for_recorder(&mut self) {
-        const SLACK: u64 = (services::LOSSLESS_BUFFER / 2) as u64;
-        const GIVE_UP_NS: u64 = 1_000_000_000;
-        let ports = &mut self.ports;
-        while let Ok(Some(p)) = ports.progress_sub.receive() {
-            ports.recorded = Some(*p);
-        }
-        let Some(mut p) = ports.recorded else {
-            return;
-        };
-        let seq = self.core.state().seq;
-        let mut since = monotonic_ns();
-        while seq.saturating_sub(p.state_seq) > SLACK && !self.stop.is_set() {
-            if monotonic_ns() - since > GIVE_UP_NS {
-                tracing::warn!("the recorder stopped reporting: no longer waiting for it");
-                ports.recorded = None;
-                return;
-            }
-            std::thread::sleep(Duration::from_micros(200));
-            while let Ok(Some(q)) = ports.progress_sub.receive() {
-                if q.state_seq != p.state_seq {
-                    since = monotonic_ns();
-                }
-                p = *q;
-            }
-            ports.recorded = Some(p);
-        }
-    }
-
-    fn lockstep(&mut self, cfg: &PlantConfig) {
-        const HOLD_PERIOD_NS: u64 = 10_000_000; // 100 Hz while holding
-        let startup_ns = (cfg.startup_timeout_s * 1e9) as u64;
-        let peer_ns = (cfg.peer_timeout_s * 1e9) as u64;
-        let mut next_hold_tick = 0u64;
-        while !self.stop.is_set() {
-            if self.core.latched().is_some() {
-                // Held: keep publishing slowly, still reading operator requests and commands.
-                let now = monotonic_ns();
-                if now >= next_hold_tick {
-                    self.tick();
-                    next_hold_tick = now + HOLD_PERIOD_NS;
-                }
-                self.drain();
-                let left = next_hold_tick.saturating_sub(monotonic_ns());
-                self.wait_for_command(Duration::from_nanos(left.min(HOLD_PERIOD_NS)));
-                continue;
-            }
-            let grace = if self.core.waiting_for_command() {
-                startup_ns
-            } else {
-                peer_ns
-            };
-            let deadline = monotonic_ns() + grace;
-            loop {
-                self.drain();
-                if self.core.answered() || self.stop.is_set() || self.core.latched().is_some() {
-                    break;
-                }
-                let now = monotonic_ns();
-                if now >= deadline {
-                    self.core.peer_lost();
-                    break;
-                }
-                let left = Duration::from_nanos((deadline - now).min(10_000_000));
-                self.wait_for_command(left);
-            }
-            if self.stop.is_set() {
-                break;
-            }
-            if self.core.answered() {
-                self.wait_for_recorder();
-                self.tick();
-            } else {
-                // Peer lost or an operator hold: publish the hold at once, then slowly.
-                self.tick();
-                next_hold_tick = monotonic_ns() + HOLD_PERIOD_NS;
-            }
-        }
-    }
-
-    fn realtime(&mut self, spin_ns: u64) {
-        let period = self.core.settings().period_ns;
-        let mut next = monotonic_ns() + period;
-        while !self.stop.is_set() {
-            sleep_until(next.saturating_sub(spin_ns));
-            while monotonic_ns() < next {
-                std::hint::spin_loop();
-            }
-            let now = monotonic_ns();
-            if now > next + period {
-                self.stats.overruns += 1;
-                next = now;
-            }
-            self.drain();
-            self.tick();
-            next += period;
-        }
-    }
-}
-
-/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute; immune to drift).
-fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: a valid timespec; a null remainder is allowed with TIMER_ABSTIME.
-    while unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        )
-    } == libc::EINTR
-    {}
-}
-
-fn open_ports(domain: &Domain, spin: bool) -> Result<(Node<ipc::Service>, Ports), PlantRunError> {
-    domain.cleanup_dead_nodes();
-    let node = domain.node("plant").map_err(ipc("node"))?;
-    let state = services::joint_state(&node).map_err(ipc("joint state"))?;
-    let state_pub = state.publisher_builder().create().map_err(ipc(
-        "joint state publisher (is another plant or bridge running in this domain?)",
-    ))?;
-    let state_ev = services::event(&node, services::JOINT_STATE).map_err(ipc("state event"))?;
-    let state_notifier = state_ev
-        .notifier_builder()
-        .default_event_id(services::EVENT_NEW_SAMPLE)
-        .create()
-        .map_err(ipc("state notifier"))?;
-    let cmd = services::joint_command(&node).map_err(ipc("joint command"))?;
-    let cmd_sub = cmd
-        .subscriber_builder()
-        .buffer_size(4)
-        .create()
-        .map_err(ipc("command subscriber"))?;
-    let cmd_ev = services::event(&node, services::JOINT_COMMAND).map_err(ipc("command event"))?;
-    let cmd_listener = if spin {
-        None
-    } else {
-        Some(
-            cmd_ev
-                .listener_builder()
-                .create()
-                .map_err(ipc("command listener"))?,
-        )
-    };
-    let op = services::operator(&node).map_err(ipc("operator"))?;
-    let op_sub = op
-        .subscriber_builder()
-        .buffer_size(16)
-        .create()
-        .map_err(ipc("operator subscriber"))?;
-    let progress_sub = services::recorder_progress(&node)
-        .map_err(ipc("recorder progress"))?
-        .subscriber_builder()
-        .buffer_size(1)
-        .create()
-        .map_err(ipc("recorder progress subscriber"))?;
-    let diag = DiagnosticsReporter::new(
-        &node,
-        Diagnostics::new(ProcessRole::Plant, "plant"),
-        1_000_000_000,
-    )
-    .map_err(ipc("diagnostics"))?;
-    Ok((
-        node,
-        Ports {
-            state_svc: state,
-            state_subscribers: 0,
-            state_pub,
-            state_notifier,
-            cmd_sub,
-            cmd_listener,
-            op_sub,
-            progress_sub,
-            recorded: None,
-            diag,
-        },
-    ))
-}
-
-/// Runs the plant process until `stop` is set: opens the ports, publishes state 0, runs the
-/// clock loop of `setup.mode`, then holds and publishes a last state.
+/// Runs the plant process until `stop` is set: builds the plant and its loop core, then the
+/// shared clock-master shell ([`arm_loop::shell::run`]) until SIGINT/SIGTERM.
 pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
     let plant = Plant::new(&setup.robot, &setup.config, setup.q0)?;
     let lockstep = setup.mode == Mode::Lockstep;
-    let settings = CoreSettings::from_config(&setup.config, setup.rate_hz, lockstep);
-    let core = PlantCore::new(plant, settings);
-    let spin = setup.spin && lockstep;
-    let (_node, ports) = open_ports(&setup.domain, spin)?;
+    let core = plant_core(plant, &setup.config, setup.rate_hz, lockstep);
+    let clock = if lockstep {
+        Clock::Lockstep {
+            startup_timeout: Duration::from_secs_f64(setup.config.startup_timeout_s),
+            peer_timeout: Duration::from_secs_f64(setup.config.peer_timeout_s),
+            spin: setup.spin,
+        }
+    } else {
+        Clock::Realtime {
+            spin_ns: setup.spin_ns,
+        }
+    };
     tracing::info!(
         domain = setup.domain.name(),
         robot = %setup.robot.name,
         mode = ?setup.mode,
         rate_hz = setup.rate_hz,
         spin = setup.spin,
-        "plant running"
+        "plant running (disabled until an enable request)"
     );
-    let mut shell = Shell {
-        core,
-        ports,
-        stats: Stats::new(setup.rate_hz),
-        stop,
+    let cfg = ShellConfig {
+        name: "plant",
+        role: ProcessRole::Plant,
+        clock,
+        auto_enable: setup.auto_enable,
     };
-    shell.publish();
-    match setup.mode {
-        Mode::Lockstep => shell.lockstep(&setup.config),
-        Mode::Realtime => shell.realtime(setup.spin_ns),
-    }
-    shell.core.request_stop();
-    shell.tick();
-    let s = shell.core.state();
-    tracing::info!(seq = s.seq, t_s = s.time_s(), "plant stopped (holding)");
+    shell::run(&setup.domain, core, &cfg, stop)?;
     Ok(())
 }

@@ -1,11 +1,9 @@
 //! The control path allocates nothing: `PlantCore::offer` and `PlantCore::tick` (with every
 //! disturbance, environment and sensor model switched on) run under a counting allocator.
 
-use arm_interfaces::{ControlLaw, JointCommand};
+use arm_interfaces::{ControlLaw, JointCommand, OperatorCommand};
 use arm_model::{JointVector, Robot};
-use arm_plant::{
-    CoreSettings, Disturbance, Environment, Plant, PlantConfig, PlantCore, SensorConfig,
-};
+use arm_plant::{plant_core, Disturbance, Environment, Plant, PlantConfig, SensorConfig};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -60,7 +58,8 @@ fn ticking_and_offering_commands_never_allocates() {
     let mut q0 = JointVector::zeros();
     q0[1] = 0.5;
     let plant = Plant::new(&robot, &cfg, q0).unwrap();
-    let mut sut = PlantCore::new(plant, CoreSettings::from_config(&cfg, 1000.0, true));
+    let mut sut = plant_core(plant, &cfg, 1000.0, true);
+    sut.operator(OperatorCommand::Enable as u32).unwrap();
     let mut cmd = JointCommand::zeroed(6, ControlLaw::None);
     COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::Relaxed);

@@ -1,11 +1,12 @@
-//! [`PlantCore`] in-process: the watchdog, enable, latched hold, reset, stop, zero-order hold,
-//! stamps, and bit-identical lockstep runs with a deterministic controller.
+//! [`PlantCore`] in-process: start disabled, enable, the watchdog, latched hold, reset, stop,
+//! zero-order hold, stamps, and bit-identical lockstep runs with a deterministic controller.
+//! (The same fault sequence on the plant and on the cabinet's drives: tests/tests/loop_core.rs.)
 
 use arm_interfaces::{
     ControlLaw, FaultCode, JointCommand, JointState, OperatorCommand, OperatorRequest, StatusBits,
 };
 use arm_model::{dynamics, JointVector, Robot};
-use arm_plant::{CommandRejectError, CoreSettings, Disturbance, OperatorRequestError};
+use arm_plant::{plant_core, CommandRejectError, Disturbance, OperatorRequestError};
 use arm_plant::{Plant, PlantConfig, PlantCore, SensorConfig};
 
 const Q0: [f64; 6] = [0.3, 0.6, -1.2, 0.4, 0.5, -0.2];
@@ -19,9 +20,12 @@ fn q0() -> JointVector {
 fn core_with(cfg: &PlantConfig, lockstep: bool) -> PlantCore {
     let robot = Robot::builtin("paper6").unwrap();
     let plant = Plant::new(&robot, cfg, q0()).unwrap();
-    PlantCore::new(plant, CoreSettings::from_config(cfg, 1000.0, lockstep))
+    let mut core = plant_core(plant, cfg, 1000.0, lockstep);
+    core.operator(OperatorCommand::Enable as u32).unwrap();
+    core
 }
 
+/// An enabled lockstep plant core.
 fn sut() -> PlantCore {
     core_with(&PlantConfig::default(), true)
 }
@@ -47,13 +51,15 @@ fn run_zero(sut: &mut PlantCore, n: u64, mut seq: u64) -> u64 {
     seq
 }
 
-fn op(command: OperatorCommand) -> OperatorRequest {
-    OperatorRequest::new(1, command)
+fn op(command: OperatorCommand) -> u32 {
+    OperatorRequest::new(1, command).command
 }
 
 #[test]
-fn before_the_first_command_the_plant_holds_not_enabled() {
-    let mut sut = sut();
+fn the_plant_starts_disabled_and_only_an_enable_request_releases_the_brake() {
+    let robot = Robot::builtin("paper6").unwrap();
+    let cfg = PlantConfig::default();
+    let mut sut = plant_core(Plant::new(&robot, &cfg, q0()).unwrap(), &cfg, 1000.0, true);
     let s0 = *sut.state();
     assert_eq!((s0.seq, s0.stamp_ns), (0, 0));
     assert!(s0.is_holding());
@@ -68,9 +74,15 @@ fn before_the_first_command_the_plant_holds_not_enabled() {
     assert_eq!(sut.state().q, s0.q);
     assert_eq!(sut.state().fault(), Some(FaultCode::NotEnabled));
     assert_eq!(sut.latched(), None);
-    // The first valid command enables.
+    // Valid commands alone do not enable.
     let s = *sut.state();
     sut.offer(&answer(&s, 0, &[0.0; 6])).unwrap();
+    assert!(sut.tick().is_holding());
+    assert_eq!(sut.state().q, s0.q);
+    // An enable request does, with the next command applied at once.
+    sut.operator(op(OperatorCommand::Enable)).unwrap();
+    let s = *sut.state();
+    sut.offer(&answer(&s, 1, &[0.0; 6])).unwrap();
     let s = *sut.tick();
     assert!(!s.is_holding());
     assert!(s.status_bits().has(StatusBits::ENABLED));
@@ -85,7 +97,7 @@ fn stamps_are_seq_times_the_period() {
     assert_eq!(s.seq, 25);
     assert_eq!(s.stamp_ns, 25_000_000);
     assert_eq!(s.last_command_seq, 24);
-    assert!((sut.plant().time_s() - 0.025).abs() < 1e-12);
+    assert!((sut.hardware().plant().time_s() - 0.025).abs() < 1e-12);
 }
 
 #[test]
@@ -105,7 +117,10 @@ fn when_commands_stop_the_plant_holds_after_hold_after_ticks_and_stays_latched()
     );
     assert_eq!(s.fault(), Some(FaultCode::CommandTimeout));
     assert!(s.status_bits().has(StatusBits::FAULT));
-    assert_eq!(sut.latched(), Some(FaultCode::CommandTimeout));
+    assert_eq!(
+        sut.latched().map(|l| l.code),
+        Some(FaultCode::CommandTimeout)
+    );
     // Valid commands again: still latched, the joints do not move.
     let q_held = s.q;
     for _ in 0..5 {
@@ -119,17 +134,23 @@ fn when_commands_stop_the_plant_holds_after_hold_after_ticks_and_stays_latched()
     }
     // Reset is refused while torque is commanded, accepted once it is zero.
     assert_eq!(
-        sut.operator(&op(OperatorCommand::Reset)),
-        Err(OperatorRequestError::TorqueNotZero)
+        sut.operator(op(OperatorCommand::Reset)),
+        Err(OperatorRequestError::TorqueCommanded)
     );
     let s = *sut.state();
     sut.offer(&answer(&s, seq, &[0.0; 6])).unwrap();
     seq += 1;
     sut.tick();
-    sut.operator(&op(OperatorCommand::Reset)).unwrap();
+    sut.operator(op(OperatorCommand::Reset)).unwrap();
     assert_eq!(sut.latched(), None);
     assert_eq!(sut.state().fault(), Some(FaultCode::NotEnabled));
-    // And the next valid command runs the arm again.
+    // A reset never enables: a valid command alone leaves the brake on.
+    let s = *sut.state();
+    sut.offer(&answer(&s, seq, &[0.0; 6])).unwrap();
+    seq += 1;
+    assert!(sut.tick().is_holding());
+    // An enable request runs the arm again.
+    sut.operator(op(OperatorCommand::Enable)).unwrap();
     let s = *sut.state();
     sut.offer(&answer(&s, seq, &[0.0; 6])).unwrap();
     assert!(!sut.tick().is_holding());
@@ -157,14 +178,14 @@ fn invalid_commands_are_rejected_and_counted() {
     nan.tau[3] = f64::NAN;
     assert_eq!(
         sut.offer(&nan),
-        Err(CommandRejectError::NonFinite { seq, joint: 4 })
+        Err(CommandRejectError::NotFinite { joint: 3 })
     );
     seq += 1;
     let mut over = answer(&s, seq, &[0.0; 6]);
     over.tau[1] = limit + 0.1;
     assert!(matches!(
         sut.offer(&over),
-        Err(CommandRejectError::OverLimit { joint: 2, .. })
+        Err(CommandRejectError::OverLimit { joint: 1, .. })
     ));
     seq += 1;
     let mut wrong = answer(&s, seq, &[0.0; 6]);
@@ -174,7 +195,6 @@ fn invalid_commands_are_rejected_and_counted() {
         Err(CommandRejectError::WrongJointCount {
             expected: 6,
             got: 5,
-            ..
         })
     ));
     seq += 1;
@@ -194,9 +214,9 @@ fn invalid_commands_are_rejected_and_counted() {
     let old = answer(&s, 2, &[0.0; 6]); // older than the last accepted (4)
     assert_eq!(
         sut.offer(&old),
-        Err(CommandRejectError::NotNewer { seq: 2, last: 4 })
+        Err(CommandRejectError::Old { seq: 2, last: 4 })
     );
-    assert_eq!(sut.rejected(), 6);
+    assert_eq!(sut.gate_counters().rejected, 6);
     assert_eq!(sut.state().commands_rejected, 6);
     // Nothing rejected was applied: the torque stays the last valid one (zero).
     let s = *sut.tick();
@@ -219,7 +239,7 @@ fn gaps_in_the_command_sequence_are_counted() {
     sut.tick();
     let s = *sut.state();
     sut.offer(&answer(&s, 7, &[0.0; 6])).unwrap();
-    assert_eq!(sut.gaps(), 3);
+    assert_eq!(sut.gate_counters().sequence_gaps, 3);
     assert_eq!(sut.tick().sequence_gaps, 3);
 }
 
@@ -258,17 +278,17 @@ fn a_stop_request_holds_with_stop_requested() {
 fn the_estop_latches_and_a_reset_needs_its_release() {
     let mut sut = sut();
     run_zero(&mut sut, 5, 0);
-    sut.operator(&op(OperatorCommand::EStopEngage)).unwrap();
+    sut.operator(op(OperatorCommand::EStopEngage)).unwrap();
     let s = *sut.tick();
     assert_eq!(s.fault(), Some(FaultCode::EStop));
     assert!(s.status_bits().has(StatusBits::ESTOP | StatusBits::HOLDING));
     assert_eq!(
-        sut.operator(&op(OperatorCommand::Reset)),
+        sut.operator(op(OperatorCommand::Reset)),
         Err(OperatorRequestError::EStopEngaged)
     );
-    sut.operator(&op(OperatorCommand::EStopRelease)).unwrap();
+    sut.operator(op(OperatorCommand::EStopRelease)).unwrap();
     assert!(sut.tick().is_holding(), "release alone restarts nothing");
-    sut.operator(&op(OperatorCommand::Reset)).unwrap();
+    sut.operator(op(OperatorCommand::Reset)).unwrap();
     assert_eq!(sut.state().fault(), Some(FaultCode::NotEnabled));
 }
 
@@ -302,7 +322,7 @@ fn closed_loop(cfg: &PlantConfig, ticks: u64) -> Vec<JointState> {
         let tau = (target - q) * 200.0 - qd * 30.0 + g;
         let mut t = [0.0; 6];
         for j in 0..6 {
-            let lim = sut.plant().tau_max()[j];
+            let lim = sut.hardware().plant().tau_max()[j];
             t[j] = tau[j].clamp(-lim, lim);
         }
         sut.offer(&answer(&s, k, &t)).unwrap();

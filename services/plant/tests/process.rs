@@ -48,7 +48,7 @@ anything = "is ignored by the plant"
     let q0_arg = q0.map(|v| v.to_string()).join(",");
     let mut plant = Plant(
         Command::new(env!("CARGO_BIN_EXE_arm-plant"))
-            .args(["--domain", domain.name(), "--scenario"])
+            .args(["--auto-enable", "--domain", domain.name(), "--scenario"])
             .arg(&scenario)
             .args(["--q0", &q0_arg])
             .env("RUST_LOG", "warn")

@@ -1,10 +1,11 @@
 //! More of the `arm-plant` process over real iceoryx2: two lockstep runs of one scenario give
 //! bit-identical states across processes, and a realtime plant ticks on the monotonic clock,
-//! enables on answers, reports Diagnostics and holds when the answers stop.
+//! starts disabled, enables on the operator's request, reports Diagnostics and holds when the
+//! answers stop.
 
 use arm_interfaces::{
-    services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand, JointState, ProcessRole,
-    StatusBits,
+    services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand, JointState,
+    OperatorCommand, OperatorRequest, ProcessRole, StatusBits,
 };
 use arm_model::{dynamics, JointVector, Robot};
 use iceoryx2::port::listener::Listener;
@@ -27,6 +28,7 @@ struct Rig {
     state_listener: Listener<ipc::Service>,
     cmd_pub: Publisher<ipc::Service, JointCommand, ()>,
     cmd_notifier: Notifier<ipc::Service>,
+    op_pub: Publisher<ipc::Service, OperatorRequest, ()>,
     diag_sub: Subscriber<ipc::Service, Diagnostics, ()>,
     _node: iceoryx2::node::Node<ipc::Service>,
 }
@@ -37,6 +39,11 @@ impl Rig {
         let domain = Domain::unique("pr");
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-plant"));
         cmd.args(["--domain", domain.name()]).args(args);
+        // Lockstep runs enable at once (time stands still until then); the realtime test
+        // enables by request, as the supervisor does.
+        if !args.contains(&"realtime") {
+            cmd.arg("--auto-enable");
+        }
         if let Some(s) = scenario {
             cmd.arg("--scenario").arg(s);
         }
@@ -74,6 +81,11 @@ impl Rig {
             cmd_notifier: services::event(&node, services::JOINT_COMMAND)
                 .unwrap()
                 .notifier_builder()
+                .create()
+                .unwrap(),
+            op_pub: services::operator(&node)
+                .unwrap()
+                .publisher_builder()
                 .create()
                 .unwrap(),
             diag_sub: services::diagnostics(&node)
@@ -238,7 +250,7 @@ sensors = { encoder_resolution_rad = 1e-6, position_noise_rad = 1e-5, velocity_n
 }
 
 #[test]
-fn realtime_process_ticks_enables_on_answers_reports_diagnostics_and_holds_when_they_stop() {
+fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_answers_stop() {
     let mut rig = Rig::spawn(
         &[
             "--robot",
@@ -264,6 +276,14 @@ fn realtime_process_ticks_enables_on_answers_reports_diagnostics_and_holds_when_
         let s = rig.next_state();
         assert!(s.seq > previous.seq, "seq only grows");
         assert_eq!(s.stamp_ns, s.seq * 1_000_000, "stamp = seq · period");
+        if seq < 20 {
+            assert!(s.is_holding(), "disabled until the enable request");
+        }
+        if seq == 20 {
+            rig.op_pub
+                .send_copy(OperatorRequest::new(1, OperatorCommand::Enable))
+                .unwrap();
+        }
         saw_enabled |= s.status_bits().has(StatusBits::ENABLED);
         rig.answer(
             &s,
@@ -277,7 +297,7 @@ fn realtime_process_ticks_enables_on_answers_reports_diagnostics_and_holds_when_
         }
         assert!(Instant::now() < deadline, "no diagnostics report");
     };
-    assert!(saw_enabled, "answers enable the plant");
+    assert!(saw_enabled, "the request enables the plant");
     assert_eq!(report.role, ProcessRole::Plant as u32);
     assert_eq!(report.name(), "plant");
     assert!(report.cycles > 0 && report.period_mean_s > 0.0);

@@ -1,12 +1,14 @@
 //! The command gate: which [`JointCommand`]s may reach the drives.
 //!
 //! A command passes if, in this order:
-//! 1. its `n_joints` equals the cabinet's axes;
+//! 1. its `n_joints` equals the loop's joint count;
 //! 2. every torque is finite — a NaN or ±inf anywhere rejects the WHOLE command (never
 //!    `as i16`, which turns NaN into 0 silently);
 //! 3. its `seq` is newer than the last accepted one (equal = duplicate, lower = old);
 //! 4. it is fresh: it answers a state at most `command_max_age_cycles` cycles old;
-//! 5. every |τ| ≤ the axis's `torque_limit_nm` (an over-limit command is rejected, not clamped).
+//! 5. every |τ| ≤ the joint's torque limit (an over-limit command is rejected, not clamped).
+//!
+//! Joints are 0-based in the error values and 1-based in their messages (as users count them).
 //!
 //! Gaps in the accepted `seq` numbers are counted (a gap of k lost commands adds k). The per-cycle
 //! slew limit is not a rejection: [`slew_limit`] moves the applied torque toward the accepted
@@ -15,7 +17,7 @@
 //! # Examples
 //!
 //! ```
-//! use arm_bridge::gate::{CommandGate, CommandRejectError};
+//! use arm_loop::gate::{CommandGate, CommandRejectError};
 //! use arm_interfaces::{ControlLaw, JointCommand};
 //! let mut gate = CommandGate::new(&[50.0, 50.0], 2);
 //! let mut cmd = JointCommand::zeroed(2, ControlLaw::Pd);
@@ -32,16 +34,16 @@ use arm_interfaces::{JointCommand, MAX_JOINTS};
 /// Why the gate rejected a command.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CommandRejectError {
-    /// `n_joints` differs from the cabinet's axis count.
-    #[error("command has {got} joints, the cabinet has {expected}")]
+    /// `n_joints` differs from the loop's joint count.
+    #[error("command has {got} joints, the loop has {expected}")]
     WrongJointCount {
         /// Joints in the command.
         got: u32,
-        /// Axes of the cabinet.
+        /// Joints of the loop.
         expected: usize,
     },
     /// A torque is NaN or infinite; the whole command is refused.
-    #[error("joint {joint}: torque is not finite")]
+    #[error("joint {}: torque is not finite", joint + 1)]
     NotFinite {
         /// 0-based joint.
         joint: usize,
@@ -65,11 +67,11 @@ pub enum CommandRejectError {
     Stale {
         /// The state it answers.
         state_seq: u64,
-        /// The bridge's latest state.
+        /// The loop's latest state.
         current: u64,
     },
     /// |τ| is over the axis's limit.
-    #[error("joint {joint}: |{tau} N·m| is over the limit {limit} N·m")]
+    #[error("joint {}: |{tau} N·m| is over the limit {limit} N·m", joint + 1)]
     OverLimit {
         /// 0-based joint.
         joint: usize,
@@ -130,7 +132,7 @@ impl CommandGate {
         self.last_seq
     }
 
-    /// Checks `cmd` against the bridge's latest published state `current_state_seq`; on
+    /// Checks `cmd` against the loop's latest published state `current_state_seq`; on
     /// success it becomes the last accepted command. Every outcome is counted.
     pub fn check(
         &mut self,

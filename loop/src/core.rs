@@ -1,0 +1,673 @@
+//! [`LoopCore`]: the state machine every clock master runs — gate, watchdog, limits, latch,
+//! reset, operator requests and the published [`JointState`] — around a [`Hardware`].
+//!
+//! One cycle ([`LoopCore::tick`]):
+//! 1. the shell has offered every received command ([`LoopCore::offer`]) and operator request
+//!    ([`LoopCore::operator`]);
+//! 2. the watchdog picks this cycle's torque: the newest accepted command (*fresh*), the last one
+//!    again for up to `reuse_cycles` missed cycles (*reuse*), then a position hold with gravity
+//!    compensation (*hold*, not latched: commands resume control), and past `timeout_cycles` a
+//!    latched `CommandTimeout` (*timed out*);
+//! 3. the limits: outside a soft position limit no torque pushes further out, |τ| is clamped,
+//!    and the applied torque moves by at most the slew limit per cycle;
+//! 4. [`Hardware::write`] then [`Hardware::read`];
+//! 5. the checks on the feedback (impossible position jumps, over-speed, the hardware's own
+//!    faults) and the power transitions; then the state to publish ([`LoopCore::state`]).
+//!
+//! Life cycle: the loop starts **disabled** and enables only on an operator `Enable` (the
+//! supervisor sends it); the watchdog arms once the hardware applies torque. A fault latches
+//! with its reason and joint, stops the hardware (quick stop, then power off) and refuses enable
+//! until a `Reset`, which is accepted only once disabled and with no torque commanded, and which
+//! never enables. The e-stop latches too; releasing it restarts nothing. A stop request
+//! ([`LoopCore::request_stop`], SIGTERM) runs the same stop; [`LoopCore::is_stopped`] says when
+//! it is done.
+//!
+//! Nothing here allocates after [`LoopCore::new`].
+
+// Joint-indexed loops over several parallel fixed-size arrays read best with an index.
+#![allow(clippy::needless_range_loop)]
+
+use crate::gate::{slew_limit, CommandGate, CommandRejectError, GateCounters};
+use crate::hardware::{Actuation, Feedback, Hardware, Power, PowerRequest};
+use crate::settings::LoopSettings;
+use arm_interfaces::{
+    FaultCode, JointCommand, JointState, OperatorCommand, StatusBits, MAX_JOINTS,
+};
+use arm_model::JointVector;
+
+/// The loop's phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Powered off, brakes engaged. The start state.
+    Disabled,
+    /// The hardware runs its enabling sequence.
+    Enabling,
+    /// Powered, commands applied (or reused / held by the watchdog).
+    Running,
+    /// Stopping: a quick stop (`quick = true`) or a plain power-down, until the hardware reports
+    /// disabled.
+    Stopping {
+        /// Quick stop (a fault, the e-stop, a stop request) rather than an operator disable.
+        quick: bool,
+    },
+}
+
+impl Phase {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Disabled => "disabled",
+            Phase::Enabling => "enabling",
+            Phase::Running => "running",
+            Phase::Stopping { quick: true } => "quick-stopping",
+            Phase::Stopping { quick: false } => "disabling",
+        }
+    }
+
+    /// A number for diagnostics counters (0 disabled … 4 disabling).
+    pub fn index(self) -> u64 {
+        match self {
+            Phase::Disabled => 0,
+            Phase::Enabling => 1,
+            Phase::Running => 2,
+            Phase::Stopping { quick: true } => 3,
+            Phase::Stopping { quick: false } => 4,
+        }
+    }
+}
+
+/// The watchdog stage of the last cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WatchdogStage {
+    /// A new valid command this cycle (or the watchdog is not armed).
+    Fresh,
+    /// Missed cycles within `reuse_cycles`: the last torque is reused.
+    Reuse,
+    /// Past `reuse_cycles`, within `timeout_cycles`: position hold.
+    Hold,
+    /// Past `timeout_cycles`: latched timeout.
+    TimedOut,
+}
+
+/// A latched fault: why, and on which joint (0-based) if one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Latch {
+    /// The reason.
+    pub code: FaultCode,
+    /// The 0-based joint, if the fault is a joint's.
+    pub joint: Option<usize>,
+}
+
+/// Why an operator request was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum OperatorRequestError {
+    /// The request's value is not an [`OperatorCommand`].
+    #[error("unknown operator command {0}")]
+    Unknown(u32),
+    /// Enable while a fault is latched.
+    #[error("cannot enable: fault '{0}' is latched (reset first)")]
+    FaultLatched(FaultCode),
+    /// Enable or reset while the e-stop is engaged.
+    #[error("the e-stop is engaged (release it, reset, then enable)")]
+    EStopEngaged,
+    /// Enable while not disabled.
+    #[error("cannot enable while {0}")]
+    NotDisabled(&'static str),
+    /// Reset while torque is commanded.
+    #[error("reset refused: the commanded torque is not zero")]
+    TorqueCommanded,
+    /// Reset while the hardware is still stopping.
+    #[error("reset refused: still stopping")]
+    StillStopping,
+    /// A stop was requested (the process is exiting).
+    #[error("refused: the loop is stopping")]
+    Stopping,
+}
+
+/// The core's own counters (the gate's are in [`GateCounters`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LoopCounters {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Faults latched.
+    pub faults: u64,
+    /// Cycles whose feedback was not a fresh sample.
+    pub stale_feedback: u64,
+    /// Feedback samples rejected as impossible jumps.
+    pub feedback_jumps: u64,
+    /// Cycles in which the slew limit changed the torque.
+    pub slew_limited: u64,
+    /// Cycles in which a soft position limit cut the torque.
+    pub position_limited: u64,
+}
+
+/// The loop core; see the module doc.
+pub struct LoopCore<H> {
+    hw: H,
+    settings: LoopSettings,
+    n: usize,
+    phase: Phase,
+    cycle: u64,
+    gate: CommandGate,
+    latched: Option<Latch>,
+    info: FaultCode,
+    estop: bool,
+    stop_requested: bool,
+    fault_reset: bool,
+    ever_enabled: bool,
+    // The newest accepted command.
+    target: [f64; MAX_JOINTS],
+    target_zero: bool,
+    have_target: bool,
+    new_command: bool,
+    answers: u64,
+    last_accept_cycle: Option<u64>,
+    // The watchdog.
+    missed: u64,
+    stage: WatchdogStage,
+    hold_q: [f64; MAX_JOINTS],
+    applied: [f64; MAX_JOINTS],
+    // Feedback.
+    fb: Feedback,
+    q: [f64; MAX_JOINTS],
+    qd: [f64; MAX_JOINTS],
+    have_feedback: bool,
+    cycles_since_fresh: u64,
+    at_limit: bool,
+    counters: LoopCounters,
+    state: JointState,
+}
+
+impl<H: Hardware> LoopCore<H> {
+    /// A disabled loop around `hw`; state 0 is the hardware's current feedback.
+    ///
+    /// # Panics
+    /// If the settings are out of bounds ([`LoopSettings::validate`] first, to get an error).
+    pub fn new(mut hw: H, settings: LoopSettings) -> Self {
+        let n = hw.n();
+        if let Err(e) = settings.validate(n) {
+            panic!("invalid loop settings: {e}");
+        }
+        let mut fb = Feedback::default();
+        hw.read(&mut fb);
+        let gate = CommandGate::new(
+            &settings.limits.tau_max_nm[..n],
+            settings.watchdog.command_max_age_cycles,
+        );
+        let mut core = LoopCore {
+            hw,
+            settings,
+            n,
+            phase: Phase::Disabled,
+            cycle: 0,
+            gate,
+            latched: None,
+            info: FaultCode::NotEnabled,
+            estop: false,
+            stop_requested: false,
+            fault_reset: false,
+            ever_enabled: false,
+            target: [0.0; MAX_JOINTS],
+            target_zero: true,
+            have_target: false,
+            new_command: false,
+            answers: u64::MAX,
+            last_accept_cycle: None,
+            missed: 0,
+            stage: WatchdogStage::Fresh,
+            hold_q: [0.0; MAX_JOINTS],
+            applied: [0.0; MAX_JOINTS],
+            fb,
+            q: fb.q,
+            qd: fb.qd,
+            have_feedback: fb.fresh,
+            cycles_since_fresh: 0,
+            at_limit: false,
+            counters: LoopCounters::default(),
+            state: JointState::zeroed(n),
+        };
+        core.state.tau_measured = fb.tau_measured;
+        core.state.tau_env = fb.tau_env;
+        core.at_limit = core.outside_soft_limits() || fb.at_limit;
+        core.publish_fields();
+        core
+    }
+
+    /// The state to publish (`publish_mono_ns` and `loop_latency_ns` are the shell's).
+    pub fn state(&self) -> &JointState {
+        &self.state
+    }
+
+    /// The hardware.
+    pub fn hardware(&self) -> &H {
+        &self.hw
+    }
+
+    /// The hardware, mutably (fault injection in tests, shutdown in the shell).
+    pub fn hardware_mut(&mut self) -> &mut H {
+        &mut self.hw
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &LoopSettings {
+        &self.settings
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The watchdog stage of the last cycle.
+    pub fn stage(&self) -> WatchdogStage {
+        self.stage
+    }
+
+    /// The latched fault, if any.
+    pub fn latched(&self) -> Option<Latch> {
+        self.latched
+    }
+
+    /// True while the e-stop is engaged.
+    pub fn estop(&self) -> bool {
+        self.estop
+    }
+
+    /// True once the loop was enabled at least once.
+    pub fn ever_enabled(&self) -> bool {
+        self.ever_enabled
+    }
+
+    /// True while powered toward the joints: enabling or running.
+    pub fn is_active(&self) -> bool {
+        matches!(self.phase, Phase::Enabling | Phase::Running)
+    }
+
+    /// The command-stream counters.
+    pub fn gate_counters(&self) -> GateCounters {
+        self.gate.counters
+    }
+
+    /// The core's counters.
+    pub fn counters(&self) -> LoopCounters {
+        self.counters
+    }
+
+    /// The joint torque applied by the last cycle (after every limit), N·m.
+    pub fn applied_torque(&self) -> &[f64] {
+        &self.applied[..self.n]
+    }
+
+    /// The last feedback the hardware gave.
+    pub fn feedback(&self) -> &Feedback {
+        &self.fb
+    }
+
+    /// True if a new accepted command answers the current state (`state_seq == seq`): the
+    /// lockstep shell ticks then.
+    pub fn answered(&self) -> bool {
+        self.new_command && self.answers == self.state.seq
+    }
+
+    /// True once a stop was requested and the hardware is disabled.
+    pub fn is_stopped(&self) -> bool {
+        self.stop_requested && self.phase == Phase::Disabled
+    }
+
+    /// Offers a received command to the gate; an accepted one becomes the target torque.
+    pub fn offer(&mut self, cmd: &JointCommand) -> Result<(), CommandRejectError> {
+        let r = self.gate.check(cmd, self.state.seq);
+        if r.is_ok() {
+            let n = self.n;
+            self.target[..n].copy_from_slice(&cmd.tau[..n]);
+            self.target_zero = cmd.tau[..n].iter().all(|t| *t == 0.0);
+            self.have_target = true;
+            self.new_command = true;
+            self.answers = cmd.state_seq;
+            self.last_accept_cycle = Some(self.cycle);
+            self.state.last_command_seq = cmd.seq;
+        }
+        self.state.commands_rejected = self.gate.counters.rejected;
+        self.state.sequence_gaps = self.gate.counters.sequence_gaps;
+        r
+    }
+
+    /// Handles an operator request (`OperatorRequest::command`).
+    pub fn operator(&mut self, command: u32) -> Result<(), OperatorRequestError> {
+        let cmd =
+            OperatorCommand::from_u32(command).ok_or(OperatorRequestError::Unknown(command))?;
+        let r = match cmd {
+            OperatorCommand::Enable => self.enable(),
+            OperatorCommand::Disable => {
+                self.begin_stop(false);
+                Ok(())
+            }
+            OperatorCommand::Reset => self.reset(),
+            OperatorCommand::EStopEngage => {
+                self.estop = true;
+                self.latch(FaultCode::EStop, None);
+                Ok(())
+            }
+            OperatorCommand::EStopRelease => {
+                self.estop = false;
+                Ok(())
+            }
+        };
+        self.publish_status();
+        r
+    }
+
+    fn enable(&mut self) -> Result<(), OperatorRequestError> {
+        if self.stop_requested {
+            return Err(OperatorRequestError::Stopping);
+        }
+        if self.estop {
+            return Err(OperatorRequestError::EStopEngaged);
+        }
+        if let Some(l) = self.latched {
+            return Err(OperatorRequestError::FaultLatched(l.code));
+        }
+        if self.phase != Phase::Disabled {
+            return Err(OperatorRequestError::NotDisabled(self.phase.name()));
+        }
+        self.applied = [0.0; MAX_JOINTS];
+        self.missed = 0;
+        self.stage = WatchdogStage::Fresh;
+        self.phase = Phase::Enabling;
+        self.ever_enabled = true;
+        Ok(())
+    }
+
+    fn reset(&mut self) -> Result<(), OperatorRequestError> {
+        if self.estop {
+            return Err(OperatorRequestError::EStopEngaged);
+        }
+        if self.phase != Phase::Disabled {
+            return Err(OperatorRequestError::StillStopping);
+        }
+        let recent = self.last_accept_cycle.is_some_and(|c| self.cycle - c <= 2);
+        if recent && !self.target_zero {
+            return Err(OperatorRequestError::TorqueCommanded);
+        }
+        self.latched = None;
+        self.info = FaultCode::NotEnabled;
+        self.fault_reset = true;
+        Ok(())
+    }
+
+    /// Asks for the stop sequence (SIGINT/SIGTERM): quick stop, then power off.
+    pub fn request_stop(&mut self) {
+        if !self.stop_requested {
+            self.stop_requested = true;
+            self.begin_stop(true);
+            self.publish_status();
+        }
+    }
+
+    /// Latches `PeerLost`: the lockstep controller stayed silent in wall-clock time.
+    pub fn peer_lost(&mut self) {
+        self.latch(FaultCode::PeerLost, None);
+        self.publish_status();
+    }
+
+    fn begin_stop(&mut self, quick: bool) {
+        match self.phase {
+            Phase::Enabling | Phase::Running => self.phase = Phase::Stopping { quick },
+            Phase::Stopping { quick: q } => self.phase = Phase::Stopping { quick: q || quick },
+            Phase::Disabled => {
+                if self.fb.power != Power::Disabled {
+                    self.phase = Phase::Stopping { quick };
+                }
+            }
+        }
+    }
+
+    fn latch(&mut self, code: FaultCode, joint: Option<usize>) {
+        if self.latched.is_none() {
+            self.latched = Some(Latch { code, joint });
+            self.counters.faults += 1;
+        }
+        self.begin_stop(true);
+    }
+
+    /// Runs one cycle (see the module doc) and returns the new state (`seq` + 1).
+    pub fn tick(&mut self) -> &JointState {
+        self.cycle += 1;
+        self.counters.cycles += 1;
+        let n = self.n;
+        let new = std::mem::replace(&mut self.new_command, false);
+        let mut tau = [0.0; MAX_JOINTS];
+        let request = match self.phase {
+            Phase::Disabled => PowerRequest::Disable,
+            Phase::Enabling | Phase::Running => {
+                let armed = self.phase == Phase::Running || self.fb.power.applies_torque();
+                self.watchdog_torque(new, armed, &mut tau);
+                if self.stage == WatchdogStage::TimedOut {
+                    self.latch(FaultCode::CommandTimeout, None);
+                    tau = [0.0; MAX_JOINTS];
+                    PowerRequest::QuickStop
+                } else {
+                    PowerRequest::Enable
+                }
+            }
+            Phase::Stopping { quick: true } => PowerRequest::QuickStop,
+            Phase::Stopping { quick: false } => PowerRequest::Disable,
+        };
+        if request == PowerRequest::Enable {
+            self.limit(&mut tau);
+        } else {
+            self.applied = [0.0; MAX_JOINTS];
+        }
+        let act = Actuation {
+            request,
+            tau: self.applied,
+            fault_reset: std::mem::take(&mut self.fault_reset),
+        };
+        self.hw.write(&act);
+        let mut fb = self.fb;
+        fb.fault = None;
+        fb.enable_timed_out = false;
+        self.hw.read(&mut fb);
+        self.fb = fb;
+        self.check_feedback();
+        self.power_transitions();
+        self.at_limit = self.outside_soft_limits() || self.fb.at_limit;
+        let _ = n;
+        self.state.seq += 1;
+        self.publish_fields();
+        &self.state
+    }
+
+    /// The torque of the watchdog stage (target, reused, or hold). Unarmed, the newest target
+    /// passes and nothing is counted.
+    fn watchdog_torque(&mut self, new: bool, armed: bool, tau: &mut [f64; MAX_JOINTS]) {
+        let n = self.n;
+        if !armed {
+            self.stage = WatchdogStage::Fresh;
+            if self.have_target {
+                tau[..n].copy_from_slice(&self.target[..n]);
+            }
+            return;
+        }
+        if new {
+            self.missed = 0;
+        } else {
+            self.missed += 1;
+        }
+        let w = &self.settings.watchdog;
+        let was_hold = self.stage == WatchdogStage::Hold;
+        self.stage = if self.missed == 0 && self.have_target {
+            WatchdogStage::Fresh
+        } else if self.missed <= u64::from(w.reuse_cycles) && self.have_target {
+            WatchdogStage::Reuse
+        } else if self.missed <= w.timeout_cycles {
+            WatchdogStage::Hold
+        } else {
+            WatchdogStage::TimedOut
+        };
+        if self.stage != WatchdogStage::Fresh {
+            self.state.stale_ticks += 1;
+        }
+        match self.stage {
+            WatchdogStage::Fresh | WatchdogStage::Reuse => {
+                tau[..n].copy_from_slice(&self.target[..n]);
+            }
+            WatchdogStage::Hold => {
+                if !was_hold {
+                    self.hold_q = self.q;
+                }
+                self.hold_torque(tau);
+            }
+            WatchdogStage::TimedOut => {}
+        }
+    }
+
+    /// Gravity compensation (if a model is given) plus a PD around where the hold began.
+    fn hold_torque(&self, out: &mut [f64; MAX_JOINTS]) {
+        let h = &self.settings.hold;
+        let mut g = JointVector::zeros();
+        if let Some(robot) = &h.gravity {
+            let mut q = JointVector::zeros();
+            q.as_mut_slice()[..self.n].copy_from_slice(&self.q[..self.n]);
+            g = arm_model::dynamics::gravity(robot, &q);
+        }
+        for j in 0..self.n {
+            out[j] = g[j] + h.stiffness_nm_per_rad * (self.hold_q[j] - self.q[j])
+                - h.damping_nm_s_per_rad * self.qd[j];
+        }
+    }
+
+    /// Soft position limits, the torque clamp, then the slew limit into `self.applied`.
+    fn limit(&mut self, tau: &mut [f64; MAX_JOINTS]) {
+        let l = &self.settings.limits;
+        let mut cut = false;
+        for j in 0..self.n {
+            let outward = (self.q[j] < l.position_min_rad[j] && tau[j] < 0.0)
+                || (self.q[j] > l.position_max_rad[j] && tau[j] > 0.0);
+            if outward {
+                tau[j] = 0.0;
+                cut = true;
+            }
+            tau[j] = tau[j].clamp(-l.tau_max_nm[j], l.tau_max_nm[j]);
+        }
+        if cut {
+            self.counters.position_limited += 1;
+        }
+        let n = self.n;
+        if slew_limit(&mut self.applied[..n], &tau[..n], &l.slew_nm_per_cycle[..n]) {
+            self.counters.slew_limited += 1;
+        }
+    }
+
+    fn outside_soft_limits(&self) -> bool {
+        let l = &self.settings.limits;
+        (0..self.n).any(|j| self.q[j] < l.position_min_rad[j] || self.q[j] > l.position_max_rad[j])
+    }
+
+    /// The hardware's faults, impossible jumps and over-speed; the new sample if it is sound.
+    fn check_feedback(&mut self) {
+        let fb = self.fb;
+        if let Some(f) = fb.fault {
+            self.latch(f.code, f.joint);
+        }
+        self.cycles_since_fresh += 1;
+        if !fb.fresh {
+            self.counters.stale_feedback += 1;
+            return;
+        }
+        let l = &self.settings.limits;
+        let dt = self.settings.period_ns as f64 * 1e-9;
+        let jump = (0..self.n).find(|&j| {
+            let bound = l.feedback_jump_factor
+                * l.velocity_max_rad_s[j]
+                * dt
+                * self.cycles_since_fresh.max(1) as f64;
+            self.have_feedback && (fb.q[j] - self.q[j]).abs() > bound
+        });
+        if let Some(j) = jump {
+            self.counters.feedback_jumps += 1;
+            self.latch(FaultCode::FeedbackFault, Some(j));
+            return;
+        }
+        self.q = fb.q;
+        self.qd = fb.qd;
+        self.state.tau_measured = fb.tau_measured;
+        self.state.tau_env = fb.tau_env;
+        self.have_feedback = true;
+        self.cycles_since_fresh = 0;
+        if self.latched.is_none() {
+            if let Some(j) =
+                (0..self.n).find(|&j| self.qd[j].abs() > self.settings.limits.velocity_max_rad_s[j])
+            {
+                self.latch(FaultCode::OverSpeed, Some(j));
+            }
+        }
+    }
+
+    fn power_transitions(&mut self) {
+        let power = self.fb.power;
+        if self.fb.enable_timed_out && self.phase == Phase::Enabling {
+            self.info = FaultCode::NotEnabled;
+            self.phase = Phase::Stopping { quick: false };
+        }
+        match self.phase {
+            Phase::Enabling if power == Power::Enabled => self.phase = Phase::Running,
+            Phase::Stopping { .. } if power == Power::Disabled => self.phase = Phase::Disabled,
+            _ => {}
+        }
+    }
+
+    fn running(&self) -> bool {
+        self.phase == Phase::Running
+            || (self.phase == Phase::Enabling && self.fb.power.applies_torque())
+    }
+
+    fn publish_fields(&mut self) {
+        let n = self.n;
+        let s = &mut self.state;
+        s.stamp_ns = self.fb.stamp_ns;
+        s.q[..n].copy_from_slice(&self.q[..n]);
+        s.qd[..n].copy_from_slice(&self.qd[..n]);
+        s.commands_rejected = self.gate.counters.rejected;
+        s.sequence_gaps = self.gate.counters.sequence_gaps;
+        self.publish_status();
+    }
+
+    fn publish_status(&mut self) {
+        let running = self.running();
+        let holding_stage = running && self.stage == WatchdogStage::Hold;
+        let mut bits = StatusBits(0);
+        bits.set(StatusBits::ENABLED, running);
+        bits.set(StatusBits::HOLDING, !running || holding_stage);
+        bits.set(
+            StatusBits::QUICK_STOPPED,
+            self.phase == (Phase::Stopping { quick: true })
+                || self.latched.is_some()
+                || self.stop_requested,
+        );
+        bits.set(StatusBits::FAULT, self.latched.is_some());
+        bits.set(StatusBits::ESTOP, self.estop);
+        bits.set(
+            StatusBits::COMMAND_STALE,
+            running && self.stage != WatchdogStage::Fresh,
+        );
+        bits.set(StatusBits::AT_LIMIT, self.at_limit);
+        bits.set(StatusBits::SIMULATED, self.hw.simulated());
+        bits.set(StatusBits::LOCKSTEP, self.settings.lockstep);
+        let (code, joint) = if let Some(l) = self.latched {
+            (l.code, l.joint)
+        } else if self.stop_requested {
+            (FaultCode::StopRequested, None)
+        } else if holding_stage {
+            (FaultCode::CommandTimeout, None)
+        } else if running {
+            (FaultCode::None, None)
+        } else {
+            (self.info, None)
+        };
+        let s = &mut self.state;
+        s.status = bits.0;
+        s.fault_code = code as u32;
+        s.fault_axis = joint.map_or(u32::MAX, |j| j as u32);
+    }
+}

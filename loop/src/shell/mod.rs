@@ -1,0 +1,464 @@
+//! The process shell of a clock master (the plant and the bridge alike): iceoryx2 ports, the
+//! realtime and lockstep clocks, signals and diagnostics around a [`LoopCore`].
+//!
+//! Clocks ([`Clock`]):
+//! - **realtime**: ticks every period of `CLOCK_MONOTONIC` (absolute-deadline sleep, optionally a
+//!   busy spin over the last `spin_ns`), applying the newest valid command. A tick that starts
+//!   more than one period late is an overrun; the schedule then restarts from now instead of
+//!   bursting.
+//! - **lockstep**: publishes state k, waits on the command event (or busy-polls the subscriber,
+//!   `spin`) until a valid command answers k, then ticks and publishes k + 1. Before the first
+//!   enable nothing ticks, so simulated time starts when control does, whatever the wall clock.
+//!   The first answer after an enable gets `startup_timeout` of wall-clock grace, every later
+//!   one `peer_timeout`; when it expires the loop latches `PeerLost`. While not running it
+//!   publishes at 100 Hz so observers see the hold. It never hangs.
+//!
+//! On SIGINT/SIGTERM the core's stop sequence runs to its end (bounded), a last state is
+//! published, and [`run`] returns the core (the bridge then shuts its bus down). After start-up
+//! nothing on the loop allocates or logs, except on state transitions.
+
+mod ports;
+
+pub use ports::PortError;
+
+use crate::core::{Latch, LoopCore, Phase};
+use crate::hardware::Hardware;
+use arm_interfaces::clock::monotonic_ns;
+use arm_interfaces::{services, Domain, JointCommand, OperatorCommand, ProcessRole};
+use arm_runtime::{CycleStats, StopFlag};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::service::port_factory::PortFactory;
+use ports::Ports;
+use std::time::Duration;
+
+/// How the loop is clocked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Clock {
+    /// Tick at the core's period from `CLOCK_MONOTONIC`.
+    Realtime {
+        /// Busy-spin over the last this many ns before each deadline (0 = sleep only).
+        spin_ns: u64,
+    },
+    /// Wait for the command answering each state.
+    Lockstep {
+        /// Wall-clock grace for the first answer after an enable.
+        startup_timeout: Duration,
+        /// Wall-clock grace for every later answer.
+        peer_timeout: Duration,
+        /// Busy-poll the command subscriber instead of waiting on its event.
+        spin: bool,
+    },
+}
+
+/// What the shell needs besides the core.
+#[derive(Debug, Clone)]
+pub struct ShellConfig {
+    /// The process's node name (`plant`, `bridge`), also its diagnostics name.
+    pub name: &'static str,
+    /// Its role in diagnostics.
+    pub role: ProcessRole,
+    /// The clock.
+    pub clock: Clock,
+    /// Enable at once instead of waiting for the supervisor's request (tests, benches).
+    pub auto_enable: bool,
+}
+
+/// Longest the stop sequence may take before the shell gives up on it and returns (the
+/// hardware's own timeouts end it much sooner).
+const STOP_BOUND: Duration = Duration::from_secs(10);
+
+struct Stats {
+    period: CycleStats,
+    exec: CycleStats,
+    latency: CycleStats,
+    overruns: u64,
+    last_tick_ns: u64,
+    cmd_age_max_ns: u64,
+    last_cmd_publish_ns: u64,
+    last_loop_latency_ns: u64,
+    last_latch: Option<Latch>,
+    last_phase: Phase,
+}
+
+struct Shell<H> {
+    core: LoopCore<H>,
+    ports: Ports,
+    stats: Stats,
+    stop: StopFlag,
+    name: &'static str,
+}
+
+/// Runs the loop until `stop` is set and the stop sequence ends; returns the core.
+pub fn run<H: Hardware>(
+    domain: &Domain,
+    core: LoopCore<H>,
+    cfg: &ShellConfig,
+    stop: StopFlag,
+) -> Result<LoopCore<H>, PortError> {
+    let (lockstep, listen) = match cfg.clock {
+        Clock::Lockstep { spin, .. } => (true, !spin),
+        Clock::Realtime { .. } => (false, false),
+    };
+    let (_node, ports) = ports::open(domain, cfg.name, cfg.role, listen, lockstep)?;
+    let rate_hz = 1e9 / core.settings().period_ns as f64;
+    let cap = (rate_hz as usize).clamp(1000, 100_000);
+    let mut shell = Shell {
+        core,
+        ports,
+        stats: Stats {
+            period: CycleStats::with_capacity(cap),
+            exec: CycleStats::with_capacity(cap),
+            latency: CycleStats::with_capacity(cap),
+            overruns: 0,
+            last_tick_ns: 0,
+            cmd_age_max_ns: 0,
+            last_cmd_publish_ns: 0,
+            last_loop_latency_ns: 0,
+            last_latch: None,
+            last_phase: Phase::Disabled,
+        },
+        stop,
+        name: cfg.name,
+    };
+    shell.publish();
+    if cfg.auto_enable {
+        if let Err(e) = shell.core.operator(OperatorCommand::Enable as u32) {
+            tracing::warn!("{}: auto-enable refused: {e}", cfg.name);
+        }
+    }
+    match cfg.clock {
+        Clock::Lockstep {
+            startup_timeout,
+            peer_timeout,
+            ..
+        } => shell.lockstep(startup_timeout, peer_timeout),
+        Clock::Realtime { spin_ns } => shell.realtime(spin_ns),
+    }
+    shell.finish();
+    Ok(shell.core)
+}
+
+impl<H: Hardware> Shell<H> {
+    fn publish(&mut self) {
+        let mut s = *self.core.state();
+        s.loop_latency_ns = self.stats.last_loop_latency_ns;
+        s.publish_mono_ns = monotonic_ns();
+        let _ = self.ports.state_pub.send_copy(s);
+        let _ = self.ports.state_notifier.notify();
+        self.note_transition();
+    }
+
+    /// Logs phase changes and latches once, when they happen (never per cycle).
+    fn note_transition(&mut self) {
+        let phase = self.core.phase();
+        if phase != self.stats.last_phase {
+            tracing::info!(
+                from = self.stats.last_phase.name(),
+                to = phase.name(),
+                "{} phase",
+                self.name
+            );
+            self.stats.last_phase = phase;
+        }
+        let latch = self.core.latched();
+        if latch != self.stats.last_latch {
+            match latch {
+                Some(l) => {
+                    let seq = self.core.state().seq;
+                    match l.joint {
+                        Some(j) => {
+                            tracing::warn!(seq, reason = %l.code, joint = j + 1, "{} fault latched: stop, then disable (until reset)", self.name)
+                        }
+                        None => {
+                            tracing::warn!(seq, reason = %l.code, "{} fault latched: stop, then disable (until reset)", self.name)
+                        }
+                    }
+                }
+                None => tracing::info!(
+                    "{} reset: disabled, waiting for an enable request",
+                    self.name
+                ),
+            }
+            self.stats.last_latch = latch;
+        }
+    }
+
+    /// Offers every received operator request and command to the core.
+    fn drain(&mut self) {
+        while let Ok(Some(sample)) = self.ports.op_sub.receive() {
+            let command = sample.payload().command;
+            match self.core.operator(command) {
+                Ok(()) => {
+                    if let Some(c) = OperatorCommand::from_u32(command) {
+                        tracing::info!(request = ?c, "{}: operator request accepted", self.name);
+                    }
+                }
+                Err(e) => tracing::warn!("{}: operator request refused: {e}", self.name),
+            }
+        }
+        while let Ok(Some(sample)) = self.ports.cmd_sub.receive() {
+            let cmd: &JointCommand = sample.payload();
+            // Receipt is stamped before validation, as a transport baseline stamps it.
+            let now = monotonic_ns();
+            if self.core.offer(cmd).is_ok() {
+                if cmd.state_publish_mono_ns > 0 && now >= cmd.state_publish_mono_ns {
+                    let rtt = now - cmd.state_publish_mono_ns;
+                    self.stats.latency.record(rtt as f64 * 1e-9);
+                    self.stats.last_loop_latency_ns = rtt;
+                }
+                self.stats.last_cmd_publish_ns = cmd.publish_mono_ns;
+            }
+        }
+    }
+
+    fn tick(&mut self) {
+        let start = monotonic_ns();
+        let st = &mut self.stats;
+        if st.last_tick_ns > 0 {
+            st.period.record((start - st.last_tick_ns) as f64 * 1e-9);
+        }
+        st.last_tick_ns = start;
+        if st.last_cmd_publish_ns > 0 && start > st.last_cmd_publish_ns {
+            st.cmd_age_max_ns = st.cmd_age_max_ns.max(start - st.last_cmd_publish_ns);
+        }
+        self.core.tick();
+        self.publish();
+        self.stats
+            .exec
+            .record((monotonic_ns() - start) as f64 * 1e-9);
+        if self.ports.diag.due() {
+            self.report();
+        }
+    }
+
+    fn report(&mut self) {
+        let st = &mut self.stats;
+        let (p, e, l) = (st.period.summary(), st.exec.summary(), st.latency.summary());
+        let g = self.core.gate_counters();
+        let c = self.core.counters();
+        let s = self.core.state();
+        let r = &mut self.ports.diag.report;
+        r.cycles = c.cycles;
+        r.overruns = st.overruns;
+        r.faults = c.faults;
+        r.last_fault = s.fault_code;
+        r.period_mean_s = p.mean;
+        r.period_p99_s = p.p99;
+        r.period_max_s = p.max;
+        r.exec_mean_s = e.mean;
+        r.exec_p99_s = e.p99;
+        r.exec_max_s = e.max;
+        r.latency_p50_s = l.p50;
+        r.latency_p99_s = l.p99;
+        r.latency_max_s = l.max;
+        r.set_counter(0, "rejected", g.rejected);
+        r.set_counter(1, "gaps", g.sequence_gaps);
+        r.set_counter(2, "stale", s.stale_ticks);
+        r.set_counter(3, "cmd_age_max_us", st.cmd_age_max_ns / 1000);
+        r.set_counter(4, "accepted", g.accepted);
+        r.set_counter(5, "phase", self.core.phase().index());
+        r.set_counter(6, "slew_limited", c.slew_limited);
+        r.set_counter(7, "duplicates", g.duplicates);
+        for (i, hc) in self.core.hardware().counters().iter().enumerate() {
+            if let Some((name, value)) = hc {
+                r.set_counter(8 + i, name, *value);
+            }
+        }
+        self.ports.diag.publish();
+        st.period.reset();
+        st.exec.reset();
+        st.latency.reset();
+        st.cmd_age_max_ns = 0;
+    }
+
+    /// Waits on the command event for at most `timeout` (returns early on any notification).
+    ///
+    /// Before it waits, it connects late subscribers: iceoryx2 hands them the history (the
+    /// current state) only on the publisher's next send or `update_connections`, and a lockstep
+    /// loop does not send while it waits. A new subscriber also gets a wake-up notification, so
+    /// a controller blocked on the state event sees the waiting state at once.
+    ///
+    /// Without a listener (`spin`) it busy-polls the command subscriber instead, and connects
+    /// late subscribers only when 4096 polls found nothing.
+    fn wait_for_command(&mut self, timeout: Duration) {
+        let ports = &mut self.ports;
+        if ports.cmd_listener.is_none() {
+            for _ in 0..4096 {
+                if ports.cmd_sub.has_samples().unwrap_or(true) {
+                    return;
+                }
+                std::hint::spin_loop();
+            }
+        }
+        let _ = ports.state_pub.update_connections();
+        let subscribers = ports.state_svc.dynamic_config().number_of_subscribers();
+        if subscribers > ports.state_subscribers {
+            let _ = ports.state_notifier.notify();
+        }
+        ports.state_subscribers = subscribers;
+        match &ports.cmd_listener {
+            Some(l) => {
+                let _ = l.timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
+            }
+            None if timeout >= Duration::from_millis(1) => {
+                std::thread::sleep(Duration::from_micros(50));
+            }
+            None => {}
+        }
+    }
+
+    /// Lockstep flow control: waits while the recorder is more than half its buffer behind, so
+    /// the recording loses nothing however fast the loop runs. A recorder that stops reporting
+    /// for a second is no longer waited for (the supervisor handles a dead recorder).
+    fn wait_for_recorder(&mut self) {
+        const SLACK: u64 = (services::LOSSLESS_BUFFER / 2) as u64;
+        const GIVE_UP_NS: u64 = 1_000_000_000;
+        let ports = &mut self.ports;
+        let Some(sub) = &ports.progress_sub else {
+            return;
+        };
+        while let Ok(Some(p)) = sub.receive() {
+            ports.recorded = Some(*p);
+        }
+        let Some(mut p) = ports.recorded else {
+            return;
+        };
+        let seq = self.core.state().seq;
+        let mut since = monotonic_ns();
+        while seq.saturating_sub(p.state_seq) > SLACK && !self.stop.is_set() {
+            if monotonic_ns() - since > GIVE_UP_NS {
+                tracing::warn!("the recorder stopped reporting: no longer waiting for it");
+                ports.recorded = None;
+                return;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+            while let Ok(Some(q)) = sub.receive() {
+                if q.state_seq != p.state_seq {
+                    since = monotonic_ns();
+                }
+                p = *q;
+            }
+            ports.recorded = Some(p);
+        }
+    }
+
+    fn lockstep(&mut self, startup: Duration, peer: Duration) {
+        const HOLD_PERIOD_NS: u64 = 10_000_000; // 100 Hz while not running
+        let mut next_hold_tick = 0u64;
+        let mut answered_since_enable = false;
+        while !self.stop.is_set() {
+            if !self.core.is_active() {
+                answered_since_enable = false;
+                // Before the first enable time stands still; later, publish the hold slowly.
+                let now = monotonic_ns();
+                if self.core.ever_enabled() && now >= next_hold_tick {
+                    self.tick();
+                    next_hold_tick = now + HOLD_PERIOD_NS;
+                }
+                self.drain();
+                let left = next_hold_tick.saturating_sub(monotonic_ns());
+                self.wait_for_command(Duration::from_nanos(left.clamp(1_000_000, HOLD_PERIOD_NS)));
+                continue;
+            }
+            let grace = if answered_since_enable { peer } else { startup };
+            let deadline = monotonic_ns() + grace.as_nanos() as u64;
+            loop {
+                self.drain();
+                if self.core.answered() || self.stop.is_set() || !self.core.is_active() {
+                    break;
+                }
+                let now = monotonic_ns();
+                if now >= deadline {
+                    self.core.peer_lost();
+                    break;
+                }
+                self.wait_for_command(Duration::from_nanos((deadline - now).min(10_000_000)));
+            }
+            if self.stop.is_set() {
+                break;
+            }
+            if self.core.answered() {
+                answered_since_enable = true;
+                self.wait_for_recorder();
+                self.tick();
+            } else {
+                // Peer lost, or an operator stop: publish it at once, then slowly.
+                self.tick();
+                next_hold_tick = monotonic_ns() + HOLD_PERIOD_NS;
+            }
+        }
+    }
+
+    fn realtime(&mut self, spin_ns: u64) {
+        let period = self.core.settings().period_ns;
+        let mut next = monotonic_ns() + period;
+        while !self.stop.is_set() {
+            self.wait_until(next, spin_ns);
+            let now = monotonic_ns();
+            if now > next + period {
+                self.stats.overruns += 1;
+                next = now;
+            }
+            self.drain();
+            self.tick();
+            next += period;
+        }
+    }
+
+    fn wait_until(&self, deadline_ns: u64, spin_ns: u64) {
+        sleep_until(deadline_ns.saturating_sub(spin_ns));
+        while monotonic_ns() < deadline_ns {
+            std::hint::spin_loop();
+        }
+    }
+
+    /// The stop sequence to its end at the core's period (bounded), then a last state.
+    fn finish(&mut self) {
+        tracing::info!("{}: stop requested: quick stop, then disable", self.name);
+        self.core.request_stop();
+        let period = self.core.settings().period_ns;
+        let give_up = monotonic_ns() + STOP_BOUND.as_nanos() as u64;
+        let mut next = monotonic_ns();
+        while !self.core.is_stopped() && monotonic_ns() < give_up {
+            self.wait_until(next, 0);
+            self.drain();
+            self.tick();
+            next += period;
+        }
+        self.tick();
+        let s = self.core.state();
+        if self.core.is_stopped() {
+            tracing::info!(
+                seq = s.seq,
+                t_s = s.time_s(),
+                "{} stopped (disabled, brakes engaged)",
+                self.name
+            );
+        } else {
+            tracing::error!(
+                seq = s.seq,
+                "{}: the stop sequence did not end within {:?}",
+                self.name,
+                STOP_BOUND
+            );
+        }
+    }
+}
+
+/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute; immune to drift).
+pub fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: a valid timespec; a null remainder is allowed with TIMER_ABSTIME.
+    while unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    } == libc::EINTR
+    {}
+}
