@@ -18,7 +18,7 @@ struct Args {
     #[arg(long, value_name = "FILE")]
     scenario: Option<PathBuf>,
     /// Robot (built-in name or file) when no scenario is given.
-    #[arg(long, default_value = "paper6")]
+    #[arg(long, default_value = arm_runtime::scenario_file::DEFAULT_ROBOT)]
     robot: String,
     /// Control law: rbf, rbf-no-robust, computed-torque, pd-gravity, pd.
     #[arg(long)]

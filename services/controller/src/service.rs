@@ -26,10 +26,11 @@ use arm_interfaces::{
     JointState, ProcessRole, Setpoint, StatusBits, Trajectory, MAX_JOINTS,
 };
 use arm_model::Robot;
+use arm_runtime::scenario_file::{RobotSpec, ScenarioFile, DEFAULT_RATE_HZ, DEFAULT_ROBOT};
 use arm_runtime::{CycleStats, DiagnosticsReporter, StopFlag};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ipc;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 /// What the process was asked to do (the parsed command line).
@@ -54,7 +55,7 @@ impl Default for ServiceArgs {
         ServiceArgs {
             domain: arm_interfaces::domain::DEFAULT_DOMAIN.to_string(),
             scenario: None,
-            robot: "paper6".to_string(),
+            robot: DEFAULT_ROBOT.to_string(),
             law: None,
             set: Vec::new(),
             spin: false,
@@ -66,17 +67,10 @@ impl Default for ServiceArgs {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ControllerRunError {
-    /// The scenario file could not be read or parsed.
-    #[error("scenario '{path}': {reason}")]
-    Scenario {
-        /// The file.
-        path: String,
-        /// Why.
-        reason: String,
-    },
-    /// The robot could not be loaded.
+    /// The scenario or the robot file could not be loaded (or `[controller]` has an unknown
+    /// key or a wrong type).
     #[error(transparent)]
-    Robot(#[from] arm_model::RobotLoadError),
+    File(#[from] arm_model::FileLoadError),
     /// The controller configuration is invalid.
     #[error(transparent)]
     Config(#[from] crate::config::ControllerConfigError),
@@ -112,38 +106,20 @@ pub struct ControllerSetup {
     pub config: ControllerConfig,
 }
 
-/// Reads `robot`, `rate_hz` and `[controller]` from the scenario (ignoring every other key),
-/// applies `--law` and `--set`, validates.
+/// Reads `robot`, `rate_hz` and `[controller]` from the scenario (see
+/// [`arm_runtime::ScenarioFile`]), applies `--law` and `--set`, validates. The scenario's
+/// `robot`, if written, wins over `--robot`.
 pub fn setup(args: &ServiceArgs) -> Result<ControllerSetup, ControllerRunError> {
-    let mut robot_name = args.robot.clone();
-    let mut rate_hz = 1000.0;
+    let mut robot = RobotSpec::from_arg(&args.robot);
+    let mut rate_hz = DEFAULT_RATE_HZ;
     let mut config = ControllerConfig::default();
-    let mut base = None;
     if let Some(path) = &args.scenario {
-        let err = |reason: String| ControllerRunError::Scenario {
-            path: path.display().to_string(),
-            reason,
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-        let mut table: toml::Table = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-        if let Some(v) = table.remove("robot") {
-            robot_name = v
-                .as_str()
-                .ok_or_else(|| err(format!("robot = {v}: expected a string")))?
-                .to_string();
+        let file = ScenarioFile::load(path)?;
+        if file.robot_written {
+            robot = file.robot.clone();
         }
-        if let Some(v) = table.remove("rate_hz") {
-            rate_hz = v
-                .as_float()
-                .or_else(|| v.as_integer().map(|i| i as f64))
-                .ok_or_else(|| err(format!("rate_hz = {v}: expected a number")))?;
-        }
-        if let Some(v) = table.remove("controller") {
-            config = v
-                .try_into()
-                .map_err(|e: toml::de::Error| err(format!("[controller]: {}", e.message())))?;
-        }
-        base = path.parent().map(Path::to_path_buf);
+        rate_hz = file.rate_hz;
+        config = file.section("controller")?;
     }
     if let Some(law) = args.law {
         config.law = law;
@@ -152,7 +128,7 @@ pub fn setup(args: &ServiceArgs) -> Result<ControllerSetup, ControllerRunError> 
         config.set(k, v)?;
     }
     config.validate()?;
-    let robot = Robot::load_relative(&robot_name, base.as_deref())?;
+    let robot = robot.load()?;
     Ok(ControllerSetup {
         robot,
         rate_hz,

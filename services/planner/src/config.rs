@@ -16,6 +16,8 @@
 //! status_hz = 20.0
 //! ```
 
+use arm_model::FileLoadError;
+use arm_runtime::scenario_file::{RobotSpec, ScenarioFile, ScenarioValueError, DEFAULT_SETTLE_S};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -127,25 +129,12 @@ impl PlannerConfig {
 }
 
 /// Why the scenario file could not give the planner its settings.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ScenarioReadError {
-    /// The file could not be read.
-    #[error("cannot read scenario file '{path}': {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The OS's reason.
-        reason: String,
-    },
-    /// Malformed TOML, or a key of the wrong type.
-    #[error("{path}: {reason}")]
-    Syntax {
-        /// The path.
-        path: String,
-        /// The parser's message.
-        reason: String,
-    },
+    /// The file could not be read or parsed, or `[planner]` has an unknown key or a wrong type.
+    #[error(transparent)]
+    File(#[from] FileLoadError),
     /// A `[planner]` value out of range.
     #[error("{path}: {source}")]
     Config {
@@ -154,25 +143,20 @@ pub enum ScenarioReadError {
         /// What is wrong.
         source: PlannerConfigError,
     },
-    /// `settle_s` is negative or not finite.
-    #[error("{path}: settle_s = {value} (must be a finite value ≥ 0 s)")]
-    BadSettle {
-        /// The path.
-        path: String,
-        /// The value.
-        value: f64,
-    },
+    /// A top-level value (`settle_s`, `rate_hz`) out of range.
+    #[error(transparent)]
+    Value(#[from] ScenarioValueError),
 }
 
-/// What the planner process takes from a scenario: the task (resolved relative to the
-/// scenario file), the true robot's name, the settle time and the `[planner]` table.
+/// What the planner process takes from a scenario: the task and the true robot (resolved
+/// relative to the scenario file), the settle time and the `[planner]` table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerSettings {
     /// The task file, if the scenario names one.
     pub task: Option<PathBuf>,
-    /// The scenario's (true) robot, a built-in name or a path resolved like `task`.
-    pub robot: Option<String>,
-    /// Time after the trajectory's end before the verdict, s (default 0.5).
+    /// The scenario's (true) robot; `None` without a scenario.
+    pub robot: Option<RobotSpec>,
+    /// Time after the trajectory's end before the verdict, s.
     pub settle_s: f64,
     /// The `[planner]` table.
     pub planner: PlannerConfig,
@@ -183,70 +167,32 @@ impl Default for PlannerSettings {
         PlannerSettings {
             task: None,
             robot: None,
-            settle_s: 0.5,
+            settle_s: DEFAULT_SETTLE_S,
             planner: PlannerConfig::default(),
         }
     }
 }
 
-#[derive(Deserialize)]
-struct ScenarioView {
-    task: Option<String>,
-    robot: Option<String>,
-    settle_s: Option<f64>,
-    planner: Option<PlannerConfig>,
-}
-
 impl PlannerSettings {
-    /// Reads the planner's keys from a scenario file, ignoring every other key and table.
+    /// Reads the planner's keys from a scenario file.
     pub fn from_scenario(path: &Path) -> Result<Self, ScenarioReadError> {
-        let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioReadError::Io {
-            path: p.clone(),
-            reason: e.to_string(),
-        })?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        Self::from_toml(&text, &p, base)
+        Self::from_file(&ScenarioFile::load(path)?)
     }
 
-    /// Same as [`Self::from_scenario`] on text; `base_dir` resolves relative paths.
-    pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Self, ScenarioReadError> {
-        let view: ScenarioView = toml::from_str(text).map_err(|e| ScenarioReadError::Syntax {
-            path: origin.into(),
-            reason: e.to_string().trim_end().to_string(),
-        })?;
-        let planner = view.planner.unwrap_or_default();
+    /// Takes the planner's keys from a parsed scenario file and validates them.
+    pub fn from_file(file: &ScenarioFile) -> Result<Self, ScenarioReadError> {
+        let planner: PlannerConfig = file.section("planner")?;
         planner
             .validate()
             .map_err(|source| ScenarioReadError::Config {
-                path: origin.into(),
+                path: file.path.display().to_string(),
                 source,
             })?;
-        let settle_s = view.settle_s.unwrap_or(0.5);
-        if !(settle_s.is_finite() && settle_s >= 0.0) {
-            return Err(ScenarioReadError::BadSettle {
-                path: origin.into(),
-                value: settle_s,
-            });
-        }
-        let resolve = |s: &str| {
-            let p = Path::new(s);
-            if p.is_absolute() {
-                p.to_path_buf()
-            } else {
-                base_dir.join(p)
-            }
-        };
+        file.check_values()?;
         Ok(PlannerSettings {
-            task: view.task.as_deref().map(resolve),
-            robot: view.robot.map(|r| {
-                if arm_model::Robot::BUILTINS.contains(&r.as_str()) {
-                    r
-                } else {
-                    resolve(&r).display().to_string()
-                }
-            }),
-            settle_s,
+            task: file.task.clone(),
+            robot: Some(file.robot.clone()),
+            settle_s: file.settle_s,
             planner,
         })
     }
@@ -255,6 +201,10 @@ impl PlannerSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn from_toml(text: &str, base: &Path) -> Result<PlannerSettings, ScenarioReadError> {
+        PlannerSettings::from_file(&ScenarioFile::parse(text, Path::new("s.toml"), base)?)
+    }
 
     #[test]
     fn defaults_are_valid_and_documented_values() {
@@ -266,26 +216,25 @@ mod tests {
 
     #[test]
     fn scenario_keys_are_read_and_other_tables_ignored() {
-        let s = PlannerSettings::from_toml(
+        let s = from_toml(
             "name = \"x\"\ntask = \"t.toml\"\nrobot = \"paper6\"\nsettle_s = 0.25\nrate_hz = 1000\n\
              [plant]\nwhatever = 1\n[planner]\nlead_s = 0.2\n",
-            "s.toml",
             Path::new("/base"),
         )
         .unwrap();
         assert_eq!(s.task, Some(PathBuf::from("/base/t.toml")));
-        assert_eq!(s.robot.as_deref(), Some("paper6"));
+        assert_eq!(s.robot, Some(RobotSpec::Builtin("paper6".into())));
         assert_eq!(s.settle_s, 0.25);
         assert_eq!(s.planner.lead_s, 0.2);
     }
 
     #[test]
     fn unknown_planner_key_and_bad_value_are_refused_by_name() {
-        let e = PlannerSettings::from_toml("[planner]\nlead = 1\n", "s.toml", Path::new("."))
-            .unwrap_err();
+        let e = from_toml("[planner]\nlead = 1\n", Path::new(".")).unwrap_err();
         assert!(e.to_string().contains("lead"), "{e}");
-        let e = PlannerSettings::from_toml("[planner]\nstatus_hz = 0\n", "s.toml", Path::new("."))
-            .unwrap_err();
+        let e = from_toml("[planner]\nstatus_hz = 0\n", Path::new(".")).unwrap_err();
         assert!(e.to_string().contains("status_hz = 0"), "{e}");
+        let e = from_toml("settle_s = -1\n", Path::new(".")).unwrap_err();
+        assert!(e.to_string().contains("settle_s = -1"), "{e}");
     }
 }

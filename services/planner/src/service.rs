@@ -93,7 +93,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         .ok_or_else(|| bad("no task: give --task FILE or a scenario with a 'task' key"))?;
     let task = Task::load(&task_path).map_err(bad)?;
     if let Some(r) = &settings.robot {
-        let truth = arm_model::Robot::load(r).map_err(|e| bad(format!("scenario robot: {e}")))?;
+        let truth = r.load().map_err(|e| bad(format!("scenario robot: {e}")))?;
         if truth.n() != task.robot.n() {
             return Err(bad(format!(
                 "scenario robot '{}' has {} joints, task robot '{}' has {}",
