@@ -143,8 +143,8 @@ pub trait Hardware {
     fn write(&mut self, act: &Actuation);
     /// The feedback of the cycle just written.
     fn read(&mut self, fb: &mut Feedback);
-    /// Implementation-specific counters for diagnostics (at most 6 are published).
-    fn counters(&self) -> [Option<Counter>; 6] {
-        [None; 6]
+    /// Implementation-specific counters for diagnostics (four slots of the report).
+    fn counters(&self) -> [Option<Counter>; 4] {
+        [None; 4]
     }
 }

@@ -88,18 +88,31 @@ struct Shell<H> {
     name: &'static str,
 }
 
-/// Runs the loop until `stop` is set and the stop sequence ends; returns the core.
-pub fn run<H: Hardware>(
-    domain: &Domain,
-    core: LoopCore<H>,
-    cfg: &ShellConfig,
-    stop: StopFlag,
-) -> Result<LoopCore<H>, PortError> {
+/// The shell's iceoryx2 ports, opened before the hardware starts (a bus in OP needs its
+/// outputs every cycle from then on).
+pub struct ShellPorts {
+    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    ports: Ports,
+}
+
+/// Opens the ports of `cfg.name` in `domain` (dead nodes of earlier runs are cleaned first).
+pub fn open(domain: &Domain, cfg: &ShellConfig) -> Result<ShellPorts, PortError> {
     let (lockstep, listen) = match cfg.clock {
         Clock::Lockstep { spin, .. } => (true, !spin),
         Clock::Realtime { .. } => (false, false),
     };
-    let (_node, ports) = ports::open(domain, cfg.name, cfg.role, listen, lockstep)?;
+    let (node, ports) = ports::open(domain, cfg.name, cfg.role, listen, lockstep)?;
+    Ok(ShellPorts { _node: node, ports })
+}
+
+/// Runs the loop on `ports` until `stop` is set and the stop sequence ends; returns the core.
+pub fn run<H: Hardware>(
+    ports: ShellPorts,
+    core: LoopCore<H>,
+    cfg: &ShellConfig,
+    stop: StopFlag,
+) -> LoopCore<H> {
+    let ShellPorts { _node, ports } = ports;
     let rate_hz = 1e9 / core.settings().period_ns as f64;
     let cap = (rate_hz as usize).clamp(1000, 100_000);
     let mut shell = Shell {
@@ -135,7 +148,7 @@ pub fn run<H: Hardware>(
         Clock::Realtime { spin_ns } => shell.realtime(spin_ns),
     }
     shell.finish();
-    Ok(shell.core)
+    shell.core
 }
 
 impl<H: Hardware> Shell<H> {

@@ -31,7 +31,7 @@
 //! let cabinet = Cabinet::from_toml(&text, "emulated.toml")?;
 //! let rotors = RigidRotors::new(&[1.0; 6], &[0.5; 6], &[0.0; 6]);
 //! let mut bus = EmulatedBus::from_cabinet(&cabinet, Box::new(rotors));
-//! bus.open(&arm_bridge::supervisor::bus_setup(&cabinet))?;
+//! bus.open(&arm_bridge::drives::bus_setup(&cabinet))?;
 //! let out = [AxisOutputs::default(); 6];
 //! let mut inp = [AxisInputs::default(); 6];
 //! assert!(bus.exchange(&out, &mut inp).working_counter_ok);

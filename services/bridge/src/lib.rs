@@ -9,22 +9,22 @@
 //! - [`enable`]: the enabling sequence, all axes in lock-step.
 //! - [`cabinet`]: the cabinet description (TOML) and its validation.
 //! - [`units`]: the one conversion between SI and drive units.
-//! - [`gate`]: the command gate (finite, newer, fresh, within limits) and the slew limit.
 //! - [`drive`]: [`drive::DriveModel`], an emulated CiA 402 drive.
 //! - [`emulated`]: [`emulated::EmulatedBus`], emulated drives with rigid-body dynamics behind
 //!   them and fault injection, behind the same transport trait.
-//! - [`supervisor`]: [`supervisor::Supervisor`], the pure core: gate, watchdog, safety
-//!   reactions, enabling, the drive commands and the `JointState` of every cycle.
-//! - [`service`]: the `arm-bridge` process (ports, bus-cycle clock, signals, diagnostics).
+//! - [`drives`]: [`drives::DriveLine`], the drives over a transport as the
+//!   [`arm_loop::Hardware`] that closes the loop: power sequences, units, bus and drive faults.
+//!   The gate, watchdog, limits, latch, reset and the `JointState` are the shared
+//!   [`arm_loop::LoopCore`]'s, the same as the simulator's.
+//! - [`service`]: the `arm-bridge` process (setup, then the shared clock-master shell).
 #![warn(missing_docs)]
 
 pub mod cabinet;
 pub mod cia402;
 pub mod drive;
+pub mod drives;
 pub mod emulated;
 pub mod enable;
-pub mod gate;
 pub mod service;
-pub mod supervisor;
 pub mod transport;
 pub mod units;

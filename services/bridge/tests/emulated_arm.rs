@@ -1,26 +1,22 @@
-//! The bridge's core against the emulated cabinet with the real arm behind it: six emulated
+//! The loop core and drive line against the emulated cabinet with the real arm behind it: six emulated
 //! CiA 402 drives in front of the paper6 rigid-body dynamics (`arm_plant::Plant`), in one
 //! process, one bus cycle at a time (deterministic, no IPC). An in-test controller answers each
 //! state with gravity compensation plus a PD on the start position, as a real controller would.
 
 use arm_bridge::cabinet::Cabinet;
 use arm_bridge::cia402::State;
+use arm_bridge::drives::{loop_settings, BridgeCore, DriveLine};
 use arm_bridge::emulated::{EmulatedBus, InjectedFault, PlantMechanics};
-use arm_bridge::supervisor::{bus_setup, Phase, Supervisor};
-use arm_bridge::transport::{AxisInputs, AxisOutputs, Transport};
 use arm_interfaces::{ControlLaw, FaultCode, JointCommand, OperatorCommand, StatusBits};
+use arm_loop::{LoopCore, Phase};
 use arm_model::{JointVector, Robot};
 
 const Q0: [f64; 6] = [0.2, 0.4, -0.4, 0.1, 0.3, 0.0];
 
 struct Rig {
-    sut: Supervisor,
-    bus: EmulatedBus,
+    sut: BridgeCore<EmulatedBus>,
     robot: Robot,
-    out: [AxisOutputs; 6],
-    inp: [AxisInputs; 6],
     seq: u64,
-    t_ns: u64,
 }
 
 impl Rig {
@@ -34,19 +30,13 @@ impl Rig {
         let mut q0 = JointVector::zeros();
         q0.as_mut_slice()[..6].copy_from_slice(&Q0);
         let mech = PlantMechanics::new(&robot, &Default::default(), q0).unwrap();
-        let mut bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
-        bus.open(&bus_setup(&cabinet)).unwrap();
-        let mut rig = Rig {
-            sut: Supervisor::new(&cabinet, Some(&robot)),
-            bus,
+        let bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
+        let (line, _) = DriveLine::open(bus, &cabinet).unwrap();
+        Rig {
+            sut: LoopCore::new(line, loop_settings(&cabinet, Some(&robot))),
             robot,
-            out: [AxisOutputs::default(); 6],
-            inp: [AxisInputs::default(); 6],
             seq: 0,
-            t_ns: 0,
-        };
-        rig.cycle(false);
-        rig
+        }
     }
 
     /// Gravity compensation + PD toward `Q0`, answering the latest state.
@@ -68,12 +58,9 @@ impl Rig {
     fn cycle(&mut self, with_command: bool) {
         if with_command {
             let c = self.command();
-            self.sut.offer_command(&c).unwrap();
+            self.sut.offer(&c).unwrap();
         }
-        self.sut.outputs(&mut self.out);
-        let h = self.bus.exchange(&self.out, &mut self.inp);
-        self.t_ns += 1_000_000;
-        self.sut.feedback(&self.inp, h, self.t_ns);
+        self.sut.tick();
     }
 
     fn run(&mut self, cycles: usize, with_command: bool) {
@@ -95,7 +82,7 @@ impl Rig {
 
     fn q(&self) -> [f64; 6] {
         let mut q = [0.0; 6];
-        q.copy_from_slice(&self.bus.mechanics().q().as_slice()[..6]);
+        q.copy_from_slice(&self.sut.hardware().transport().mechanics().q().as_slice()[..6]);
         q
     }
 
@@ -137,18 +124,21 @@ fn missing_commands_hold_the_arm_then_quick_stop_and_lock_it_with_the_brakes() {
     );
     rig.run(1, false);
     assert_eq!(
-        rig.sut.latched(),
-        Some((FaultCode::CommandTimeout, u32::MAX))
+        rig.sut.latched().map(|l| (l.code, l.joint)),
+        Some((FaultCode::CommandTimeout, None))
     );
     rig.run(800, false);
     assert_eq!(rig.sut.phase(), Phase::Disabled);
     for k in 0..6 {
         assert_eq!(
-            rig.bus.drive(k).state(),
+            rig.sut.hardware().transport().drive(k).state(),
             State::SwitchOnDisabled,
             "axis {k}"
         );
-        assert!(!rig.bus.drive(k).brake_open(), "axis {k} brake");
+        assert!(
+            !rig.sut.hardware().transport().drive(k).brake_open(),
+            "axis {k} brake"
+        );
     }
     let locked = rig.q();
     rig.run(300, false);
@@ -167,12 +157,18 @@ fn a_drive_fault_on_axis_3_stops_all_six_axes_and_latches() {
     let mut rig = Rig::new();
     rig.enable();
     rig.run(300, true);
-    rig.bus.inject(InjectedFault::DriveFault {
-        axis: 3,
-        error_code: 0x5400,
-    });
+    rig.sut
+        .hardware_mut()
+        .transport_mut()
+        .inject(InjectedFault::DriveFault {
+            axis: 3,
+            error_code: 0x5400,
+        });
     rig.run(3, true);
-    assert_eq!(rig.sut.latched(), Some((FaultCode::DriveFault, 3)));
+    assert_eq!(
+        rig.sut.latched().map(|l| (l.code, l.joint)),
+        Some((FaultCode::DriveFault, Some(3)))
+    );
     let s = *rig.sut.state();
     assert_eq!(s.fault_axis, 3);
     assert!(s
@@ -181,9 +177,15 @@ fn a_drive_fault_on_axis_3_stops_all_six_axes_and_latches() {
     rig.run(800, true);
     assert_eq!(rig.sut.phase(), Phase::Disabled);
     for k in 0..6 {
-        assert!(!rig.bus.drive(k).brake_open(), "axis {k} brake closed");
+        assert!(
+            !rig.sut.hardware().transport().drive(k).brake_open(),
+            "axis {k} brake closed"
+        );
     }
-    assert_eq!(rig.bus.drive(3).state(), State::Fault);
+    assert_eq!(
+        rig.sut.hardware().transport().drive(3).state(),
+        State::Fault
+    );
     assert!(rig.sut.operator(OperatorCommand::Enable as u32).is_err());
     assert!(rig.max_dev(&Q0) < 0.05, "the arm stopped near its position");
 }

@@ -1,12 +1,12 @@
-//! The bridge's per-cycle path allocates nothing after start-up: the supervisor's outputs and
-//! feedback, the command gate, and the emulated bus (drive models and the paper6 dynamics),
+//! The bridge's per-cycle path allocates nothing after start-up: the loop core (gate, watchdog,
+//! limits) and the drive line, and the emulated bus (drive models and the paper6 dynamics),
 //! counted by a global allocator that tallies every allocation of this test binary.
 
 use arm_bridge::cabinet::Cabinet;
+use arm_bridge::drives::{loop_settings, BridgeCore, DriveLine};
 use arm_bridge::emulated::{EmulatedBus, PlantMechanics};
-use arm_bridge::supervisor::{bus_setup, Phase, Supervisor};
-use arm_bridge::transport::{AxisInputs, AxisOutputs, Transport};
 use arm_interfaces::{ControlLaw, JointCommand, OperatorCommand};
+use arm_loop::{LoopCore, Phase};
 use arm_model::{JointVector, Robot};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -45,13 +45,11 @@ fn a_running_bridge_cycle_allocates_nothing() {
     let mut q0 = JointVector::zeros();
     q0[1] = 0.3;
     let mech = PlantMechanics::new(&robot, &Default::default(), q0).unwrap();
-    let mut bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
-    bus.open(&bus_setup(&cabinet)).unwrap();
-    let mut sut = Supervisor::new(&cabinet, Some(&robot));
-    let mut out = [AxisOutputs::default(); 6];
-    let mut inp = [AxisInputs::default(); 6];
+    let bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
+    let (line, _) = DriveLine::open(bus, &cabinet).unwrap();
+    let mut sut = LoopCore::new(line, loop_settings(&cabinet, Some(&robot)));
     let mut cmd = JointCommand::zeroed(6, ControlLaw::PdGravity);
-    let mut cycle = |sut: &mut Supervisor, bus: &mut EmulatedBus, send: bool, k: u64| {
+    let mut cycle = |sut: &mut BridgeCore<EmulatedBus>, send: bool| {
         if send {
             cmd.seq += 1;
             cmd.state_seq = sut.state().seq;
@@ -59,27 +57,24 @@ fn a_running_bridge_cycle_allocates_nothing() {
             for j in 0..6 {
                 cmd.tau[j] = 100.0 * (q0[j] - s.q[j]) - 10.0 * s.qd[j];
             }
-            let _ = sut.offer_command(&cmd);
+            let _ = sut.offer(&cmd);
         }
-        sut.outputs(&mut out);
-        let h = bus.exchange(&out, &mut inp);
-        sut.feedback(&inp, h, k * 1_000_000);
+        sut.tick();
     };
     sut.operator(OperatorCommand::Enable as u32).unwrap();
     let mut k = 0;
     while sut.phase() != Phase::Running {
         k += 1;
-        cycle(&mut sut, &mut bus, true, k);
+        cycle(&mut sut, true);
         assert!(k < 1000, "never enabled");
     }
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..1000 {
-        k += 1;
-        cycle(&mut sut, &mut bus, true, k);
+        cycle(&mut sut, true);
     }
     for _ in 0..1000 {
-        k += 1; // reuse, hold (gravity model), timeout, quick stop, disable
-        cycle(&mut sut, &mut bus, false, k);
+        // reuse, hold (gravity model), timeout, quick stop, disable
+        cycle(&mut sut, false);
     }
     let after = ALLOCS.load(Ordering::Relaxed);
     assert_eq!(sut.phase(), Phase::Disabled);

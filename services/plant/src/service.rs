@@ -245,6 +245,7 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         clock,
         auto_enable: setup.auto_enable,
     };
-    shell::run(&setup.domain, core, &cfg, stop)?;
+    let ports = shell::open(&setup.domain, &cfg)?;
+    shell::run(ports, core, &cfg, stop);
     Ok(())
 }

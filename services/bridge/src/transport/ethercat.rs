@@ -35,7 +35,7 @@
 //! let cabinet = Cabinet::load("launch/cabinets/ethercat-emulated.toml")?;
 //! let rotors = RigidRotors::new(&[0.5; 6], &[0.5; 6], &[0.0; 6]);
 //! let mut bus = EthercatBus::emulated(&cabinet, "ethercat-emulated.toml", Box::new(rotors))?;
-//! let info = bus.open(&arm_bridge::supervisor::bus_setup(&cabinet))?;
+//! let info = bus.open(&arm_bridge::drives::bus_setup(&cabinet))?;
 //! assert_eq!(info.n_axes, 6);
 //! # Ok(()) }
 //! ```

@@ -1,12 +1,13 @@
 //! Tests of the EtherCAT transport: ethercrab 0.7.1 against six emulated CiA 402 drives on the
-//! in-repo SubDevice emulator (in-process), the bridge's supervisor on top.
+//! in-repo SubDevice emulator (in-process), the loop core and drive line on top.
 
 use super::*;
 use crate::cabinet::Cabinet;
 use crate::cia402::State;
+use crate::drives::{bus_setup, loop_settings, BridgeCore, DriveLine};
 use crate::emulated::RigidRotors;
-use crate::supervisor::{bus_setup, Phase, Supervisor};
 use arm_interfaces::{ControlLaw, FaultCode, JointCommand, OperatorCommand};
+use arm_loop::{LoopCore, Phase};
 
 const CABINET: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -163,29 +164,25 @@ fn torque_and_position_are_exchanged_for_thousands_of_cycles_with_the_right_work
     );
 }
 
-/// The bridge's supervisor in the loop, enabled and running on zero torque commands.
+/// The drive line under the loop core, enabled and running on zero torque commands.
 struct Rig {
-    sup: Supervisor,
-    bus: EthercatBus,
-    out: [AxisOutputs; MAX_AXES],
-    inp: [AxisInputs; MAX_AXES],
+    sup: BridgeCore<EthercatBus>,
     seq: u64,
     n: usize,
 }
 
 impl Rig {
     fn enabled() -> Rig {
-        let (cab, bus, _info) = open_bus();
+        let mut cab = cabinet();
+        cab.watchdog.drive_watchdog_cycles = TEST_WATCHDOG_CYCLES;
+        let bus = EthercatBus::emulated(&cab, CABINET, rotors(cab.n())).expect("config");
+        let (line, _) = DriveLine::open(bus, &cab).expect("open reaches OP");
         let n = cab.n();
         let mut rig = Rig {
-            sup: Supervisor::new(&cab, None),
-            bus,
-            out: [AxisOutputs::default(); MAX_AXES],
-            inp: [AxisInputs::default(); MAX_AXES],
+            sup: LoopCore::new(line, loop_settings(&cab, None)),
             seq: 0,
             n,
         };
-        rig.cycle(false);
         rig.sup
             .operator(OperatorCommand::Enable as u32)
             .expect("enable");
@@ -204,18 +201,30 @@ impl Rig {
             let mut c = JointCommand::zeroed(self.n, ControlLaw::Pd);
             c.seq = self.seq;
             c.state_seq = self.sup.state().seq;
-            let _ = self.sup.offer_command(&c);
+            let _ = self.sup.offer(&c);
         }
-        self.sup.outputs(&mut self.out[..self.n]);
-        let h = self
-            .bus
-            .exchange(&self.out[..self.n], &mut self.inp[..self.n]);
-        self.sup.feedback(&self.inp[..self.n], h, 0);
-        h
+        self.sup.tick();
+        self.sup.hardware().last_health()
+    }
+
+    fn bus(&mut self) -> &mut EthercatBus {
+        self.sup.hardware_mut().transport_mut()
+    }
+
+    fn out(&self) -> &[AxisOutputs] {
+        self.sup.hardware().outputs()
+    }
+
+    fn inp(&self) -> &[AxisInputs] {
+        self.sup.hardware().inputs()
+    }
+
+    fn latched(&self) -> Option<(FaultCode, Option<usize>)> {
+        self.sup.latched().map(|l| (l.code, l.joint))
     }
 
     fn all_quick_stopping_or_disabled(&self) -> bool {
-        self.out[..self.n]
+        self.out()
             .iter()
             .all(|o| o.controlword & 0x04 == 0 || o.controlword & 0x0f == 0x00)
     }
@@ -227,7 +236,7 @@ impl Rig {
 #[test]
 fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latches() {
     let mut rig = Rig::enabled();
-    rig.bus.set_emulated_link(false);
+    rig.bus().set_emulated_link(false);
     let mut lost = 0;
     for _ in 0..5 {
         if rig.cycle(true).lost_cycle {
@@ -235,17 +244,17 @@ fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latch
         }
     }
     assert_eq!(lost, 5, "no answer while the cable is cut");
-    assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+    assert_eq!(rig.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
     assert_ne!(rig.sup.phase(), Phase::Running);
     assert!(
         rig.all_quick_stopping_or_disabled(),
         "outputs {:?}",
-        &rig.out[..rig.n]
+        rig.out()
     );
     // The drive side: every SubDevice left OP on its own watchdog.
     let deadline = Instant::now() + Duration::from_secs(5);
     while rig
-        .bus
+        .bus()
         .emulated_al_states()
         .iter()
         .any(|s| s.0 == arm_ecat_emu::AlState::Op)
@@ -253,16 +262,16 @@ fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latch
         assert!(Instant::now() < deadline, "SubDevices stayed in OP");
         thread::park_timeout(Duration::from_millis(1));
     }
-    for (state, error, code) in rig.bus.emulated_al_states() {
+    for (state, error, code) in rig.bus().emulated_al_states() {
         assert_eq!(state, arm_ecat_emu::AlState::SafeOp);
         assert!(error);
         assert_eq!(code, arm_ecat_emu::al_code::SM_WATCHDOG);
     }
     // Frames flow again: the line is out of OP, the latch stays.
-    rig.bus.set_emulated_link(true);
+    rig.bus().set_emulated_link(true);
     let h = rig.cycle(true);
     assert!(!h.all_op);
-    assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+    assert_eq!(rig.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
 }
 
 /// A drive fault on axis 3 (0-based): every axis quick-stops and the bridge latches
@@ -270,7 +279,7 @@ fn stopped_frames_take_the_drives_out_of_op_and_the_bridge_quick_stops_and_latch
 #[test]
 fn a_fault_on_axis_3_quick_stops_every_axis_and_latches() {
     let mut rig = Rig::enabled();
-    rig.bus
+    rig.bus()
         .emulated_arm()
         .expect("emulated")
         .lock()
@@ -280,13 +289,13 @@ fn a_fault_on_axis_3_quick_stops_every_axis_and_latches() {
     for _ in 0..10 {
         rig.cycle(true);
     }
-    assert_eq!(rig.sup.latched(), Some((FaultCode::DriveFault, 3)));
+    assert_eq!(rig.latched(), Some((FaultCode::DriveFault, Some(3))));
     assert!(
         rig.all_quick_stopping_or_disabled(),
         "outputs {:?}",
-        &rig.out[..rig.n]
+        rig.out()
     );
-    assert_eq!(rig.inp[3].error_code, crate::drive::ERROR_POWER_SECTION);
+    assert_eq!(rig.inp()[3].error_code, crate::drive::ERROR_POWER_SECTION);
     // The bus itself stays healthy.
     let h = rig.cycle(true);
     assert!(h.working_counter_ok && h.all_op);
@@ -452,25 +461,21 @@ fn without_distributed_clocks_the_line_cycles_sm_synchronous_and_shuts_down() {
 #[test]
 fn a_wrong_working_counter_is_a_lost_cycle_and_three_in_a_row_latch_a_bus_loss() {
     let mut rig = Rig::enabled();
-    let before = rig.inp;
-    rig.bus.break_emulated_line_after(Some(4));
+    let before = rig.inp().to_vec();
+    rig.bus().break_emulated_line_after(Some(4));
     let h = rig.cycle(true);
     assert!(!h.working_counter_ok && h.lost_cycle, "{h:?}");
-    assert_eq!(rig.bus.last_working_counter(), 12);
-    assert_eq!(rig.inp[5], before[5], "inputs of a lost cycle are kept");
-    assert_eq!(
-        rig.sup.latched(),
-        None,
-        "one lost cycle is not yet a bus loss"
-    );
+    assert_eq!(rig.bus().last_working_counter(), 12);
+    assert_eq!(rig.inp()[5], before[5], "inputs of a lost cycle are kept");
+    assert_eq!(rig.latched(), None, "one lost cycle is not yet a bus loss");
     rig.cycle(true);
     rig.cycle(true);
-    assert_eq!(rig.sup.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+    assert_eq!(rig.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
     // The next cycle's outputs carry the reaction.
     rig.cycle(true);
     assert!(
         rig.all_quick_stopping_or_disabled(),
         "outputs {:?}",
-        &rig.out[..rig.n]
+        rig.out()
     );
 }
