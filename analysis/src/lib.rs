@@ -4,9 +4,9 @@
 //!   legends).
 //! - [`metrics`]: the tracking metrics of one run ([`metrics::TrackingLog`] →
 //!   [`metrics::Metrics`]), the paper's Table 1 made precise.
-//! - [`record`]: the recording format (JSON messages with JSON Schemas in MCAP) and
-//!   [`record::RunWriter`], which the recorder uses.
-//! - [`mcap_read`]: [`mcap_read::read_run`] reads a recording back, also one cut short by a crash.
+//! - [`record`], [`mcap_read`]: the recording format, its writer and its reader, re-exported
+//!   from the `arm-recording` crate ([`mcap_read::read_run`] reads a recording back, also one
+//!   cut short by a crash or written in the old JSON format).
 //! - [`compare`]: several runs side by side: the paper's Table 1 as markdown and CSV, and an
 //!   overlay of the error norms.
 //! - [`report`]: [`report::report_run`]: a run directory's metrics (`metrics.json`) and figures.

@@ -67,6 +67,11 @@ impl std::fmt::Debug for RunWriter {
     }
 }
 
+/// True if `path` is a regular file (or a link to one).
+fn is_regular(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| m.is_file())
+}
+
 /// The io error of an mcap failure.
 fn io_error(e: mcap::McapError) -> std::io::Error {
     match e {
@@ -76,24 +81,27 @@ fn io_error(e: mcap::McapError) -> std::io::Error {
 }
 
 impl RunWriter {
-    /// Creates the file at `path` (refused if it exists: a recording is never overwritten) and
-    /// writes the header, schemas and channels of every topic of `services::ALL`, flushed to
-    /// the OS at once.
+    /// Creates the file at `path` and writes the header, schemas and channels of every topic
+    /// of `services::ALL`, flushed to the OS at once. An existing regular file is refused, never
+    /// truncated (an earlier run's recording survives a mistaken path); an existing device or
+    /// FIFO (`/dev/full`, a pipe) is written as it is.
     pub fn create(path: &Path) -> Result<Self, RunWriteError> {
-        let file = File::options()
-            .write(true)
-            .create_new(true)
-            .open(path)
-            .map_err(|source| RunWriteError::Create {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        Self::from_file(file, path)
+        let new = File::options().write(true).create_new(true).open(path);
+        let file = match new {
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && !is_regular(path) => {
+                File::options().write(true).open(path)
+            }
+            other => other,
+        }
+        .map_err(|source| RunWriteError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::start(file, path)
     }
 
-    /// As [`RunWriter::create`], into a file the caller opened for writing; `path` names it in
-    /// errors.
-    pub fn from_file(file: File, path: &Path) -> Result<Self, RunWriteError> {
+    /// Writes the header, schemas and channels into `file`; `path` names it in errors.
+    fn start(file: File, path: &Path) -> Result<Self, RunWriteError> {
         let create = |source| RunWriteError::Create {
             path: path.to_path_buf(),
             source,
@@ -298,10 +306,10 @@ mod tests {
     #[test]
     fn a_full_disk_is_reported_as_a_write_error() {
         // /dev/full accepts the open and fails every write with ENOSPC.
-        let Ok(file) = File::options().write(true).open("/dev/full") else {
+        if !Path::new("/dev/full").exists() {
             return;
-        };
-        let err = match RunWriter::from_file(file, Path::new("/dev/full")) {
+        }
+        let err = match RunWriter::create(Path::new("/dev/full")) {
             Err(e) => e,
             Ok(mut w) => {
                 w.write(&JointState::zeroed(3), 0).unwrap();

@@ -7,6 +7,8 @@
 //!    message into the current chunk and counting sequence gaps;
 //! 2. once `flush_ms` (≤ 100 ms) have passed since the last flush, close the chunk, write it and
 //!    flush the file to the OS, so a `kill -9` of any process keeps everything up to it;
+//!    once `sync_ms` (1 s by default) have passed since the last sync, also `fdatasync` it, so
+//!    a power loss keeps everything up to then;
 //! 3. wait [`POLL`] when nothing arrived (no per-sample wake-ups: the recorder stays off the
 //!    control loop's CPU budget).
 //!
@@ -16,12 +18,12 @@
 //! channel has safe overflow.
 
 use crate::loss::SeqTracker;
-use arm_analysis::record::{Recordable, RunWriteError, RunWriter};
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{
     services, Diagnostics, Domain, JointCommand, JointState, OperatorRequest, PlannerStatus,
     ProcessRole, RecorderProgress, Trajectory,
 };
+use arm_recording::{Recordable, RunWriteError, RunWriter};
 use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -32,6 +34,8 @@ use std::time::Duration;
 
 /// Largest flush interval allowed, ms (the crash-safety promise).
 pub const MAX_FLUSH_MS: u64 = 100;
+/// Largest sync interval allowed, ms.
+pub const MAX_SYNC_MS: u64 = 60_000;
 /// Wait between passes when nothing arrived.
 pub const POLL: Duration = Duration::from_millis(2);
 /// Samples taken from one subscriber per pass, so that flushes stay on time under load.
@@ -48,12 +52,16 @@ pub struct Args {
     /// The system's domain (iceoryx2 prefix and root path).
     #[arg(long, default_value = arm_interfaces::domain::DEFAULT_DOMAIN)]
     pub domain: String,
-    /// The MCAP file to write (created or truncated; its directory must exist).
+    /// The MCAP file to write (created; an existing file is refused, never truncated; its
+    /// directory must exist).
     #[arg(long)]
     pub out: PathBuf,
     /// Flush a complete chunk at least this often, ms (1..=100).
     #[arg(long, default_value_t = 50)]
     pub flush_ms: u64,
+    /// Sync the flushed file to disk (fdatasync) at least this often, ms (1..=60000).
+    #[arg(long, default_value_t = 1000)]
+    pub sync_ms: u64,
 }
 
 /// Why the recorder stopped with an error.
@@ -226,6 +234,12 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
             args.flush_ms
         )));
     }
+    if args.sync_ms == 0 || args.sync_ms > MAX_SYNC_MS {
+        return Err(RecorderError::BadInput(format!(
+            "--sync-ms {}: expected 1..={MAX_SYNC_MS}",
+            args.sync_ms
+        )));
+    }
     let domain = Domain::new(&args.domain).map_err(|e| RecorderError::BadInput(e.to_string()))?;
     let node = domain
         .node("recorder")
@@ -252,9 +266,11 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
         args.out.display()
     );
 
-    let flush_ns = args.flush_ms * 1_000_000;
+    let (flush_ns, sync_ns) = (args.flush_ms * 1_000_000, args.sync_ms * 1_000_000);
     let mut last_flush = monotonic_ns();
-    let mut chunks = 0u64;
+    let mut last_sync = last_flush;
+    let mut unsynced = false;
+    let (mut chunks, mut syncs) = (0u64, 0u64);
     loop {
         let stopping = stop.is_set();
         let started = monotonic_ns();
@@ -275,8 +291,13 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
             if writer.unflushed() > 0 {
                 writer.flush_chunk()?;
                 chunks += 1;
+                unsynced = true;
             }
             last_flush = now;
+        }
+        if unsynced && now - last_sync >= sync_ns {
+            writer.sync()?;
+            (syncs, unsynced, last_sync) = (syncs + 1, false, now);
         }
         if reporter.due() {
             let lost: u64 = channels.lost().values().sum();
@@ -287,6 +308,7 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
             r.set_counter(0, "messages", total);
             r.set_counter(1, "lost", lost);
             r.set_counter(2, "chunks", chunks);
+            r.set_counter(3, "syncs", syncs);
             reporter.publish();
         }
         if stopping {

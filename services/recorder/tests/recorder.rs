@@ -1,11 +1,11 @@
 //! The `arm-recorder` process, started as a real binary on its own domain: the test publishes
-//! on the real iceoryx2 channels and reads the MCAP file back with `arm_analysis::mcap_read`.
+//! on the real iceoryx2 channels and reads the MCAP file back with `arm_recording::read_run`.
 
-use arm_analysis::mcap_read::read_run;
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{
     services, ControlLaw, Diagnostics, Domain, JointCommand, JointState, ProcessRole, Trajectory,
 };
+use arm_recording::read_run;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -245,5 +245,35 @@ fn a_flush_interval_over_100_ms_is_refused() {
     let (code, text) = stderr_of(spawn(&domain, &out, 500));
     assert_eq!(code, Some(arm_runtime::exit::BAD_INPUT as i32), "{text}");
     assert!(text.contains("--flush-ms 500"), "{text}");
+    domain.remove_leftovers();
+}
+
+#[test]
+fn an_existing_recording_is_never_overwritten() {
+    let domain = Domain::unique("rec-exists");
+    let (_dir, out) = run_file("exists");
+    std::fs::write(&out, b"an earlier run").unwrap();
+    let (code, text) = stderr_of(spawn(&domain, &out, 50));
+    assert_eq!(code, Some(arm_runtime::exit::FAILED as i32), "{text}");
+    assert!(text.contains("exists"), "{text}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"an earlier run");
+    domain.remove_leftovers();
+}
+
+#[test]
+fn a_sync_interval_of_zero_is_refused() {
+    let domain = Domain::unique("rec-sync");
+    let (_dir, out) = run_file("sync");
+    let child = Command::new(env!("CARGO_BIN_EXE_arm-recorder"))
+        .args(["--domain", domain.name(), "--sync-ms", "0", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn arm-recorder");
+    let (code, text) = stderr_of(child);
+    assert_eq!(code, Some(arm_runtime::exit::BAD_INPUT as i32), "{text}");
+    assert!(text.contains("--sync-ms 0"), "{text}");
+    assert!(!out.exists(), "no file for a refused command line");
     domain.remove_leftovers();
 }
