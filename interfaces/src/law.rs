@@ -18,19 +18,22 @@ pub enum ControlLaw {
     Rbf = 4,
     /// The RBF law without its robust term `v`.
     RbfNoRobust = 5,
+    /// PD plus integral action on `r` with anti-windup (the baseline the RBF law must beat).
+    Pid = 6,
 }
 
 impl ControlLaw {
     /// Every law a user can choose, in the order of comparison tables.
-    pub const ALL: [ControlLaw; 5] = [
+    pub const ALL: [ControlLaw; 6] = [
         ControlLaw::Rbf,
         ControlLaw::RbfNoRobust,
         ControlLaw::ComputedTorque,
         ControlLaw::PdGravity,
         ControlLaw::Pd,
+        ControlLaw::Pid,
     ];
 
-    /// The CLI name (`rbf`, `pd`, `pd-gravity`, `computed-torque`, `rbf-no-robust`).
+    /// The CLI name (`rbf`, `pd`, `pd-gravity`, `computed-torque`, `rbf-no-robust`, `pid`).
     pub fn name(self) -> &'static str {
         match self {
             ControlLaw::None => "none",
@@ -39,6 +42,7 @@ impl ControlLaw {
             ControlLaw::ComputedTorque => "computed-torque",
             ControlLaw::Rbf => "rbf",
             ControlLaw::RbfNoRobust => "rbf-no-robust",
+            ControlLaw::Pid => "pid",
         }
     }
 
@@ -51,6 +55,7 @@ impl ControlLaw {
             3 => ControlLaw::ComputedTorque,
             4 => ControlLaw::Rbf,
             5 => ControlLaw::RbfNoRobust,
+            6 => ControlLaw::Pid,
             _ => return None,
         })
     }
@@ -64,7 +69,7 @@ impl std::fmt::Display for ControlLaw {
 
 /// The error of parsing an unknown law name.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown control law '{0}' (expected one of: rbf, rbf-no-robust, computed-torque, pd-gravity, pd)")]
+#[error("unknown control law '{0}' (expected one of: rbf, rbf-no-robust, computed-torque, pd-gravity, pd, pid)")]
 pub struct ControlLawParseError(pub String);
 
 impl FromStr for ControlLaw {
@@ -87,7 +92,7 @@ mod tests {
             assert_eq!(law.name().parse::<ControlLaw>().unwrap(), law);
             assert_eq!(ControlLaw::from_u32(law as u32), Some(law));
         }
-        let err = "pid".parse::<ControlLaw>().unwrap_err();
-        assert!(err.to_string().contains("'pid'"));
+        let err = "pi".parse::<ControlLaw>().unwrap_err();
+        assert!(err.to_string().contains("'pi'"));
     }
 }

@@ -39,6 +39,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod actuator;
 pub mod clock;
 pub mod command;
 pub mod diagnostics;
@@ -52,6 +53,7 @@ pub mod status;
 pub mod text;
 pub mod trajectory;
 
+pub use actuator::{ActuatorLimits, ActuatorLimitsError};
 pub use command::JointCommand;
 pub use diagnostics::{Counter, Diagnostics, ProcessRole};
 pub use domain::{Domain, DomainError};

@@ -3,7 +3,8 @@
 //!
 //! The fixture (robot, controller, a synthetic 11-segment quintic trajectory, 1000 states
 //! along it) is built outside the timed loop; each iteration is one `Controller::update`
-//! including the RBF adaptation step.
+//! including the RBF adaptation step. The last case is `rbf` with actuator shaping (slew,
+//! torque step) and one cycle of delay compensation (one forward-dynamics call).
 
 use arm_controller::{Controller, ControllerConfig, MeasuredState};
 use arm_interfaces::{ControlLaw, Trajectory};
@@ -32,11 +33,23 @@ fn bench_laws(c: &mut Criterion) {
     let n = robot.n();
     let trajectory = fixture_trajectory(n);
     let mut group = c.benchmark_group("cycle_paper6");
-    for law in ControlLaw::ALL {
-        let mut cfg = ControllerConfig {
-            law,
-            ..Default::default()
-        };
+    let mut cases: Vec<(String, ControllerConfig)> = ControlLaw::ALL
+        .iter()
+        .map(|law| {
+            let cfg = ControllerConfig {
+                law: *law,
+                ..Default::default()
+            };
+            (law.name().to_string(), cfg)
+        })
+        .collect();
+    // rbf fitted to a drive: slew, torque step, one cycle of delay compensated by prediction.
+    let mut shaped = ControllerConfig::default();
+    shaped.actuator.slew_nm_per_cycle = [20.0; 7];
+    shaped.actuator.resolution_nm = [0.02; 7];
+    shaped.actuator.delay_cycles = 1;
+    cases.push(("rbf+actuator+d1".to_string(), shaped));
+    for (name, mut cfg) in cases {
         cfg.nominal.mass_scale = 0.8;
         cfg.nominal.inertia_scale = 0.8;
         let mut sut = Controller::new(&cfg, &robot, 1000.0).expect("valid controller");
@@ -67,12 +80,12 @@ fn bench_laws(c: &mut Criterion) {
         let p99 = samples[(0.99 * (samples.len() - 1) as f64).round() as usize];
         eprintln!(
             "{:<16} per-cycle over 20000 cycles: mean {mean:.3} µs, p50 {:.3} µs, p99 {p99:.3} µs (nodes {})",
-            law.name(),
+            name,
             samples[samples.len() / 2],
             sut.network().map_or(0, |net| net.nodes())
         );
         let mut k = 0usize;
-        group.bench_function(law.name(), |b| {
+        group.bench_function(name.as_str(), |b| {
             b.iter(|| {
                 let (s, sp) = &states[k % states.len()];
                 k += 1;

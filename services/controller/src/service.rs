@@ -204,6 +204,9 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let n = setup.robot.n();
     let mut controller = Controller::new(&setup.config, &setup.robot, setup.rate_hz)?;
     let period_s = 1.0 / setup.rate_hz;
+    // With delay compensation the law acts on the state d cycles ahead, so the setpoint is
+    // sampled there too.
+    let lookahead_ns = (controller.lookahead_s() * 1e9).round() as u64;
     let stale_ns = (setup.config.stale_after_ms * 1e6) as u64;
     tracing::info!(
         law = law.name(),
@@ -289,7 +292,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 let t0 = monotonic_ns();
                 let hold = *hold_q.get_or_insert(state.q);
                 let sp = match &trajectory {
-                    Some(t) => t.sample(state.stamp_ns),
+                    Some(t) => t.sample(state.stamp_ns + lookahead_ns),
                     None => Setpoint {
                         q: hold,
                         qd: [0.0; MAX_JOINTS],
@@ -367,6 +370,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
             r.set_counter(1, "rejected_traj", counters.rejected_trajectories);
             r.set_counter(2, "stale", counters.stale_episodes);
             r.set_counter(3, "law", law as u64);
+            set_limiter_counters(r, controller.limiter_counts(), n);
             reporter.publish();
             exec.reset();
             reaction.reset();
@@ -378,6 +382,36 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         "controller stopped"
     );
     Ok(counters)
+}
+
+/// First counter slot of the per-joint limiter counters.
+pub const LIMITER_COUNTER_SLOT: usize = 4;
+
+/// Publishes the controller's own limiter activity: `lim_j1` … `lim_jn` in slots 4 … 3+n
+/// (cycles in which saturation or slew changed joint i's torque, summed; there are not
+/// enough slots for two counters per joint) and `slew_all` in the last slot (the slew part
+/// of that sum over every joint). `Controller::limiter_counts` has both per joint.
+pub fn set_limiter_counters(
+    r: &mut Diagnostics,
+    counts: &crate::laws::shaping::LimiterCounts,
+    n: usize,
+) {
+    const NAMES: [&str; MAX_JOINTS] = [
+        "lim_j1", "lim_j2", "lim_j3", "lim_j4", "lim_j5", "lim_j6", "lim_j7",
+    ];
+    for (i, name) in NAMES.iter().enumerate().take(n) {
+        r.set_counter(
+            LIMITER_COUNTER_SLOT + i,
+            name,
+            counts.saturation[i] + counts.slew[i],
+        );
+    }
+    let slew: u64 = counts.slew[..n].iter().sum();
+    r.set_counter(
+        arm_interfaces::diagnostics::MAX_COUNTERS - 1,
+        "slew_all",
+        slew,
+    );
 }
 
 /// Takes the newest valid trajectory waiting on `sub` (preparing the law for it); invalid ones

@@ -1,5 +1,6 @@
-//! `Controller::update` allocates nothing after start-up, for every law: a counting global
-//! allocator sees zero allocations over a thousand cycles (style: "Hot paths never allocate").
+//! `Controller::update` allocates nothing after start-up, for every law, with the τ_e
+//! estimator and with actuator shaping and delay compensation: a counting global allocator
+//! sees zero allocations over a thousand cycles (style: "Hot paths never allocate").
 
 use arm_controller::{Controller, ControllerConfig, MeasuredState};
 use arm_interfaces::{ControlLaw, Trajectory};
@@ -55,13 +56,19 @@ fn update_allocates_nothing_for_any_law() {
     let n = robot.n();
     let traj = trajectory(n);
     for law in ControlLaw::ALL {
-        for estimator in [false, true] {
+        for (estimator, shaped) in [(false, false), (true, false), (false, true)] {
             let mut cfg = ControllerConfig {
                 law,
                 ..Default::default()
             };
             if estimator {
                 cfg.tau_env.source = arm_controller::config::TauEnvSource::Estimator;
+            }
+            if shaped {
+                // Slew, torque step and a 2-cycle delay compensated by prediction.
+                cfg.actuator.slew_nm_per_cycle = [5.0; 7];
+                cfg.actuator.resolution_nm = [0.02; 7];
+                cfg.actuator.delay_cycles = 2;
             }
             let mut sut = Controller::new(&cfg, &robot, 1000.0).unwrap();
             sut.prepare(&traj);
@@ -84,7 +91,7 @@ fn update_allocates_nothing_for_any_law() {
             assert_eq!(
                 ALLOCATIONS.load(Ordering::SeqCst),
                 0,
-                "law {law} (estimator {estimator}) allocated in update"
+                "law {law} (estimator {estimator}, shaped {shaped}) allocated in update"
             );
         }
     }

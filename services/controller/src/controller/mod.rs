@@ -4,10 +4,15 @@
 //! With e = q_d − q, ė = q̇_d − q̇, r = ė + Λe (eq. 17–18) and τ̂_e the environment torque
 //! (measured, estimated or none, see [`crate::config::TauEnvSource`]), each cycle is:
 //!
-//! 1. check the inputs, compute e, ė, r ([`crate::laws::shared::Tracking`]) and τ̂_e;
+//! 1. check the inputs; with a command delay d > 0 (`delay_cycles`), predict the state d
+//!    cycles ahead ([`predictor`]) and act on it; compute e, ė, r
+//!    ([`crate::laws::shared::Tracking`]) and τ̂_e;
 //! 2. the law's torque ([`crate::laws::Law::torque`]; one file per law under
 //!    [`crate::laws`], see the table there), minus τ̂_e;
-//! 3. saturation at the torque limits, and the anti-windup hold decided from what is sent;
+//! 3. saturation at the torque limits (the smaller of `saturation` and `actuator`), then the
+//!    actuator shaping of [`crate::laws::shaping`] (slew per cycle, the drive's torque step
+//!    with error feedback), and the anti-windup hold decided from what is sent
+//!    ([`crate::laws::shared`]);
 //! 4. after the command is sent, [`Controller::learn`]: the law's adaptation step (eq. 27 for
 //!    the RBF laws; joints held by anti-windup do not learn) and the τ_e estimator.
 //!
@@ -37,6 +42,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod gains;
+pub mod predictor;
 mod types;
 
 pub use gains::nominal_model;
@@ -44,11 +50,13 @@ pub use types::{ControlOutput, ControlUpdateError, ControllerCreateError, Measur
 
 use crate::config::{ControllerConfig, FaultPolicy, GainScaling, TauEnvSource};
 use crate::estimator::TauEnvEstimator;
+use crate::laws::shaping::{ActuatorShaper, LimiterCounts};
 use crate::laws::{self, shared, Gains, Law, LawInput, LawSetup, LawTorque, LearnStep, Tracking};
 use crate::network::RbfNetwork;
 use arm_interfaces::{ControlLaw, Setpoint, Trajectory, MAX_JOINTS};
 use arm_model::rnea::Terms;
 use arm_model::{JointVector, Robot};
+use predictor::DelayPredictor;
 
 /// A configured control law with its state (the law's own, the estimator, last time).
 #[derive(Debug, Clone)]
@@ -61,6 +69,8 @@ pub struct Controller {
     nominal_dt: f64,
     gains: Gains,
     tau_max: JointVector,
+    shaper: ActuatorShaper,
+    predictor: Option<DelayPredictor>,
     estimator: Option<TauEnvEstimator>,
     last_t: Option<f64>,
     fault: bool,
@@ -128,12 +138,18 @@ impl Controller {
             if tau_max[i].is_nan() || tau_max[i] <= 0.0 {
                 tau_max[i] = f64::INFINITY;
             }
+            tau_max[i] = tau_max[i].min(cfg.actuator.torque_limit_nm[i]);
         }
+        cfg.actuator
+            .validate_for(n)
+            .map_err(ControllerCreateError::Actuator)?;
+        let delay = cfg.delay_cycles.cycles(&cfg.actuator) as usize;
         let scale = gains::default_scale(n, cfg, None);
         let setup = LawSetup {
             cfg,
             n,
             scale: &scale,
+            torque_limit: &tau_max,
         };
         let law = laws::build(cfg.law, &setup).ok_or(ControllerCreateError::Law(cfg.law))?;
         let estimator = (cfg.tau_env.source == TauEnvSource::Estimator)
@@ -151,6 +167,8 @@ impl Controller {
             nominal_dt: 1.0 / rate_hz,
             gains: gains::initial_gains(cfg, n),
             tau_max,
+            shaper: ActuatorShaper::new(&cfg.actuator, n),
+            predictor: (delay > 0).then(|| DelayPredictor::new(delay)),
             estimator,
             last_t: None,
             fault: false,
@@ -242,6 +260,22 @@ impl Controller {
         &self.tau_max
     }
 
+    /// How often the controller's own saturation and slew limit changed the torque, per joint.
+    pub fn limiter_counts(&self) -> &LimiterCounts {
+        self.shaper.counts()
+    }
+
+    /// The command delay the controller compensates, cycles (0: none).
+    pub fn delay_cycles(&self) -> usize {
+        self.predictor.as_ref().map_or(0, DelayPredictor::cycles)
+    }
+
+    /// How far ahead of the state's time the setpoint passed to [`Self::command`] must be
+    /// sampled, s: d cycles of the control period with delay compensation, else 0.
+    pub fn lookahead_s(&self) -> f64 {
+        self.delay_cycles() as f64 * self.nominal_dt
+    }
+
     /// The law's RBF network (centres, Ŵ), for the RBF laws.
     pub fn network(&self) -> Option<&RbfNetwork> {
         self.law.network()
@@ -278,7 +312,8 @@ impl Controller {
     }
 
     /// The command half of a cycle: τ for the measured `state` and the setpoint `sp` sampled
-    /// at the state's time, saturated. The adaptation step it implies waits for
+    /// at the state's time plus [`Self::lookahead_s`], saturated and shaped for the actuator
+    /// (with delay compensation the law acts on the state predicted d cycles ahead). The adaptation step it implies waits for
     /// [`Self::learn`], so that a process can send τ first: learning is off the loop's
     /// critical path and the result is bit for bit that of [`Self::update`]. A second
     /// `command` without `learn` drops the first one's step. Allocation-free.
@@ -296,15 +331,29 @@ impl Controller {
         };
         self.last_t = Some(state.t);
 
-        let track = Tracking::new(state, sp, &self.gains.lambda, n);
-        let tau_env = self.environment_torque(state, sp);
+        let predicted;
+        let acting = match &self.predictor {
+            Some(p) => {
+                predicted = p.predict(state, &self.nominal, self.terms, self.nominal_dt, n);
+                check_inputs(&predicted, sp, n).map_err(|e| match e {
+                    ControlUpdateError::NonFiniteInput { joint } => {
+                        ControlUpdateError::NonFiniteOutput { joint }
+                    }
+                    other => other,
+                })?;
+                &predicted
+            }
+            None => state,
+        };
+        let track = Tracking::new(acting, sp, &self.gains.lambda, n);
+        let tau_env = self.environment_torque(acting, sp);
         let mut law_out = LawTorque {
             tau: JointVector::zeros(),
             network: JointVector::zeros(),
         };
         let input = LawInput {
             n,
-            state,
+            state: acting,
             sp,
             track: &track,
             gains: &self.gains,
@@ -326,17 +375,32 @@ impl Controller {
         }
         let mut sent = tau;
         let saturated = shared::saturate(&mut sent, &self.tau_max, n);
+        let mut limited = saturated;
+        let mut limited_tau = sent;
+        let slewed = self.shaper.shape(&mut sent, &self.tau_max, &saturated);
+        if slewed.iter().any(|s| *s) {
+            // Slewed joints are judged on what is sent; the others on the saturated torque
+            // (the torque step alone is not a limit).
+            limited_tau = sent;
+            for i in 0..n {
+                limited[i] |= slewed[i];
+            }
+        }
+        if let Some(p) = &mut self.predictor {
+            p.push(&sent);
+        }
         let out = ControlOutput {
             tau: sent,
             tau_unsaturated: tau,
             saturated,
+            slewed,
             r: track.r,
             network: law_out.network,
         };
 
-        // Anti-windup is decided after saturation, from what is applied.
+        // Anti-windup is decided after the limiters, from what is applied.
         let hold = if self.cfg.saturation.anti_windup {
-            shared::anti_windup_hold(&saturated, &track.r, &tau, &sent, n)
+            shared::anti_windup_hold(&limited, &track.r, &tau, &limited_tau, n)
         } else {
             [false; MAX_JOINTS]
         };

@@ -4,7 +4,7 @@
 
 use super::gains::to_vector;
 use super::*;
-use crate::config::{AdaptationScaling, FaultPolicy};
+use crate::config::{AdaptationScaling, FaultPolicy, TauEnvSource};
 use crate::config::{GainScaling, JointGains};
 
 fn robot() -> Robot {
@@ -212,4 +212,196 @@ fn prepare_places_the_centres_on_the_trajectory_every_spacing() {
     );
     sut.prepare(&t);
     assert_eq!(sut.network().unwrap().nodes(), 5, "2 s every 0.5 s");
+}
+
+fn shaped(law: ControlLaw, slew: [f64; 2], res: [f64; 2]) -> ControllerConfig {
+    let mut cfg = fixed(law);
+    cfg.actuator = arm_interfaces::ActuatorLimits::unlimited(2);
+    cfg.actuator.slew_nm_per_cycle[..2].copy_from_slice(&slew);
+    cfg.actuator.resolution_nm[..2].copy_from_slice(&res);
+    cfg
+}
+
+#[test]
+fn pid_adds_ki_times_the_integral_of_r_with_ki_from_the_rule() {
+    let mut cfg = fixed(ControlLaw::Pid);
+    cfg.pid.ki_factor = 0.5;
+    let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+    let s = state(&[0.0, -0.001], &[0.0, 0.0]);
+    // r_2 = Λ e = 0.02; K_i,2 = κ Λ K_v,2 = 0.5 · 20 · 5 = 50
+    let first = sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+    assert!((first.tau[1] - 5.0 * 0.02).abs() < 1e-12);
+    let second = sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+    assert!(
+        (second.tau[1] - (5.0 * 0.02 + 50.0 * 0.02 * 1e-3)).abs() < 1e-12,
+        "{}",
+        second.tau[1]
+    );
+}
+
+#[test]
+fn a_saturated_pid_joint_stops_integrating_and_the_integral_is_clamped_without_anti_windup() {
+    let mut cfg = fixed(ControlLaw::Pid);
+    // joint 1 far off: K_v r = 10 · 20 = 200 N·m > 50 N·m, saturated.
+    let s = state(&[-1.0, -0.001], &[0.0, 0.0]);
+    let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+    let mut outs = Vec::new();
+    for _ in 0..50 {
+        outs.push(sut.update(&s, &hold(&[0.0, 0.0])).unwrap());
+    }
+    assert!(outs.iter().all(|o| o.saturated[0]));
+    assert_eq!(
+        outs[0].tau_unsaturated[0], outs[49].tau_unsaturated[0],
+        "joint 1 wound up"
+    );
+    assert!(
+        outs[49].tau[1] > outs[0].tau[1],
+        "joint 2 did not integrate"
+    );
+    cfg.saturation.anti_windup = false;
+    let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+    let mut last = None;
+    for _ in 0..5000 {
+        last = Some(sut.update(&s, &hold(&[0.0, 0.0])).unwrap());
+    }
+    // K_i z is clamped at the 50 N·m limit: 200 + 50 at most.
+    let u = last.unwrap().tau_unsaturated[0];
+    assert!((u - 250.0).abs() < 1e-9, "{u}");
+}
+
+#[test]
+fn the_rbf_law_does_not_learn_on_a_joint_held_by_its_slew_limit() {
+    let mut cfg = shaped(ControlLaw::Rbf, [0.01, f64::INFINITY], [0.0, 0.0]);
+    cfg.rbf.adaptation = AdaptationScaling::Uniform;
+    cfg.rbf.gamma = 100.0;
+    let mut sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+    let s = state(&[-0.01, -0.001], &[0.0, 0.0]);
+    for k in 0..10 {
+        let out = sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+        assert!(out.slewed[0] && !out.slewed[1]);
+        assert!((out.tau[0] - 0.01 * (k + 1) as f64).abs() < 1e-12);
+    }
+    let net = sut.network().unwrap();
+    assert!(
+        net.weights(0).iter().all(|w| *w == 0.0),
+        "slewed joint learned"
+    );
+    assert!(
+        net.weights(1).iter().any(|w| *w != 0.0),
+        "free joint did not learn"
+    );
+    assert_eq!(sut.limiter_counts().slew[..2], [10, 0]);
+    assert_eq!(sut.limiter_counts().saturation[..2], [0, 0]);
+}
+
+#[test]
+fn the_controller_sends_torques_on_the_drive_grid_that_average_to_the_law() {
+    let res = 0.05;
+    let mut sut = Controller::new(
+        &shaped(ControlLaw::Pd, [f64::INFINITY; 2], [res; 2]),
+        &robot(),
+        1e3,
+    )
+    .unwrap();
+    // PD: τ_1 = 10 · (−0.1 − 20 · 0.00123) = −1.246 N·m, every cycle.
+    let s = state(&[0.00123, 0.0], &[0.1, 0.0]);
+    let n = 400;
+    let mut sum = 0.0;
+    for _ in 0..n {
+        let out = sut.update(&s, &hold(&[0.0, 0.0])).unwrap();
+        assert!(((out.tau[0] / res) - (out.tau[0] / res).round()).abs() < 1e-9);
+        sum += out.tau[0];
+    }
+    let want = 10.0 * (-0.1 - 20.0 * 0.00123);
+    assert!((sum / n as f64 - want).abs() <= res / (2.0 * n as f64) + 1e-12);
+}
+
+#[test]
+fn the_actuator_torque_limit_tightens_saturation() {
+    let mut cfg = fixed(ControlLaw::Pd);
+    cfg.actuator = arm_interfaces::ActuatorLimits::unlimited(2);
+    cfg.actuator.torque_limit_nm[0] = 7.0;
+    let sut = Controller::new(&cfg, &robot(), 1000.0).unwrap();
+    assert_eq!(sut.torque_limits()[0], 7.0);
+    assert_eq!(sut.torque_limits()[1], robot().joints[1].limits.tau_max);
+    cfg.actuator = arm_interfaces::ActuatorLimits::unlimited(3);
+    assert!(matches!(
+        Controller::new(&cfg, &robot(), 1000.0),
+        Err(ControllerCreateError::Actuator(_))
+    ));
+}
+
+/// A one-joint arm turning about a vertical axis without friction: M q̈ = τ, a double
+/// integrator.
+fn rotor() -> Robot {
+    Robot::from_toml_str(
+        "name = \"rotor\"\nconvention = \"standard\"\ngravity = [0.0, 0.0, -9.81]\n\
+         [[joint]]\nname = \"j\"\na = 0.5\nalpha_deg = 0.0\nd = 0.0\nq_min_deg = -170.0\n\
+         q_max_deg = 170.0\nqd_max_rad_s = 3.0\nqdd_max_rad_s2 = 20.0\ntau_max = 50.0\n\
+         mass = 2.0\ncom = [-0.25, 0.0, 0.0]\ninertia = { xx = 0.001, yy = 0.04, zz = 0.04 }\n\
+         armature = 0.02\nviscous = 0.0\ncoulomb_pos = 0.0\ncoulomb_neg = 0.0\n",
+        "test",
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_delay_predictor_integrates_the_sent_commands_exactly_on_a_double_integrator() {
+    let robot = rotor();
+    let m = arm_model::crba::mass_matrix(&robot, &JointVector::zeros())[(0, 0)];
+    let mut sut = predictor::DelayPredictor::new(3);
+    let t = 1e-3;
+    for tau in [1.0, 2.0, 3.0] {
+        let mut v = JointVector::zeros();
+        v[0] = tau;
+        sut.push(&v);
+    }
+    let mut s = MeasuredState::at_rest(0.2, &robot);
+    s.q[0] = 0.1;
+    s.qd[0] = 0.5;
+    let terms = Terms {
+        gravity: true,
+        friction: true,
+    };
+    let p = sut.predict(&s, &robot, terms, t, 1);
+    // a_j = τ_j / M held over cycle j: q_3 = q_0 + 3 T q̇_0 + T² Σ_j a_j (3 − j − ½),
+    // q̇_3 = q̇_0 + T Σ_j a_j.
+    let a = [1.0 / m, 2.0 / m, 3.0 / m];
+    let q = 0.1 + 3.0 * t * 0.5 + t * t * (a[0] * 2.5 + a[1] * 1.5 + a[2] * 0.5);
+    let qd = 0.5 + t * (a[0] + a[1] + a[2]);
+    assert!((p.q[0] - q).abs() < 1e-15, "{} vs {q}", p.q[0]);
+    assert!((p.qd[0] - qd).abs() < 1e-13, "{} vs {qd}", p.qd[0]);
+    assert!((p.t - 0.203).abs() < 1e-12);
+    // The oldest command leaves the ring first.
+    let mut v = JointVector::zeros();
+    v[0] = 4.0;
+    sut.push(&v);
+    let p = sut.predict(&s, &robot, terms, t, 1);
+    let qd = 0.5 + t * (2.0 + 3.0 + 4.0) / m;
+    assert!((p.qd[0] - qd).abs() < 1e-13);
+}
+
+#[test]
+fn with_a_delay_the_law_acts_on_the_predicted_state_and_asks_for_a_later_setpoint() {
+    let robot = rotor();
+    let mut cfg = ControllerConfig::default();
+    cfg.law = ControlLaw::Pd;
+    cfg.gain_scaling = GainScaling::Fixed;
+    cfg.kv = JointGains::Scalar(2.0);
+    cfg.lambda = JointGains::Scalar(10.0);
+    cfg.tau_env.source = TauEnvSource::None;
+    cfg.actuator.delay_cycles = 2;
+    let mut sut = Controller::new(&cfg, &robot, 1000.0).unwrap();
+    assert_eq!(sut.delay_cycles(), 2);
+    assert!((sut.lookahead_s() - 2e-3).abs() < 1e-15);
+    let mut s = MeasuredState::at_rest(0.0, &robot);
+    s.qd[0] = 1.0;
+    // Nothing sent yet: the prediction coasts, q = 2 T q̇ = 0.002 rad.
+    let out = sut.update(&s, &hold(&[0.0])).unwrap();
+    let r = -1.0 + 10.0 * -0.002;
+    assert!((out.r[0] - r).abs() < 1e-12, "{}", out.r[0]);
+    assert!((out.tau[0] - 2.0 * r).abs() < 1e-12);
+    cfg.delay_cycles = crate::config::DelaySetting::Cycles(0);
+    let sut = Controller::new(&cfg, &robot, 1000.0).unwrap();
+    assert_eq!(sut.delay_cycles(), 0, "the controller's key wins");
 }

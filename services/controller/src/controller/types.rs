@@ -51,12 +51,15 @@ impl MeasuredState {
 /// One cycle's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlOutput {
-    /// The torque to apply, saturated at the limits, N·m.
+    /// The torque to send: saturated at the limits and shaped for the actuator (slew, torque
+    /// step), N·m.
     pub tau: JointVector,
     /// The law's torque before saturation, N·m.
     pub tau_unsaturated: JointVector,
     /// Joints whose torque was saturated.
     pub saturated: [bool; MAX_JOINTS],
+    /// Joints whose torque the slew limit changed (`actuator.slew_nm_per_cycle`).
+    pub slewed: [bool; MAX_JOINTS],
     /// The filtered error r = ė + Λe, rad/s.
     pub r: JointVector,
     /// The network's output Ŵᵀ H (zero for the other laws), N·m.
@@ -96,6 +99,9 @@ pub enum ControllerCreateError {
     /// No file under `laws/` implements the law (not in [`crate::laws::REGISTRY`]).
     #[error("control law '{0}' is not implemented by this controller")]
     Law(arm_interfaces::ControlLaw),
+    /// `actuator` is invalid or does not match the robot.
+    #[error(transparent)]
+    Actuator(arm_interfaces::ActuatorLimitsError),
 }
 
 /// Why one cycle produced no command.

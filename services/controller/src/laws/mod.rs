@@ -14,6 +14,7 @@
 //! | [`computed_torque`] | `computed-torque` | M̂(q)(q̈_d + Λė + K_v M̂_d⁻¹ r) + Ĉ(q, q̇)q̇ + Ĝ(q) + F̂(q̇) |
 //! | [`rbf`] | `rbf` | Ŵᵀ H(x) + K_v r − v, v = −(ε_n + b_d) sat(r/φ) (eq. 26, 28) |
 //! | [`rbf_no_robust`] | `rbf-no-robust` | Ŵᵀ H(x) + K_v r |
+//! | [`pid`] | `pid` | K_v r + K_i ∫r dt, K_i = κ Λ K_v, with anti-windup |
 //!
 //! # Adding a law
 //! Write `laws/<name>.rs` with a type implementing [`Law`] and a
@@ -28,8 +29,10 @@
 pub mod computed_torque;
 pub mod pd;
 pub mod pd_gravity;
+pub mod pid;
 pub mod rbf;
 pub mod rbf_no_robust;
+pub mod shaping;
 pub mod shared;
 
 use crate::config::ControllerConfig;
@@ -93,6 +96,8 @@ pub struct LawSetup<'a> {
     /// Input scales of the network input x = [e, ė, q_d, q̇_d, q̈_d] (length 5n) before any
     /// trajectory is known.
     pub scale: &'a [f64],
+    /// The |τ| limit per joint the controller saturates at, N·m (∞: none).
+    pub torque_limit: &'a JointVector,
 }
 
 /// A control law: its torque for one cycle, and its learning step (if it learns).
@@ -153,6 +158,7 @@ pub const REGISTRY: &[LawEntry] = &[
     computed_torque::ENTRY,
     rbf::ENTRY,
     rbf_no_robust::ENTRY,
+    pid::ENTRY,
 ];
 
 /// Builds `law` from the [`REGISTRY`]; `None` if no file implements it.
@@ -171,10 +177,12 @@ mod tests {
     fn every_selectable_law_is_registered_once_and_builds_itself() {
         let cfg = ControllerConfig::default();
         let scale = [1.0; 10];
+        let limit = JointVector::from_element(f64::INFINITY);
         let setup = LawSetup {
             cfg: &cfg,
             n: 2,
             scale: &scale,
+            torque_limit: &limit,
         };
         for law in ControlLaw::ALL {
             assert_eq!(REGISTRY.iter().filter(|e| e.law == law).count(), 1, "{law}");

@@ -17,7 +17,7 @@
 //! # Ok(()) }
 //! ```
 
-use arm_interfaces::ControlLaw;
+use arm_interfaces::{ActuatorLimits, ControlLaw};
 use serde::{Deserialize, Serialize};
 
 /// A gain given once for every joint or per joint (`lambda = 40.0` or `lambda = [40, 40, 30]`).
@@ -302,11 +302,57 @@ impl Default for TauEnvConfig {
     }
 }
 
+/// The `pid` law's integral gain rule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidConfig {
+    /// κ of the rule K_i,i = κ Λ_i K_v,i (N·m/rad): the integral's pole sits near −κΛ, below
+    /// the error filter's −Λ for κ < 1, so it removes a constant disturbance with time
+    /// constant about 1/(κΛ) (50 ms at κ = 0.5, Λ = 40 s⁻¹) without changing the PD's
+    /// bandwidth ω_v (valid while κΛ ≪ ω_v). 0 gives PD.
+    pub ki_factor: f64,
+}
+
+impl Default for PidConfig {
+    fn default() -> Self {
+        PidConfig { ki_factor: 0.5 }
+    }
+}
+
+/// How many cycles of command delay the controller compensates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum DelaySetting {
+    /// `delay_cycles = "actuator"`: the `actuator.delay_cycles` of the path (0 unless a
+    /// description says otherwise).
+    Actuator(ActuatorWord),
+    /// `delay_cycles = 2`: this many cycles, whatever the actuator description says.
+    Cycles(u32),
+}
+
+/// The word `"actuator"` of [`DelaySetting::Actuator`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActuatorWord {
+    /// `"actuator"`.
+    Actuator,
+}
+
+impl DelaySetting {
+    /// The delay, cycles, for the actuator description `actuator`.
+    pub fn cycles(&self, actuator: &ActuatorLimits) -> u32 {
+        match self {
+            DelaySetting::Actuator(_) => actuator.delay_cycles,
+            DelaySetting::Cycles(d) => *d,
+        }
+    }
+}
+
 /// The `[controller]` table of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// The control law (`rbf`, `rbf-no-robust`, `computed-torque`, `pd-gravity`, `pd`).
+    /// The control law (`rbf`, `rbf-no-robust`, `computed-torque`, `pd-gravity`, `pd`, `pid`).
     #[serde(with = "law_name")]
     pub law: ControlLaw,
     /// Λ of r = ė + Λe, s⁻¹ (positive, per joint or one value).
@@ -329,6 +375,16 @@ pub struct ControllerConfig {
     pub tau_env: TauEnvConfig,
     /// The process stops commanding when no state arrived for this long (wall clock), ms.
     pub stale_after_ms: f64,
+    /// The `pid` law.
+    pub pid: PidConfig,
+    /// What the drives can do (torque limit, slew per cycle, torque step, delay): the
+    /// controller shapes its τ within it. The supervisor may hand the path's description
+    /// here; the default limits nothing. Torque limits combine with `saturation` (the
+    /// smaller applies).
+    pub actuator: ActuatorLimits,
+    /// Cycles of command delay to compensate by prediction: `"actuator"` (default: the
+    /// actuator description's `delay_cycles`, 0 = off) or a number.
+    pub delay_cycles: DelaySetting,
 }
 
 impl Default for ControllerConfig {
@@ -345,6 +401,9 @@ impl Default for ControllerConfig {
             saturation: SaturationConfig::default(),
             tau_env: TauEnvConfig::default(),
             stale_after_ms: 50.0,
+            pid: PidConfig::default(),
+            actuator: ActuatorLimits::default(),
+            delay_cycles: DelaySetting::Actuator(ActuatorWord::Actuator),
         }
     }
 }
@@ -417,7 +476,7 @@ impl ControllerConfig {
             return Err(ControllerConfigError::invalid(
                 "law",
                 "none",
-                "choose rbf, rbf-no-robust, computed-torque, pd-gravity or pd",
+                "choose rbf, rbf-no-robust, computed-torque, pd-gravity, pd or pid",
             ));
         }
         self.lambda.check("lambda", true)?;
@@ -466,6 +525,18 @@ impl ControllerConfig {
         check_value("tau_env.sigma", self.tau_env.sigma, true)?;
         check_value("tau_env.gain", self.tau_env.gain, false)?;
         check_value("stale_after_ms", self.stale_after_ms, true)?;
+        check_value("pid.ki_factor", self.pid.ki_factor, false)?;
+        self.actuator.validate().map_err(|e| {
+            ControllerConfigError::invalid(&format!("actuator.{}", e.field), e.value, e.reason)
+        })?;
+        let d = self.delay_cycles.cycles(&self.actuator);
+        if d > arm_interfaces::actuator::MAX_DELAY_CYCLES {
+            return Err(ControllerConfigError::invalid(
+                "delay_cycles",
+                d,
+                "must be <= 16",
+            ));
+        }
         Ok(())
     }
 
@@ -518,78 +589,4 @@ mod law_name {
 }
 
 #[cfg(test)]
-#[allow(clippy::field_reassign_with_default)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn an_empty_table_is_the_documented_default_and_valid() {
-        let sut = ControllerConfig::from_toml_str("").unwrap();
-        assert_eq!(sut, ControllerConfig::default());
-        sut.validate().unwrap();
-        assert_eq!(sut.law, ControlLaw::Rbf);
-    }
-
-    #[test]
-    fn unknown_keys_are_refused_with_their_name() {
-        let err = ControllerConfig::from_toml_str("lamda = 3.0").unwrap_err();
-        assert!(err.to_string().contains("lamda"), "{err}");
-        let err = ControllerConfig::from_toml_str("[rbf]\nsigmaa = 3.0").unwrap_err();
-        assert!(err.to_string().contains("sigmaa"), "{err}");
-    }
-
-    #[test]
-    fn negative_gain_zero_width_and_nan_are_refused_naming_the_field() {
-        let mut sut = ControllerConfig::default();
-        sut.lambda = JointGains::PerJoint(vec![40.0, -1.0]);
-        assert!(sut
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("controller.lambda = -1"));
-        let mut sut = ControllerConfig::default();
-        sut.rbf.sigma = 0.0;
-        assert!(sut
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("rbf.sigma = 0"));
-        let mut sut = ControllerConfig::default();
-        sut.omega_v = f64::NAN;
-        assert!(sut
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("omega_v = NaN"));
-        let mut sut = ControllerConfig::default();
-        sut.robust.phi = -0.1;
-        assert!(sut
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("robust.phi"));
-    }
-
-    #[test]
-    fn unknown_law_names_are_refused() {
-        let err = ControllerConfig::from_toml_str("law = \"pid\"").unwrap_err();
-        assert!(err.to_string().contains("pid"), "{err}");
-    }
-
-    #[test]
-    fn set_overrides_nested_keys_and_refuses_unknown_ones() {
-        let mut sut = ControllerConfig::default();
-        sut.set("robust.phi", "0.2").unwrap();
-        sut.set("law", "pd-gravity").unwrap();
-        sut.set("lambda", "[30, 20]").unwrap();
-        sut.set("rbf.gamma", "10").unwrap();
-        assert_eq!(sut.robust.phi, 0.2);
-        assert_eq!(sut.law, ControlLaw::PdGravity);
-        assert_eq!(sut.lambda.get(5), 20.0);
-        assert_eq!(sut.rbf.gamma, 10.0);
-        let err = sut.set("rbf.nope", "1").unwrap_err();
-        assert!(err.to_string().contains("nope"), "{err}");
-        let err = sut.set("law", "fast").unwrap_err();
-        assert!(err.to_string().contains("law=fast"), "{err}");
-    }
-}
+mod tests;
