@@ -65,15 +65,9 @@ pub fn load_with_overrides(path: &Path, overrides: &Overrides) -> Result<Draft, 
     })
 }
 
-/// Parses a `--mode` value.
+/// Parses a `--mode` value (`lockstep` or `realtime`).
 pub fn parse_mode(s: &str) -> Result<Mode, String> {
-    match s {
-        "lockstep" => Ok(Mode::Lockstep),
-        "realtime" => Ok(Mode::Realtime),
-        other => Err(format!(
-            "'{other}' is not a mode (expected lockstep or realtime)"
-        )),
-    }
+    s.parse()
 }
 
 impl Draft {

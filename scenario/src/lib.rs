@@ -25,6 +25,4 @@ pub mod run;
 pub mod scenario;
 
 pub use run::{metrics_table, run_in_process, run_validated, RunLog, ScenarioRunError};
-pub use scenario::{
-    Mode, Scenario, ScenarioLoadError, ScenarioOverrideError, ScenarioValidateError, Validated,
-};
+pub use scenario::{Mode, Scenario, ScenarioOverrideError, ScenarioValidateError, Validated};

@@ -24,71 +24,12 @@
 #![allow(clippy::result_large_err)]
 
 use arm_controller::ControllerConfig;
-use arm_model::{JointVector, Robot};
+use arm_model::{FileLoadError, JointVector, Robot};
 use arm_planner::{PlannerConfig, Task};
 use arm_plant::PlantConfig;
-use serde::{Deserialize, Serialize};
+pub use arm_runtime::scenario_file::Mode;
+use arm_runtime::scenario_file::{RobotSpec, ScenarioFile, ScenarioValueError};
 use std::path::{Path, PathBuf};
-
-/// How the plant keeps time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Mode {
-    /// The plant waits for the command answering each state: deterministic, as fast as IPC
-    /// allows (tests, comparisons).
-    Lockstep,
-    /// The plant ticks at `rate_hz` in wall-clock time and applies the newest command.
-    Realtime,
-}
-
-impl Mode {
-    /// The file's spelling.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        }
-    }
-}
-
-fn default_robot() -> String {
-    "paper6".into()
-}
-fn default_rate() -> f64 {
-    1000.0
-}
-fn default_mode() -> Mode {
-    Mode::Lockstep
-}
-fn default_settle() -> f64 {
-    0.5
-}
-
-/// The file's layout (typed view of the document).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ScenarioFile {
-    #[serde(default)]
-    name: Option<String>,
-    #[serde(default)]
-    description: Option<String>,
-    #[serde(default = "default_robot")]
-    robot: String,
-    #[serde(default)]
-    task: Option<String>,
-    #[serde(default = "default_rate")]
-    rate_hz: f64,
-    #[serde(default = "default_mode")]
-    mode: Mode,
-    #[serde(default = "default_settle")]
-    settle_s: f64,
-    #[serde(default)]
-    plant: PlantConfig,
-    #[serde(default)]
-    controller: ControllerConfig,
-    #[serde(default)]
-    planner: PlannerConfig,
-}
 
 /// A scenario: what to run (robot, task, rate, mode) and every service's table.
 #[derive(Debug, Clone)]
@@ -101,10 +42,12 @@ pub struct Scenario {
     pub name: String,
     /// `description`, free text.
     pub description: Option<String>,
-    /// The true robot: a built-in name or a robot file (as written).
-    pub robot: String,
-    /// The task file (as written, relative to `base_dir`).
-    pub task: Option<String>,
+    /// The true robot: a built-in name or a robot file (resolved against `base_dir`).
+    pub robot: RobotSpec,
+    /// The task file (resolved against `base_dir`), if named.
+    pub task: Option<PathBuf>,
+    /// The cabinet file (resolved against `base_dir`), if named.
+    pub cabinet: Option<PathBuf>,
     /// Control rate, Hz.
     pub rate_hz: f64,
     /// Clock mode.
@@ -117,30 +60,8 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// `[planner]`.
     pub planner: PlannerConfig,
-    /// The document as written plus overrides (keeps keys this crate does not interpret).
-    doc: toml::Table,
-}
-
-/// Why a scenario could not be read.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ScenarioLoadError {
-    /// The file could not be read.
-    #[error("cannot read scenario file '{path}': {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The OS's reason.
-        reason: String,
-    },
-    /// Malformed TOML, an unknown key or a value of the wrong type (the message names it).
-    #[error("{origin}: {reason}")]
-    Syntax {
-        /// File path or origin.
-        origin: String,
-        /// The parser's message.
-        reason: String,
-    },
+    /// The file as parsed plus overrides (keeps keys this crate does not interpret).
+    file: ScenarioFile,
 }
 
 /// Why an override does not apply.
@@ -160,17 +81,8 @@ pub struct ScenarioOverrideError {
 #[non_exhaustive]
 pub enum ScenarioValidateError {
     /// A top-level value is out of range.
-    #[error("{origin}: {field} = {value}: {reason}")]
-    Invalid {
-        /// The scenario.
-        origin: String,
-        /// The key.
-        field: &'static str,
-        /// The value.
-        value: String,
-        /// What is expected.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    Invalid(#[from] ScenarioValueError),
     /// No task file is named.
     #[error("{0}: no `task` given")]
     NoTask(String),
@@ -253,71 +165,46 @@ pub struct Validated {
 
 impl Scenario {
     /// Reads a scenario file.
-    pub fn load(path: &Path) -> Result<Scenario, ScenarioLoadError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioLoadError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        let base = path
-            .parent()
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| PathBuf::from("."));
-        let base = if base.as_os_str().is_empty() {
-            PathBuf::from(".")
-        } else {
-            base
-        };
-        let base = std::fs::canonicalize(&base).unwrap_or(base);
-        let mut s = Scenario::from_toml(&text, &path.display().to_string(), &base)?;
-        s.path = Some(path.to_path_buf());
-        if s.name.is_empty() {
-            s.name = path
-                .file_stem()
-                .map(|n| n.to_string_lossy().to_string())
-                .unwrap_or_default();
-        }
-        Ok(s)
+    pub fn load(path: &Path) -> Result<Scenario, FileLoadError> {
+        Scenario::from_file(ScenarioFile::load(path)?, true)
     }
 
     /// Parses scenario text; `origin` names it in errors, `base_dir` resolves relative paths.
-    pub fn from_toml(
-        text: &str,
-        origin: &str,
-        base_dir: &Path,
-    ) -> Result<Scenario, ScenarioLoadError> {
-        let doc: toml::Table = toml::from_str(text).map_err(|e| ScenarioLoadError::Syntax {
-            origin: origin.into(),
-            reason: e.to_string().trim_end().to_string(),
-        })?;
-        Self::from_doc(doc, origin, base_dir)
+    pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Scenario, FileLoadError> {
+        Scenario::from_file(
+            ScenarioFile::parse(text, Path::new(origin), base_dir)?,
+            false,
+        )
     }
 
-    fn from_doc(
-        doc: toml::Table,
-        origin: &str,
-        base_dir: &Path,
-    ) -> Result<Scenario, ScenarioLoadError> {
-        let f: ScenarioFile =
-            toml::Value::Table(doc.clone())
-                .try_into()
-                .map_err(|e: toml::de::Error| ScenarioLoadError::Syntax {
-                    origin: origin.into(),
-                    reason: e.to_string().trim_end().to_string(),
-                })?;
+    /// Reads every table of `file` into its library's type; `from_disk`: `file.path` is a file
+    /// (its stem names an unnamed scenario).
+    fn from_file(file: ScenarioFile, from_disk: bool) -> Result<Scenario, FileLoadError> {
+        let name = file.name.clone().unwrap_or_else(|| {
+            if from_disk {
+                file.path
+                    .file_stem()
+                    .map(|n| n.to_string_lossy().to_string())
+                    .unwrap_or_default()
+            } else {
+                String::new()
+            }
+        });
         Ok(Scenario {
-            path: None,
-            base_dir: base_dir.to_path_buf(),
-            name: f.name.unwrap_or_default(),
-            description: f.description,
-            robot: f.robot,
-            task: f.task,
-            rate_hz: f.rate_hz,
-            mode: f.mode,
-            settle_s: f.settle_s,
-            plant: f.plant,
-            controller: f.controller,
-            planner: f.planner,
-            doc,
+            path: from_disk.then(|| file.path.clone()),
+            base_dir: file.base_dir.clone(),
+            name,
+            description: file.description.clone(),
+            robot: file.robot.clone(),
+            task: file.task.clone(),
+            cabinet: file.cabinet.clone(),
+            rate_hz: file.rate_hz,
+            mode: file.mode(),
+            settle_s: file.settle_s,
+            plant: file.section("plant")?,
+            controller: file.section("controller")?,
+            planner: file.section("planner")?,
+            file,
         })
     }
 
@@ -329,11 +216,11 @@ impl Scenario {
             .unwrap_or_else(|| self.name.clone())
     }
 
-    /// Applies one override. Keys: the top-level ones (`robot`, `task`, `rate_hz`, `mode`,
-    /// `settle_s`, `name`), `law` (short for `controller.law`), and any dotted key of a table
-    /// (`controller.robust.phi`, `plant.substeps`, `planner.lead_s`). The value is TOML; a bare
-    /// word is taken as a string. A relative `task` or robot path given here is relative to
-    /// the current directory.
+    /// Applies one override. Keys: the top-level ones (`robot`, `task`, `cabinet`, `rate_hz`,
+    /// `mode`, `settle_s`, `name`), `law` (short for `controller.law`), and any dotted key of a
+    /// table (`controller.robust.phi`, `plant.substeps`, `planner.lead_s`). The value is TOML; a
+    /// bare word is taken as a string. A relative `task`, `cabinet` or robot path given here is
+    /// relative to the current directory.
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), ScenarioOverrideError> {
         let err = |reason: String| ScenarioOverrideError {
             key: key.to_string(),
@@ -348,10 +235,10 @@ impl Scenario {
             "law" => "controller.law",
             k => k,
         };
-        if matches!(key_path, "task" | "robot") {
+        if matches!(key_path, "task" | "cabinet" | "robot") {
             if let toml::Value::String(s) = &parsed {
                 let p = Path::new(s);
-                let is_file = key_path == "task" || s.contains('/') || s.ends_with(".toml");
+                let is_file = key_path != "robot" || s.contains('/') || s.ends_with(".toml");
                 if is_file && p.is_relative() {
                     let abs = std::env::current_dir()
                         .map(|d| d.join(p))
@@ -360,7 +247,7 @@ impl Scenario {
                 }
             }
         }
-        let mut doc = self.doc.clone();
+        let mut doc = self.file.table().clone();
         let parts: Vec<&str> = key_path.split('.').collect();
         let mut table = &mut doc;
         for part in &parts[..parts.len() - 1] {
@@ -372,11 +259,9 @@ impl Scenario {
                 .ok_or_else(|| err(format!("'{part}' is not a table")))?;
         }
         table.insert(parts[parts.len() - 1].to_string(), parsed);
-        let origin = self.origin();
-        let mut next = Scenario::from_doc(doc, &origin, &self.base_dir).map_err(|e| match e {
-            ScenarioLoadError::Syntax { reason, .. } => err(reason),
-            other => err(other.to_string()),
-        })?;
+        let file = ScenarioFile::from_table(doc, &self.file.path, &self.base_dir)
+            .map_err(|e| err(e.cause.to_string()))?;
+        let mut next = Scenario::from_file(file, false).map_err(|e| err(e.cause.to_string()))?;
         next.path = self.path.clone();
         if next.name.is_empty() {
             next.name = self.name.clone();
@@ -385,49 +270,20 @@ impl Scenario {
         Ok(())
     }
 
-    /// A path as written in the file, resolved against the scenario's folder.
-    fn resolve_path(&self, p: &str) -> PathBuf {
-        let p = Path::new(p);
-        if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            self.base_dir.join(p)
-        }
-    }
-
     /// The robot as a built-in name or an absolute file path.
     pub fn robot_source(&self) -> String {
-        if Robot::BUILTINS.contains(&self.robot.as_str()) {
-            self.robot.clone()
-        } else {
-            self.resolve_path(&self.robot).display().to_string()
-        }
+        self.robot.source()
     }
 
     /// The absolute task path, if a task is named.
     pub fn task_path(&self) -> Option<PathBuf> {
-        self.task.as_deref().map(|t| self.resolve_path(t))
+        self.task.clone()
     }
 
     /// Loads the robot and the task, plans it, and checks every table against them.
     pub fn validate(&self) -> Result<Validated, ScenarioValidateError> {
         let origin = self.origin();
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0) {
-            return Err(ScenarioValidateError::Invalid {
-                origin,
-                field: "rate_hz",
-                value: self.rate_hz.to_string(),
-                reason: "must be in (0, 100000] Hz",
-            });
-        }
-        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
-            return Err(ScenarioValidateError::Invalid {
-                origin,
-                field: "settle_s",
-                value: self.settle_s.to_string(),
-                reason: "must be a finite value >= 0 s",
-            });
-        }
+        self.file.check_values()?;
         let robot =
             Robot::load(&self.robot_source()).map_err(|source| ScenarioValidateError::Robot {
                 origin: origin.clone(),
@@ -507,13 +363,19 @@ impl Scenario {
     /// override applied and every table written out in full.
     pub fn resolve(&self) -> Result<String, ScenarioValidateError> {
         let v = self.validate()?;
-        let mut doc = self.doc.clone();
+        let mut doc = self.file.table().clone();
         doc.insert("name".into(), toml::Value::String(self.name.clone()));
         doc.insert("robot".into(), toml::Value::String(self.robot_source()));
         doc.insert(
             "task".into(),
             toml::Value::String(v.task_path.display().to_string()),
         );
+        if let Some(c) = &self.cabinet {
+            doc.insert(
+                "cabinet".into(),
+                toml::Value::String(c.display().to_string()),
+            );
+        }
         doc.insert("rate_hz".into(), toml::Value::Float(self.rate_hz));
         doc.insert("mode".into(), toml::Value::String(self.mode.name().into()));
         doc.insert("settle_s".into(), toml::Value::Float(self.settle_s));
@@ -534,7 +396,7 @@ impl Scenario {
 mod tests {
     use super::*;
 
-    fn sut(text: &str) -> Result<Scenario, ScenarioLoadError> {
+    fn sut(text: &str) -> Result<Scenario, FileLoadError> {
         Scenario::from_toml(text, "test.toml", Path::new("/tmp"))
     }
 
@@ -542,7 +404,7 @@ mod tests {
     fn defaults_fill_every_missing_key() {
         let s = sut("").unwrap();
         assert_eq!(
-            (s.robot.as_str(), s.rate_hz, s.mode, s.settle_s),
+            (s.robot.source().as_str(), s.rate_hz, s.mode, s.settle_s),
             ("paper6", 1000.0, Mode::Lockstep, 0.5)
         );
         assert_eq!(s.controller, ControllerConfig::default());

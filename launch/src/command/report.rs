@@ -8,6 +8,7 @@
 use crate::CliError;
 use arm_analysis::report::{self, ReportError};
 use arm_model::Robot;
+use arm_runtime::scenario_file::{RobotSpec, ScenarioFile};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `arm report`.
@@ -22,19 +23,20 @@ pub struct ReportArgs {
 
 /// The robot of a run: `robot` if given, else the scenario's in `run_dir/scenario.toml`.
 pub fn run_robot(run_dir: &Path, robot: Option<&str>) -> Result<Robot, CliError> {
-    let source = match robot {
-        Some(r) => r.to_string(),
+    let spec = match robot {
+        Some(r) => RobotSpec::from_arg(r),
         None => {
             let path = run_dir.join("scenario.toml");
-            let s = arm_scenario::Scenario::load(&path).map_err(|e| {
-                CliError::BadInput(format!(
-                    "{e} (give the robot with --robot if the run has no scenario)"
-                ))
-            })?;
-            s.robot_source()
+            ScenarioFile::load(&path)
+                .map_err(|e| {
+                    CliError::BadInput(format!(
+                        "{e} (give the robot with --robot if the run has no scenario)"
+                    ))
+                })?
+                .robot
         }
     };
-    Robot::load(&source).map_err(|e| CliError::BadInput(e.to_string()))
+    spec.load().map_err(|e| CliError::BadInput(e.to_string()))
 }
 
 /// Maps a report failure to the CLI's error kinds.
