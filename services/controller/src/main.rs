@@ -44,7 +44,7 @@ fn main() -> ExitCode {
         Ok(s) => s,
         Err(e) => {
             eprintln!("arm-controller: cannot install the signal handler: {e}");
-            return ExitCode::from(arm_runtime::exit::FAILED);
+            return ExitCode::from(arm_runtime::exit::ENVIRONMENT);
         }
     };
     let args = ServiceArgs {

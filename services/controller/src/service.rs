@@ -17,7 +17,11 @@
 //!   the plant or bridge holds on its own watchdog.
 //! - The plant holds or faults: keep answering, apply `rbf.on_fault` to Ŵ.
 //! - A non-finite torque: send nothing, count a fault.
-//! - Diagnostics once a second; SIGINT/SIGTERM (the [`StopFlag`]) end the loop cleanly.
+//! - Diagnostics once a second (counters `commands`, `rejected_traj`, `stale`, `law`, then the
+//!   controller's own limiter activity, see [`set_limiter_counters`]); SIGINT/SIGTERM (the
+//!   [`StopFlag`]) end the loop cleanly.
+//! - With `delay_cycles` > 0 the trajectory is sampled d cycles after the state's stamp
+//!   ([`Controller::setpoint_stamp_ns`]).
 
 use crate::config::ControllerConfig;
 use crate::controller::{Controller, MeasuredState};
@@ -204,9 +208,6 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let n = setup.robot.n();
     let mut controller = Controller::new(&setup.config, &setup.robot, setup.rate_hz)?;
     let period_s = 1.0 / setup.rate_hz;
-    // With delay compensation the law acts on the state d cycles ahead, so the setpoint is
-    // sampled there too.
-    let lookahead_ns = (controller.lookahead_s() * 1e9).round() as u64;
     let stale_ns = (setup.config.stale_after_ms * 1e6) as u64;
     tracing::info!(
         law = law.name(),
@@ -292,7 +293,9 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 let t0 = monotonic_ns();
                 let hold = *hold_q.get_or_insert(state.q);
                 let sp = match &trajectory {
-                    Some(t) => t.sample(state.stamp_ns + lookahead_ns),
+                    // With delay compensation the law acts on the state d cycles ahead,
+                    // so the setpoint is sampled there too.
+                    Some(t) => t.sample(controller.setpoint_stamp_ns(state.stamp_ns)),
                     None => Setpoint {
                         q: hold,
                         qd: [0.0; MAX_JOINTS],
@@ -445,5 +448,30 @@ fn take_trajectory(
                 tracing::warn!(id = t.id, "trajectory ignored: {e}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::laws::shaping::LimiterCounts;
+
+    #[test]
+    fn limiter_counters_fill_one_slot_per_joint_and_the_slew_total_in_the_last() {
+        let mut r = Diagnostics::new(ProcessRole::Controller, "controller");
+        let mut c = LimiterCounts::default();
+        c.saturation[0] = 3;
+        c.slew[0] = 2;
+        c.slew[5] = 7;
+        set_limiter_counters(&mut r, &c, 6);
+        let named: Vec<(String, u64)> = r
+            .counters()
+            .map(|k| (k.name().to_string(), k.value))
+            .collect();
+        assert_eq!(named.len(), 7);
+        assert_eq!(named[0], ("lim_j1".to_string(), 5));
+        assert_eq!(named[5], ("lim_j6".to_string(), 7));
+        assert_eq!(named[6], ("slew_all".to_string(), 9));
+        assert_eq!(r.counters[LIMITER_COUNTER_SLOT].name(), "lim_j1");
     }
 }

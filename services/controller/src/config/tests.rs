@@ -110,3 +110,16 @@ fn actuator_pid_and_delay_keys_parse_override_and_validate() {
         .to_string()
         .contains("delay_cycles"));
 }
+
+#[test]
+fn the_readme_example_of_the_actuator_keys_parses_and_validates() {
+    let readme = include_str!("../../README.md");
+    let start = readme.find("```toml\n").expect("a toml block") + 8;
+    let end = start + readme[start..].find("```").expect("closed");
+    let mut file: toml::Table = toml::from_str(&readme[start..end]).unwrap();
+    let sut: ControllerConfig = file.remove("controller").unwrap().try_into().unwrap();
+    sut.validate().unwrap();
+    assert_eq!(sut.actuator.n_joints, 6);
+    assert_eq!(sut.actuator.resolution_nm[3], 0.011);
+    assert_eq!(sut.delay_cycles.cycles(&sut.actuator), 1);
+}

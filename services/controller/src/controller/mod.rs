@@ -276,6 +276,12 @@ impl Controller {
         self.delay_cycles() as f64 * self.nominal_dt
     }
 
+    /// The stamp at which to sample the trajectory for a state stamped `state_stamp_ns`:
+    /// `state_stamp_ns` + [`Self::lookahead_s`], ns.
+    pub fn setpoint_stamp_ns(&self, state_stamp_ns: u64) -> u64 {
+        state_stamp_ns + (self.lookahead_s() * 1e9).round() as u64
+    }
+
     /// The law's RBF network (centres, Ŵ), for the RBF laws.
     pub fn network(&self) -> Option<&RbfNetwork> {
         self.law.network()
@@ -290,7 +296,9 @@ impl Controller {
         self.fault = active;
     }
 
-    /// What the law learned and the estimator forgotten (a fresh start of the same law).
+    /// What the law learned and the estimator forgotten (a fresh start of the same law). The
+    /// actuator shaper and the delay ring are kept: they follow the drive, which still holds
+    /// the last torque sent.
     pub fn reset(&mut self) {
         self.law.reset();
         if let Some(e) = &mut self.estimator {
