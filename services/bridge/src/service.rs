@@ -26,9 +26,9 @@ use arm_interfaces::{Domain, ProcessRole};
 use arm_loop::shell::{self, Clock, PortError, ShellConfig};
 use arm_loop::LoopCore;
 use arm_model::Robot;
+use arm_plant::service::{domain_arg, ArmSetup, PlantRunError};
 use arm_runtime::StopFlag;
-use serde::Deserialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The command line of `arm-bridge`.
 #[derive(Debug, Clone, clap::Parser)]
@@ -66,15 +66,10 @@ pub enum BridgeRunError {
     /// The cabinet file is unreadable or invalid.
     #[error("{0}")]
     Cabinet(#[from] CabinetLoadError),
-    /// The scenario file could not be read or parsed.
-    #[error("scenario '{path}': {reason}")]
-    Scenario {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// The robot could not be loaded or does not match the cabinet.
+    /// The scenario, the robot, or the arm behind an emulated cabinet is invalid.
+    #[error(transparent)]
+    Arm(#[from] PlantRunError),
+    /// The robot does not match the cabinet.
     #[error("{0}")]
     Robot(String),
     /// A command-line value is invalid.
@@ -100,18 +95,11 @@ impl BridgeRunError {
     pub fn process_exit_code(&self) -> u8 {
         match self {
             BridgeRunError::Ipc(_) => arm_runtime::exit::IPC,
+            BridgeRunError::Arm(e) => e.process_exit_code(),
             BridgeRunError::Transport(_) => arm_runtime::exit::FAULT,
             _ => arm_runtime::exit::BAD_INPUT,
         }
     }
-}
-
-/// The keys of a scenario file the bridge reads.
-#[derive(Debug, Clone, Default, Deserialize)]
-struct ScenarioKeys {
-    robot: Option<String>,
-    #[serde(default)]
-    plant: arm_plant::PlantConfig,
 }
 
 /// Everything the process needs, validated, before anything is opened.
@@ -136,72 +124,29 @@ pub struct BridgeSetup {
 impl BridgeSetup {
     /// Reads and validates the cabinet and the scenario.
     pub fn load(args: &Args) -> Result<BridgeSetup, BridgeRunError> {
-        let domain = Domain::new(&args.domain).map_err(|_| BridgeRunError::Argument {
-            flag: "domain",
-            value: args.domain.clone(),
-            reason: "use 1 to 24 characters of A-Z, a-z, 0-9, '_' or '-'",
-        })?;
+        let domain = domain_arg(&args.domain).map_err(BridgeRunError::Arm)?;
         let cabinet = Cabinet::load(&args.cabinet)?;
-        let (keys, dir) = match &args.scenario {
-            Some(path) => {
-                let err = |reason: String| BridgeRunError::Scenario {
-                    path: path.display().to_string(),
-                    reason,
-                };
-                let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-                let keys: ScenarioKeys = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-                (keys, path.parent().map(Path::to_path_buf))
-            }
-            None => (ScenarioKeys::default(), None),
-        };
-        let spec = args
-            .robot
-            .clone()
-            .or(keys.robot.clone())
-            .unwrap_or_else(|| "paper6".to_string());
-        let base = if args.robot.is_some() {
-            None
-        } else {
-            dir.as_deref()
-        };
-        let robot =
-            Robot::load_relative(&spec, base).map_err(|e| BridgeRunError::Robot(e.to_string()))?;
-        if robot.n() != cabinet.n() {
+        let arm = ArmSetup::load(
+            args.scenario.as_deref(),
+            args.robot.as_deref(),
+            args.q0.as_deref(),
+        )?;
+        if arm.robot.n() != cabinet.n() {
             return Err(BridgeRunError::Robot(format!(
                 "robot '{}' has {} joints, cabinet '{}' has {} axes",
-                robot.name,
-                robot.n(),
+                arm.robot.name,
+                arm.robot.n(),
                 cabinet.name,
                 cabinet.n()
             )));
         }
-        let plant = keys.plant;
-        plant
-            .validate_for(robot.n())
-            .map_err(|e| BridgeRunError::Scenario {
-                path: args
-                    .scenario
-                    .as_ref()
-                    .map_or("-".into(), |p| p.display().to_string()),
-                reason: format!("[plant]: {e}"),
-            })?;
-        let q0 = plant
-            .initial
-            .resolve(robot.n(), args.q0.as_deref())
-            .map_err(|e| BridgeRunError::Scenario {
-                path: args
-                    .scenario
-                    .as_ref()
-                    .map_or("-".into(), |p| p.display().to_string()),
-                reason: format!("[plant.initial]: {e}"),
-            })?;
         Ok(BridgeSetup {
             domain,
             cabinet,
             cabinet_path: args.cabinet.clone(),
-            robot,
-            plant,
-            q0,
+            robot: arm.robot,
+            plant: arm.config,
+            q0: arm.q0,
             auto_enable: args.auto_enable,
         })
     }

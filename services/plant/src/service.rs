@@ -20,7 +20,8 @@ use crate::plant::Plant;
 use crate::sim::plant_core;
 use arm_interfaces::{Domain, ProcessRole};
 use arm_loop::shell::{self, Clock, PortError, ShellConfig};
-use arm_model::Robot;
+use arm_model::{FileLoadError, Robot};
+use arm_runtime::scenario_file::{Mode as FileMode, RobotSpec, ScenarioFile, DEFAULT_RATE_HZ};
 use arm_runtime::StopFlag;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -80,17 +81,9 @@ pub struct Args {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlantRunError {
-    /// The scenario file could not be read or parsed.
-    #[error("scenario '{path}': {reason}")]
-    Scenario {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// The robot description could not be loaded.
-    #[error("{0}")]
-    Robot(String),
+    /// The scenario or robot file could not be read, parsed or validated.
+    #[error(transparent)]
+    File(#[from] FileLoadError),
     /// The `[plant]` table, the rate or the initial state is invalid.
     #[error("{0}")]
     Config(#[from] PlantConfigError),
@@ -119,14 +112,49 @@ impl PlantRunError {
     }
 }
 
-/// The keys of a scenario file the plant reads (everything else is ignored).
-#[derive(Debug, Clone, Default, Deserialize)]
-struct ScenarioKeys {
-    robot: Option<String>,
-    rate_hz: Option<f64>,
-    mode: Option<Mode>,
-    #[serde(default)]
-    plant: PlantConfig,
+/// The arm a clock master simulates (the plant) or emulates behind its drives (the bridge):
+/// read once from the scenario file with the command-line overrides, validated.
+#[derive(Debug, Clone)]
+pub struct ArmSetup {
+    /// The scenario file, if one was given.
+    pub file: Option<ScenarioFile>,
+    /// The robot description (before payload and scaling).
+    pub robot: Robot,
+    /// The `[plant]` table.
+    pub config: PlantConfig,
+    /// Initial position, rad.
+    pub q0: crate::JointVector,
+}
+
+impl ArmSetup {
+    /// The scenario at `scenario` (if any), its robot unless `robot` names one, its `[plant]`
+    /// table, and the initial position `base + plant.initial.offset_rad` with the base `q0` (or
+    /// `plant.initial.q_rad`).
+    pub fn load(
+        scenario: Option<&Path>,
+        robot: Option<&str>,
+        q0: Option<&[f64]>,
+    ) -> Result<ArmSetup, PlantRunError> {
+        let file = scenario.map(ScenarioFile::load).transpose()?;
+        let spec = match (robot, &file) {
+            (Some(r), _) => RobotSpec::from_arg(r),
+            (None, Some(f)) => f.robot.clone(),
+            (None, None) => RobotSpec::default(),
+        };
+        let robot = spec.load()?;
+        let config: PlantConfig = match &file {
+            Some(f) => f.section("plant")?,
+            None => PlantConfig::default(),
+        };
+        config.validate_for(robot.n())?;
+        let q0 = config.initial.resolve(robot.n(), q0)?;
+        Ok(ArmSetup {
+            file,
+            robot,
+            config,
+            q0,
+        })
+    }
 }
 
 /// Everything the process needs, validated, before any port is opened.
@@ -152,45 +180,32 @@ pub struct PlantSetup {
     pub auto_enable: bool,
 }
 
+/// The domain of `--domain`, or the error naming the flag.
+pub fn domain_arg(name: &str) -> Result<Domain, PlantRunError> {
+    Domain::new(name).map_err(|e| PlantRunError::Argument {
+        flag: "domain",
+        value: name.to_string(),
+        reason: if matches!(e, arm_interfaces::DomainError::InvalidName(_)) {
+            "use 1 to 24 characters of A-Z, a-z, 0-9, '_' or '-'"
+        } else {
+            "invalid domain"
+        },
+    })
+}
+
 impl PlantSetup {
     /// Reads the scenario file (if any), applies the command-line overrides and validates.
     pub fn load(args: &Args) -> Result<PlantSetup, PlantRunError> {
-        let domain = Domain::new(&args.domain).map_err(|e| PlantRunError::Argument {
-            flag: "domain",
-            value: args.domain.clone(),
-            reason: if matches!(e, arm_interfaces::DomainError::InvalidName(_)) {
-                "use 1 to 24 characters of A-Z, a-z, 0-9, '_' or '-'"
-            } else {
-                "invalid domain"
-            },
-        })?;
-        let (keys, dir) = match &args.scenario {
-            Some(path) => {
-                let err = |reason: String| PlantRunError::Scenario {
-                    path: path.display().to_string(),
-                    reason,
-                };
-                let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-                let keys: ScenarioKeys = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-                (keys, path.parent().map(Path::to_path_buf))
-            }
-            None => (ScenarioKeys::default(), None),
-        };
-        let spec = args
-            .robot
-            .clone()
-            .or(keys.robot.clone())
-            .unwrap_or_else(|| "paper6".to_string());
-        let base = if args.robot.is_some() {
-            None
-        } else {
-            dir.as_deref()
-        };
-        let robot =
-            Robot::load_relative(&spec, base).map_err(|e| PlantRunError::Robot(e.to_string()))?;
-        let config = keys.plant;
-        config.validate_for(robot.n())?;
-        let rate_hz = args.rate_hz.or(keys.rate_hz).unwrap_or(1000.0);
+        let domain = domain_arg(&args.domain)?;
+        let arm = ArmSetup::load(
+            args.scenario.as_deref(),
+            args.robot.as_deref(),
+            args.q0.as_deref(),
+        )?;
+        let rate_hz = args
+            .rate_hz
+            .or(arm.file.as_ref().map(|f| f.rate_hz))
+            .unwrap_or(DEFAULT_RATE_HZ);
         if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1e6) {
             return Err(PlantRunError::Argument {
                 flag: "rate-hz",
@@ -198,15 +213,23 @@ impl PlantSetup {
                 reason: "expected a rate in (0, 1e6] Hz",
             });
         }
-        let mode = args.mode.or(keys.mode).unwrap_or(Mode::Realtime);
-        let q0 = config.initial.resolve(robot.n(), args.q0.as_deref())?;
+        // Without a scenario the plant alone defaults to realtime, its hardware-like clock.
+        let written = arm
+            .file
+            .as_ref()
+            .and_then(|f| f.mode_written)
+            .map(|m| match m {
+                FileMode::Lockstep => Mode::Lockstep,
+                FileMode::Realtime => Mode::Realtime,
+            });
+        let mode = args.mode.or(written).unwrap_or(Mode::Realtime);
         Ok(PlantSetup {
             domain,
-            robot,
-            config,
+            robot: arm.robot,
+            config: arm.config,
             mode,
             rate_hz,
-            q0,
+            q0: arm.q0,
             spin_ns: args.spin_us.saturating_mul(1000),
             spin: args.spin,
             auto_enable: args.auto_enable,
