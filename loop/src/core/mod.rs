@@ -27,13 +27,13 @@
 // Joint-indexed loops over several parallel fixed-size arrays read best with an index.
 #![allow(clippy::needless_range_loop)]
 
-use crate::gate::{slew_limit, CommandGate, CommandRejectError, GateCounters};
+mod operator;
+mod watchdog;
+
+use crate::gate::{CommandGate, CommandRejectError, GateCounters};
 use crate::hardware::{Actuation, Feedback, Hardware, Power, PowerRequest};
 use crate::settings::LoopSettings;
-use arm_interfaces::{
-    FaultCode, JointCommand, JointState, OperatorCommand, StatusBits, MAX_JOINTS,
-};
-use arm_model::JointVector;
+use arm_interfaces::{FaultCode, JointCommand, JointState, StatusBits, MAX_JOINTS};
 
 /// The loop's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -332,104 +332,6 @@ impl<H: Hardware> LoopCore<H> {
         r
     }
 
-    /// Handles an operator request (`OperatorRequest::command`).
-    pub fn operator(&mut self, command: u32) -> Result<(), OperatorRequestError> {
-        let cmd =
-            OperatorCommand::from_u32(command).ok_or(OperatorRequestError::Unknown(command))?;
-        let r = match cmd {
-            OperatorCommand::Enable => self.enable(),
-            OperatorCommand::Disable => {
-                self.begin_stop(false);
-                Ok(())
-            }
-            OperatorCommand::Reset => self.reset(),
-            OperatorCommand::EStopEngage => {
-                self.estop = true;
-                self.latch(FaultCode::EStop, None);
-                Ok(())
-            }
-            OperatorCommand::EStopRelease => {
-                self.estop = false;
-                Ok(())
-            }
-        };
-        self.publish_status();
-        r
-    }
-
-    fn enable(&mut self) -> Result<(), OperatorRequestError> {
-        if self.stop_requested {
-            return Err(OperatorRequestError::Stopping);
-        }
-        if self.estop {
-            return Err(OperatorRequestError::EStopEngaged);
-        }
-        if let Some(l) = self.latched {
-            return Err(OperatorRequestError::FaultLatched(l.code));
-        }
-        if self.phase != Phase::Disabled {
-            return Err(OperatorRequestError::NotDisabled(self.phase.name()));
-        }
-        self.applied = [0.0; MAX_JOINTS];
-        self.missed = 0;
-        self.stage = WatchdogStage::Fresh;
-        self.phase = Phase::Enabling;
-        self.ever_enabled = true;
-        Ok(())
-    }
-
-    fn reset(&mut self) -> Result<(), OperatorRequestError> {
-        if self.estop {
-            return Err(OperatorRequestError::EStopEngaged);
-        }
-        if self.phase != Phase::Disabled {
-            return Err(OperatorRequestError::StillStopping);
-        }
-        let recent = self.last_accept_cycle.is_some_and(|c| self.cycle - c <= 2);
-        if recent && !self.target_zero {
-            return Err(OperatorRequestError::TorqueCommanded);
-        }
-        self.latched = None;
-        self.info = FaultCode::NotEnabled;
-        self.fault_reset = true;
-        Ok(())
-    }
-
-    /// Asks for the stop sequence (SIGINT/SIGTERM): quick stop, then power off.
-    pub fn request_stop(&mut self) {
-        if !self.stop_requested {
-            self.stop_requested = true;
-            self.begin_stop(true);
-            self.publish_status();
-        }
-    }
-
-    /// Latches `PeerLost`: the lockstep controller stayed silent in wall-clock time.
-    pub fn peer_lost(&mut self) {
-        self.latch(FaultCode::PeerLost, None);
-        self.publish_status();
-    }
-
-    fn begin_stop(&mut self, quick: bool) {
-        match self.phase {
-            Phase::Enabling | Phase::Running => self.phase = Phase::Stopping { quick },
-            Phase::Stopping { quick: q } => self.phase = Phase::Stopping { quick: q || quick },
-            Phase::Disabled => {
-                if self.fb.power != Power::Disabled {
-                    self.phase = Phase::Stopping { quick };
-                }
-            }
-        }
-    }
-
-    fn latch(&mut self, code: FaultCode, joint: Option<usize>) {
-        if self.latched.is_none() {
-            self.latched = Some(Latch { code, joint });
-            self.counters.faults += 1;
-        }
-        self.begin_stop(true);
-    }
-
     /// Runs one cycle (see the module doc) and returns the new state (`seq` + 1).
     pub fn tick(&mut self) -> &JointState {
         self.cycle += 1;
@@ -476,92 +378,6 @@ impl<H: Hardware> LoopCore<H> {
         self.state.seq += 1;
         self.publish_fields();
         &self.state
-    }
-
-    /// The torque of the watchdog stage (target, reused, or hold). Unarmed, the newest target
-    /// passes and nothing is counted.
-    fn watchdog_torque(&mut self, new: bool, armed: bool, tau: &mut [f64; MAX_JOINTS]) {
-        let n = self.n;
-        if !armed {
-            self.stage = WatchdogStage::Fresh;
-            if self.have_target {
-                tau[..n].copy_from_slice(&self.target[..n]);
-            }
-            return;
-        }
-        if new {
-            self.missed = 0;
-        } else {
-            self.missed += 1;
-        }
-        let w = &self.settings.watchdog;
-        let was_hold = self.stage == WatchdogStage::Hold;
-        self.stage = if self.missed == 0 && self.have_target {
-            WatchdogStage::Fresh
-        } else if self.missed <= u64::from(w.reuse_cycles) && self.have_target {
-            WatchdogStage::Reuse
-        } else if self.missed <= w.timeout_cycles {
-            WatchdogStage::Hold
-        } else {
-            WatchdogStage::TimedOut
-        };
-        if self.stage != WatchdogStage::Fresh {
-            self.state.stale_ticks += 1;
-        }
-        match self.stage {
-            WatchdogStage::Fresh | WatchdogStage::Reuse => {
-                tau[..n].copy_from_slice(&self.target[..n]);
-            }
-            WatchdogStage::Hold => {
-                if !was_hold {
-                    self.hold_q = self.q;
-                }
-                self.hold_torque(tau);
-            }
-            WatchdogStage::TimedOut => {}
-        }
-    }
-
-    /// Gravity compensation (if a model is given) plus a PD around where the hold began.
-    fn hold_torque(&self, out: &mut [f64; MAX_JOINTS]) {
-        let h = &self.settings.hold;
-        let mut g = JointVector::zeros();
-        if let Some(robot) = &h.gravity {
-            let mut q = JointVector::zeros();
-            q.as_mut_slice()[..self.n].copy_from_slice(&self.q[..self.n]);
-            g = arm_model::dynamics::gravity(robot, &q);
-        }
-        for j in 0..self.n {
-            out[j] = g[j] + h.stiffness_nm_per_rad * (self.hold_q[j] - self.q[j])
-                - h.damping_nm_s_per_rad * self.qd[j];
-        }
-    }
-
-    /// Soft position limits, the torque clamp, then the slew limit into `self.applied`.
-    fn limit(&mut self, tau: &mut [f64; MAX_JOINTS]) {
-        let l = &self.settings.limits;
-        let mut cut = false;
-        for j in 0..self.n {
-            let outward = (self.q[j] < l.position_min_rad[j] && tau[j] < 0.0)
-                || (self.q[j] > l.position_max_rad[j] && tau[j] > 0.0);
-            if outward {
-                tau[j] = 0.0;
-                cut = true;
-            }
-            tau[j] = tau[j].clamp(-l.tau_max_nm[j], l.tau_max_nm[j]);
-        }
-        if cut {
-            self.counters.position_limited += 1;
-        }
-        let n = self.n;
-        if slew_limit(&mut self.applied[..n], &tau[..n], &l.slew_nm_per_cycle[..n]) {
-            self.counters.slew_limited += 1;
-        }
-    }
-
-    fn outside_soft_limits(&self) -> bool {
-        let l = &self.settings.limits;
-        (0..self.n).any(|j| self.q[j] < l.position_min_rad[j] || self.q[j] > l.position_max_rad[j])
     }
 
     /// The hardware's faults, impossible jumps and over-speed; the new sample if it is sound.
