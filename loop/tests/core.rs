@@ -178,7 +178,8 @@ fn without_a_hold_stage_the_third_missed_cycle_times_out() {
 
 #[test]
 fn settings_out_of_bounds_are_refused_with_the_field_named() {
-    let cases: [(fn(&mut LoopSettings), &str); 4] = [
+    type Edit = fn(&mut LoopSettings);
+    let cases: [(Edit, &str); 4] = [
         (
             |s| s.limits.tau_max_nm[1] = f64::NAN,
             "joint 2 torque limit",
