@@ -3,6 +3,7 @@
 //! process as the module `bench::system` describes.
 
 use super::*;
+use arm_interfaces::{OperatorCommand, OperatorRequest, StatusBits};
 
 /// The clock mode of a loop run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,6 +157,17 @@ fn run_loop_in(
         let q0: Vec<String> = q0.iter().map(|q| format!("{q}")).collect();
         plant_args.push(format!("--q0={}", q0.join(",")));
     }
+    // The plant starts disabled. In lockstep time stands still until it is enabled, so it may
+    // enable at once; in realtime this process enables it once the controller answers, as the
+    // supervisor does (an enabled plant without commands would time out).
+    if lockstep {
+        plant_args.push("--auto-enable".into());
+    }
+    let op_pub = services::operator(&node)
+        .map_err(ipc("operator"))?
+        .publisher_builder()
+        .create()
+        .map_err(ipc("operator publisher"))?;
     let mut ctrl_args = to_args(&["--domain", &d, "--scenario", &scenario_arg]);
     ctrl_args.extend(to_args(&["--law", spec.law.name()]));
     if spec.spin {
@@ -310,6 +322,10 @@ fn run_loop_in(
         }
         while let Ok(Some(s)) = state_sub.receive() {
             let s: JointState = *s.payload();
+            let answered_once = s.last_command_seq != u64::MAX;
+            if !lockstep && answered_once && !s.status_bits().has(StatusBits::ENABLED) {
+                let _ = op_pub.send_copy(OperatorRequest::new(1, OperatorCommand::Enable));
+            }
             if lockstep && s.seq > spec.warmup as u64 && s.loop_latency_ns > 0 {
                 let answered = last_state.is_some_and(|p| p.last_command_seq != s.last_command_seq);
                 if answered && m.latency.len() < spec.samples as u64 {
