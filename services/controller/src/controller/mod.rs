@@ -75,9 +75,10 @@ pub struct Controller {
     last_t: Option<f64>,
     fault: bool,
     prepared_id: Option<u64>,
-    /// What the adaptation step of the last [`Controller::command`] needs, until
-    /// [`Controller::learn`] applies it.
-    pending: Option<PendingLearning>,
+    /// What the adaptation step of the last [`Controller::command`] needs (written in place:
+    /// no large copy per cycle), valid while `pending`, until [`Controller::learn`] applies it.
+    step: PendingLearning,
+    pending: bool,
 }
 
 /// The inputs of one adaptation step (the law's and the τ_e estimator's), kept from
@@ -173,7 +174,13 @@ impl Controller {
             last_t: None,
             fault: false,
             prepared_id: None,
-            pending: None,
+            step: PendingLearning {
+                track: Tracking::default(),
+                hold: [false; MAX_JOINTS],
+                dt: 0.0,
+                tau_env: JointVector::zeros(),
+            },
+            pending: false,
         };
         sut.set_inertia_estimate(None);
         Ok(sut)
@@ -201,7 +208,7 @@ impl Controller {
             return;
         }
         self.prepared_id = Some(trajectory.id);
-        self.pending = None;
+        self.pending = false;
         let n = self.n.min(trajectory.n());
         if n != self.n {
             return;
@@ -305,7 +312,7 @@ impl Controller {
             e.reset();
         }
         self.last_t = None;
-        self.pending = None;
+        self.pending = false;
     }
 
     /// One control cycle: [`Self::command`] then [`Self::learn`]. Allocation-free.
@@ -330,7 +337,7 @@ impl Controller {
         state: &MeasuredState,
         sp: &Setpoint,
     ) -> Result<ControlOutput, ControlUpdateError> {
-        self.pending = None;
+        self.pending = false;
         let n = self.n;
         check_inputs(state, sp, n)?;
         let dt = match self.last_t {
@@ -353,8 +360,9 @@ impl Controller {
             }
             None => state,
         };
-        let track = Tracking::new(acting, sp, &self.gains.lambda, n);
         let tau_env = self.environment_torque(acting, sp);
+        self.step.track = Tracking::new(acting, sp, &self.gains.lambda, n);
+        let track = &self.step.track;
         let mut law_out = LawTorque {
             tau: JointVector::zeros(),
             network: JointVector::zeros(),
@@ -363,7 +371,7 @@ impl Controller {
             n,
             state: acting,
             sp,
-            track: &track,
+            track,
             gains: &self.gains,
             nominal: &self.nominal,
             terms: self.terms,
@@ -412,12 +420,10 @@ impl Controller {
         } else {
             [false; MAX_JOINTS]
         };
-        self.pending = Some(PendingLearning {
-            track,
-            hold,
-            dt,
-            tau_env: state.tau_env,
-        });
+        self.step.hold = hold;
+        self.step.dt = dt;
+        self.step.tau_env = state.tau_env;
+        self.pending = true;
         Ok(out)
     }
 
@@ -442,9 +448,10 @@ impl Controller {
     /// The adaptation half of a cycle (the law's step, e.g. eq. 27, and the τ_e estimator)
     /// with what the last [`Self::command`] saw; nothing if there is none. Allocation-free.
     pub fn learn(&mut self) {
-        let Some(p) = self.pending.take() else {
+        if !std::mem::take(&mut self.pending) {
             return;
-        };
+        }
+        let p = &self.step;
         let adapting = !self.fault || self.cfg.rbf.on_fault == FaultPolicy::Keep;
         if !adapting {
             return;

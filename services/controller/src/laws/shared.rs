@@ -17,7 +17,7 @@ use arm_interfaces::{Setpoint, MAX_JOINTS};
 use arm_model::JointVector;
 
 /// The tracking error of one cycle (entries past n are 0).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Tracking {
     /// e = q_d − q, rad.
     pub e: JointVector,
