@@ -7,20 +7,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    arm_runtime::logging::init();
-    let stop = match arm_runtime::StopFlag::install() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("arm-bridge: cannot install the SIGINT/SIGTERM handler: {e}");
-            return ExitCode::from(arm_runtime::exit::IPC);
-        }
-    };
-    let result = BridgeSetup::load(&args).and_then(|setup| service::run(&setup, stop));
-    match result {
-        Ok(()) => ExitCode::from(arm_runtime::exit::OK),
-        Err(e) => {
-            eprintln!("arm-bridge: {e}");
-            ExitCode::from(e.process_exit_code())
-        }
-    }
+    arm_runtime::process::service_main("arm-bridge", |stop| {
+        BridgeSetup::load(&args).and_then(|setup| service::run(&setup, stop))
+    })
 }

@@ -90,9 +90,9 @@ pub enum BridgeRunError {
     Ipc(#[from] PortError),
 }
 
-impl BridgeRunError {
+impl arm_runtime::process::ProcessError for BridgeRunError {
     /// The process exit code ([`arm_runtime::exit`]).
-    pub fn process_exit_code(&self) -> u8 {
+    fn process_exit_code(&self) -> u8 {
         match self {
             BridgeRunError::Ipc(_) => arm_runtime::exit::IPC,
             BridgeRunError::Arm(e) => e.process_exit_code(),

@@ -102,9 +102,9 @@ pub enum PlantRunError {
     Ipc(#[from] PortError),
 }
 
-impl PlantRunError {
+impl arm_runtime::process::ProcessError for PlantRunError {
     /// The process exit code ([`arm_runtime::exit`]).
-    pub fn process_exit_code(&self) -> u8 {
+    fn process_exit_code(&self) -> u8 {
         match self {
             PlantRunError::Ipc(_) => arm_runtime::exit::IPC,
             _ => arm_runtime::exit::BAD_INPUT,
