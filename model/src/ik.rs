@@ -1,6 +1,9 @@
 //! Inverse kinematics: closed form for PUMA-type arms (all 8 branches), damped least squares
 //! for any arm.
 //!
+//! (Over 600 lines: the closed-form PUMA solution's eight branches and the numerical solver share
+//! their frame and limit helpers; split apart they would each need the other's.)
+//!
 //! # Examples
 //!
 //! ```

@@ -1,6 +1,8 @@
 //! The cabinet description: the drives, their units and limits, the bus and the safety
 //! thresholds, loaded from TOML (`launch/cabinets/*.toml`).
 //!
+//! (Over 600 lines: a fifth is the validation of every field with its name, a sixth the tests.)
+//!
 //! ```toml
 //! name = "emulated"
 //! cycle_time_s = 0.001

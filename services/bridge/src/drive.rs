@@ -1,5 +1,8 @@
 //! [`DriveModel`]: one emulated CiA 402 servo drive in cyclic synchronous torque mode.
 //!
+//! (Over 600 lines: the CiA 402 state machine, the object dictionary and the mechanics hand-off
+//! of one drive; a quarter is its tests.)
+//!
 //! The drive side of the process image, for the emulated bus ([`crate::emulated`]) and the
 //! EtherCAT SubDevice emulator (which puts its object dictionary on top of this model):
 //!

@@ -1,6 +1,9 @@
 //! One emulated EtherCAT SubDevice controller (ESC): a flat register and process-RAM space with
 //! the side effects of the registers `ethercrab` uses.
 //!
+//! (Over 600 lines: one register map and its side effects; split by register it would scatter
+//! the one address space.)
+//!
 //! | address | register | behaviour |
 //! |---|---|---|
 //! | 0x0000–0x0009 | type, revision, FMMU/SM count, RAM size, ports, features | read-only; DC and 64-bit DC advertised |

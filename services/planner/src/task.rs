@@ -1,5 +1,8 @@
 //! Task files: the robot, the nodes to pass through and the segment durations, in TOML.
 //!
+//! (Over 600 lines: the file format's serde layout and its validation, which names every bad
+//! field, belong together; the unit conversions would otherwise be written twice.)
+//!
 //! A task file names its robot (a built-in such as `paper6`, or a robot file, relative to the
 //! task file), optionally scales the robot's velocity and acceleration limits, and lists at
 //! least two nodes. Each node is either in joint space (`joints`, with `joints_unit` `"deg"` or
@@ -45,7 +48,7 @@
 
 use crate::quintic::InteriorRule;
 use crate::MAX_SEGMENTS;
-use arm_model::{JointVector, Robot, RobotLoadError, Transform};
+use arm_model::{FileKind, FileLoadError, JointVector, Robot, Transform};
 use nalgebra::{Quaternion, Rotation3, Translation3, UnitQuaternion};
 use serde::Deserialize;
 use std::path::Path;
@@ -56,17 +59,9 @@ pub const IK_POSITION_RESIDUAL_M: f64 = 1e-6;
 pub const IK_ORIENTATION_RESIDUAL_RAD: f64 = 1e-6;
 
 /// Why a task file was refused. Node and joint numbers count from 1.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TaskLoadError {
-    /// The file could not be read.
-    #[error("cannot read task file '{path}': {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The OS's reason.
-        reason: String,
-    },
     /// Malformed TOML, an unknown key, a missing field or a value of the wrong type.
     #[error("{origin}: {reason}")]
     Syntax {
@@ -81,7 +76,7 @@ pub enum TaskLoadError {
         /// The file.
         origin: String,
         /// The model's reason.
-        source: Box<RobotLoadError>,
+        source: Box<FileLoadError>,
     },
     /// Fewer than two nodes.
     #[error("{origin}: the task has {count} node(s); at least 2 are needed to move")]
@@ -426,13 +421,12 @@ fn check_scale(origin: &str, field: &'static str, v: Option<f64>) -> Result<f64,
 
 impl Task {
     /// Reads and validates a task file; a relative robot file is resolved from its directory.
-    pub fn load(path: &Path) -> Result<Task, TaskLoadError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TaskLoadError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
+    pub fn load(path: &Path) -> Result<Task, FileLoadError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| FileLoadError::read(FileKind::Task, path, e))?;
         let base = path.parent().unwrap_or(Path::new("."));
-        let mut task = Task::from_toml(&text, &path.display().to_string(), base)?;
+        let mut task = Task::from_toml(&text, &path.display().to_string(), base)
+            .map_err(|e| FileLoadError::invalid(FileKind::Task, path, e))?;
         if task.name.is_empty() {
             task.name = path
                 .file_stem()

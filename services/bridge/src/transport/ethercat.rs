@@ -2,6 +2,9 @@
 //! the MainDevice — or on the in-repo SubDevice emulator ([`arm_ecat_emu`]) with the bridge's
 //! CiA 402 [`DriveModel`](crate::drive::DriveModel) behind every emulated SubDevice.
 //!
+//! (Over 600 lines: the MainDevice's life cycle — PRE-OP SDO set-up, read-back, the cycle thread
+//! and its hand-off, shutdown — is one state machine over one ethercrab handle.)
+//!
 //! [`Transport::open`] runs, in order:
 //! 1. the link: a raw socket on the cabinet's NIC (needs CAP_NET_RAW; without it the error says
 //!    to run `setcap cap_net_raw,cap_net_admin+ep <binary>` or to give the service that
