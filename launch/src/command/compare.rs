@@ -27,7 +27,7 @@ pub struct CompareArgs {
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "rbf,rbf-no-robust,computed-torque,pd-gravity,pd"
+        default_value = "rbf,rbf-no-robust,computed-torque,pd-gravity,pd,pid"
     )]
     pub laws: Vec<ControlLaw>,
     /// Robot (built-in name or robot TOML). Without --scenario, a built-in with its own scenario
@@ -141,8 +141,7 @@ pub fn report_one(law: ControlLaw, run_dir: &Path) -> Result<CompareRun, CliErro
 pub fn write_outputs(out: &Path, title: &str, runs: &[CompareRun]) -> Result<String, CliError> {
     let rows: Vec<Metrics> = runs.iter().map(|r| r.metrics.clone()).collect();
     let md = markdown_table(&rows);
-    let io =
-        |p: &Path, e: std::io::Error| CliError::Io(format!("cannot write '{}': {e}", p.display()));
+    let io = |p: &Path, e: std::io::Error| CliError::output("write", p, e);
     let md_path = out.join("compare.md");
     std::fs::write(&md_path, format!("# {title}\n\n{md}")).map_err(|e| io(&md_path, e))?;
     let csv_path = out.join("compare.csv");
@@ -164,8 +163,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs/compare"));
-    std::fs::create_dir_all(&out)
-        .map_err(|e| CliError::Io(format!("cannot create '{}': {e}", out.display())))?;
+    std::fs::create_dir_all(&out).map_err(|e| CliError::output("create", &out, e))?;
     let plans = plans(&args, &out)?;
     let mut runs = Vec::new();
     let mut failures = Vec::new();
@@ -233,7 +231,7 @@ mod tests {
     }
 
     #[test]
-    fn laws_parse_as_a_comma_separated_list_and_default_to_all_five() {
+    fn laws_parse_as_a_comma_separated_list_and_default_to_every_law() {
         let cli = Cli::try_parse_from(["arm", "compare", "--laws", "rbf,pd"]).unwrap();
         let Command::Compare(a) = cli.command else {
             panic!("not compare")
@@ -244,8 +242,8 @@ mod tests {
             panic!("not compare")
         };
         assert_eq!(a.laws, ControlLaw::ALL.to_vec());
-        let err = Cli::try_parse_from(["arm", "compare", "--laws", "rbf,pid"]).unwrap_err();
-        assert!(err.to_string().contains("'pid'"), "{err}");
+        let err = Cli::try_parse_from(["arm", "compare", "--laws", "rbf,lqr"]).unwrap_err();
+        assert!(err.to_string().contains("'lqr'"), "{err}");
     }
 
     #[test]
