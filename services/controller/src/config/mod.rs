@@ -385,6 +385,9 @@ pub struct ControllerConfig {
     /// Cycles of command delay to compensate by prediction: `"actuator"` (default: the
     /// actuator description's `delay_cycles`, 0 = off) or a number.
     pub delay_cycles: DelaySetting,
+    /// Gain g of the delay predictor's model-error correction (0 = off, at most 1): the
+    /// acceleration bias integrates g × the velocity innovation per cycle (time constant T/g).
+    pub delay_correction: f64,
 }
 
 impl Default for ControllerConfig {
@@ -404,6 +407,7 @@ impl Default for ControllerConfig {
             pid: PidConfig::default(),
             actuator: ActuatorLimits::default(),
             delay_cycles: DelaySetting::Actuator(ActuatorWord::Actuator),
+            delay_correction: 0.1,
         }
     }
 }
@@ -529,6 +533,14 @@ impl ControllerConfig {
         self.actuator.validate().map_err(|e| {
             ControllerConfigError::invalid(&format!("actuator.{}", e.field), e.value, e.reason)
         })?;
+        check_value("delay_correction", self.delay_correction, false)?;
+        if self.delay_correction > 1.0 {
+            return Err(ControllerConfigError::invalid(
+                "delay_correction",
+                self.delay_correction,
+                "must be <= 1",
+            ));
+        }
         let d = self.delay_cycles.cycles(&self.actuator);
         if d > arm_interfaces::actuator::MAX_DELAY_CYCLES {
             return Err(ControllerConfigError::invalid(

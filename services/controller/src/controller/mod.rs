@@ -169,7 +169,7 @@ impl Controller {
             gains: gains::initial_gains(cfg, n),
             tau_max,
             shaper: ActuatorShaper::new(&cfg.actuator, n),
-            predictor: (delay > 0).then(|| DelayPredictor::new(delay)),
+            predictor: (delay > 0).then(|| DelayPredictor::new(delay, cfg.delay_correction)),
             estimator,
             last_t: None,
             fault: false,
@@ -347,8 +347,9 @@ impl Controller {
         self.last_t = Some(state.t);
 
         let predicted;
-        let acting = match &self.predictor {
+        let acting = match &mut self.predictor {
             Some(p) => {
+                p.observe(state, self.nominal_dt, n);
                 predicted = p.predict(state, &self.nominal, self.terms, self.nominal_dt, n);
                 check_inputs(&predicted, sp, n).map_err(|e| match e {
                     ControlUpdateError::NonFiniteInput { joint } => {

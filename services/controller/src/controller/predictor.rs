@@ -10,6 +10,14 @@
 //! held too: q ← q + q̇ T + ½ q̈ T², q̇ ← q̇ + q̈ T. This is exact for a double integrator and
 //! costs d forward-dynamics calls per cycle. The caller samples the setpoint at t + d T
 //! ([`super::Controller::lookahead_s`]). Allocation-free.
+//!
+//! Model-error correction (`delay_correction` = g, 0 = off): the nominal model is wrong (the
+//! paper scenario's is 0.8× with no payload), so the predicted velocity drifts by the
+//! acceleration error times d T, which the law reads as error in r. Each cycle the first
+//! predicted step is kept and compared with the next measurement; the velocity innovation
+//! integrates into an acceleration bias b ← b + g (q̇_meas − q̇_pred) / T (an integrating
+//! observer, time constant T/g) that is added to q̈ in every predicted step. A cycle whose
+//! measurement is not one period after the last one skips the update.
 
 use super::MeasuredState;
 use arm_interfaces::actuator::MAX_DELAY_CYCLES;
@@ -26,11 +34,17 @@ pub struct DelayPredictor {
     /// The last d commands, oldest at `next` (circular, length d used).
     ring: [[f64; MAX_JOINTS]; RING],
     next: usize,
+    gain: f64,
+    /// Acceleration bias added to the model in every predicted step, rad/s².
+    bias: JointVector,
+    /// The first predicted step of the last prediction: (its time, s; its q̇, rad/s).
+    expected: Option<(f64, JointVector)>,
 }
 
 impl DelayPredictor {
-    /// A predictor over `d` cycles (1..=[`MAX_DELAY_CYCLES`]); no command sent yet.
-    pub fn new(d: usize) -> Self {
+    /// A predictor over `d` cycles (1..=[`MAX_DELAY_CYCLES`]) with model-error correction
+    /// gain `gain` (0: none); no command sent yet.
+    pub fn new(d: usize, gain: f64) -> Self {
         assert!(
             (1..=RING).contains(&d),
             "delay {d} cycles out of 1..={RING}"
@@ -39,7 +53,28 @@ impl DelayPredictor {
             d,
             ring: [[0.0; MAX_JOINTS]; RING],
             next: 0,
+            gain,
+            bias: JointVector::zeros(),
+            expected: None,
         }
+    }
+
+    /// Updates the acceleration bias from the measured `state` against the last prediction's
+    /// first step (cycle `dt`, s; first `n` joints).
+    #[inline]
+    pub fn observe(&mut self, state: &MeasuredState, dt: f64, n: usize) {
+        if let Some((t, qd)) = self.expected.take() {
+            if self.gain > 0.0 && (state.t - t).abs() < 0.5 * dt {
+                for i in 0..n {
+                    self.bias[i] += self.gain * (state.qd[i] - qd[i]) / dt;
+                }
+            }
+        }
+    }
+
+    /// The acceleration bias of the model-error correction, rad/s².
+    pub fn bias(&self) -> &JointVector {
+        &self.bias
     }
 
     /// The delay, cycles.
@@ -59,7 +94,7 @@ impl DelayPredictor {
     /// the nominal model `nominal` (with `terms`), for the first `n` joints.
     #[inline]
     pub fn predict(
-        &self,
+        &mut self,
         state: &MeasuredState,
         nominal: &Robot,
         terms: Terms,
@@ -73,10 +108,14 @@ impl DelayPredictor {
             for i in 0..n {
                 tau[i] = cmd[i] + state.tau_env[i];
             }
-            let qdd = arm_model::dynamics::forward_dynamics(nominal, &s.q, &s.qd, &tau, terms);
+            let mut qdd = arm_model::dynamics::forward_dynamics(nominal, &s.q, &s.qd, &tau, terms);
             for i in 0..n {
+                qdd[i] += self.bias[i];
                 s.q[i] += s.qd[i] * dt + 0.5 * qdd[i] * dt * dt;
                 s.qd[i] += qdd[i] * dt;
+            }
+            if j == 0 {
+                self.expected = Some((state.t + dt, s.qd));
             }
         }
         s.t = state.t + self.d as f64 * dt;

@@ -349,7 +349,7 @@ fn rotor() -> Robot {
 fn the_delay_predictor_integrates_the_sent_commands_exactly_on_a_double_integrator() {
     let robot = rotor();
     let m = arm_model::crba::mass_matrix(&robot, &JointVector::zeros())[(0, 0)];
-    let mut sut = predictor::DelayPredictor::new(3);
+    let mut sut = predictor::DelayPredictor::new(3, 0.0);
     let t = 1e-3;
     for tau in [1.0, 2.0, 3.0] {
         let mut v = JointVector::zeros();
@@ -404,4 +404,38 @@ fn with_a_delay_the_law_acts_on_the_predicted_state_and_asks_for_a_later_setpoin
     cfg.delay_cycles = crate::config::DelaySetting::Cycles(0);
     let sut = Controller::new(&cfg, &robot, 1000.0).unwrap();
     assert_eq!(sut.delay_cycles(), 0, "the controller's key wins");
+}
+
+#[test]
+fn the_model_error_correction_learns_the_acceleration_the_nominal_model_misses() {
+    // The truth is 25 % heavier than the nominal rotor: under τ = 1 N·m it accelerates at
+    // 1/M_true, the model says 1/M. The bias must converge to 1/M_true − 1/M.
+    let robot = rotor();
+    let m = arm_model::crba::mass_matrix(&robot, &JointVector::zeros())[(0, 0)];
+    let (a_nom, a_true) = (1.0 / m, 1.0 / (1.25 * m));
+    let terms = Terms {
+        gravity: true,
+        friction: true,
+    };
+    let t = 1e-3;
+    let mut sut = predictor::DelayPredictor::new(2, 0.1);
+    let mut one = JointVector::zeros();
+    one[0] = 1.0;
+    let mut s = MeasuredState::at_rest(0.0, &robot);
+    for k in 0..400 {
+        s.t = k as f64 * t;
+        sut.observe(&s, t, 1);
+        sut.predict(&s, &robot, terms, t, 1);
+        sut.push(&one);
+        // The true arm under the torque acting this cycle (all ones once the ring is full).
+        let a = if k >= 2 { a_true } else { 0.0 };
+        s.q[0] += s.qd[0] * t + 0.5 * a * t * t;
+        s.qd[0] += a * t;
+    }
+    let bias = sut.bias()[0];
+    assert!(
+        (bias - (a_true - a_nom)).abs() < 1e-6 * a_nom,
+        "{bias} vs {}",
+        a_true - a_nom
+    );
 }
