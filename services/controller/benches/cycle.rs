@@ -7,26 +7,13 @@
 //! torque step) and one cycle of delay compensation (one forward-dynamics call).
 
 use arm_controller::{Controller, ControllerConfig, MeasuredState};
-use arm_interfaces::{ControlLaw, Trajectory};
+use arm_interfaces::ControlLaw;
 use arm_model::{JointVector, Robot};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
-/// An 11-segment rest-to-rest quintic trajectory through pseudo-random nodes, 1 s per segment.
-fn fixture_trajectory(n: usize) -> Trajectory {
-    let mut t = Trajectory::empty(n);
-    t.id = 1;
-    t.n_segments = 11;
-    let node = |k: usize, j: usize| 0.4 * ((k * 7 + j * 3) as f64).sin();
-    for k in 0..11 {
-        t.durations[k] = 1.0;
-        for j in 0..n {
-            let (p0, p1) = (node(k, j), node(k + 1, j));
-            let h = p1 - p0;
-            t.coeffs[k][j] = [p0, 0.0, 0.0, 10.0 * h, -15.0 * h, 6.0 * h];
-        }
-    }
-    t
-}
+#[path = "support/mod.rs"]
+mod support;
+use support::fixture_trajectory;
 
 fn bench_laws(c: &mut Criterion) {
     let robot = Robot::builtin("paper6").expect("built-in robot");

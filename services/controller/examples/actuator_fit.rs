@@ -12,27 +12,14 @@
 //! Run: `cargo run --release -p arm-controller --example actuator_fit [-- LAW]`.
 
 use arm_controller::{Controller, ControllerConfig, MeasuredState};
-use arm_interfaces::{ActuatorLimits, ControlLaw, Trajectory};
+use arm_interfaces::{ActuatorLimits, ControlLaw};
 use arm_model::rnea::Terms;
 use arm_model::{JointVector, Robot};
 use std::collections::VecDeque;
 
-/// An 11-segment rest-to-rest quintic through pseudo-random nodes, 1 s per segment.
-fn path(n: usize) -> Trajectory {
-    let mut t = Trajectory::empty(n);
-    t.id = 1;
-    t.n_segments = 11;
-    let node = |k: usize, j: usize| 0.4 * ((k * 7 + j * 3) as f64).sin();
-    for k in 0..11 {
-        t.durations[k] = 1.0;
-        for j in 0..n {
-            let (p0, p1) = (node(k, j), node(k + 1, j));
-            let h = p1 - p0;
-            t.coeffs[k][j] = [p0, 0.0, 0.0, 10.0 * h, -15.0 * h, 6.0 * h];
-        }
-    }
-    t
-}
+#[path = "../benches/support/mod.rs"]
+mod support;
+use support::fixture_trajectory;
 
 /// The drive: delay, slew, steps, limits; `applied` is what acts on the arm this cycle.
 struct Drive {
@@ -98,7 +85,7 @@ fn run(law: ControlLaw, drive: ActuatorLimits, controller_knows: ActuatorLimits)
         cfg.delay_correction = g.parse().expect("a number");
     }
     let mut ctrl = Controller::new(&cfg, &robot, 1000.0).expect("valid");
-    let traj = path(n);
+    let traj = fixture_trajectory(n);
     ctrl.prepare(&traj);
     let mut drive = Drive::new(drive);
     let terms = Terms {

@@ -1,6 +1,6 @@
 //! Start-up work of the controller: the nominal model, the per-joint [`Gains`] from M̂ (the
 //! mean nominal mass-matrix diagonal, along the planned path once one is known) and the
-//! input scales of the RBF network. Allocation-free except [`default_scale`]; not per cycle.
+//! input scales of the RBF network. Allocation-free except `default_scale`; not per cycle.
 
 // Joint-indexed loops over several vectors read like the equations.
 #![allow(clippy::needless_range_loop)]
