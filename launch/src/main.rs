@@ -7,7 +7,7 @@ fn main() -> ExitCode {
     arm_runtime::logging::init();
     let cli = arm_launch::cli::Cli::parse();
     match arm_launch::command::run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => ExitCode::from(arm_runtime::exit::OK),
         Err(e) => {
             eprintln!("arm: error: {e}");
             ExitCode::from(e.exit_code())

@@ -74,6 +74,6 @@ impl Draft {
     /// Writes the resolved scenario to `path`.
     pub fn write_resolved(&self, path: &Path) -> Result<(), CliError> {
         std::fs::write(path, &self.resolved)
-            .map_err(|e| CliError::Io(format!("cannot write '{}': {e}", path.display())))
+            .map_err(|e| CliError::output("write", path, e))
     }
 }

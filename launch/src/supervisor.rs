@@ -65,10 +65,14 @@ impl ChildProc {
     }
 }
 
-/// Describes an exit status for humans: `exit code 3` or `killed by signal 9 (SIGKILL)`.
+/// Describes an exit status for humans: `exit code 3 (peer lost)` (names from
+/// [`arm_runtime::exit::TABLE`]) or `killed by signal 9 (SIGKILL)`.
 pub fn describe_status(s: &ExitStatus) -> String {
     if let Some(code) = s.code() {
-        format!("exit code {code}")
+        match arm_runtime::exit::name(code) {
+            Some(name) => format!("exit code {code} ({name})"),
+            None => format!("exit code {code}"),
+        }
     } else if let Some(sig) = s.signal() {
         let name = match sig {
             libc::SIGKILL => "SIGKILL",
@@ -97,12 +101,8 @@ impl Supervisor {
     /// A supervisor that finds binaries in `bin_dir` and writes logs to `log_dir`; `echo`
     /// streams children's output to the terminal too.
     pub fn new(bin_dir: PathBuf, log_dir: PathBuf, echo: bool) -> Result<Self, CliError> {
-        std::fs::create_dir_all(&log_dir).map_err(|e| {
-            CliError::Io(format!(
-                "cannot create log directory '{}': {e}",
-                log_dir.display()
-            ))
-        })?;
+        std::fs::create_dir_all(&log_dir)
+            .map_err(|e| CliError::output("create log directory", &log_dir, e))?;
         Ok(Supervisor {
             children: Vec::new(),
             bin_dir,
@@ -163,9 +163,7 @@ impl Supervisor {
                 .create(true)
                 .append(true)
                 .open(&log_path)
-                .map_err(|e| {
-                    CliError::Io(format!("cannot write log '{}': {e}", log_path.display()))
-                })?,
+                .map_err(|e| CliError::output("write log", &log_path, e))?,
         ));
         let mut streams = Vec::new();
         if let Some(out) = child.stdout.take() {
@@ -202,7 +200,7 @@ impl Supervisor {
     ) -> Result<(), CliError> {
         let node = domain
             .node("arm-ready-probe")
-            .map_err(|e| CliError::Ipc(e.to_string()))?;
+            .map_err(|e| CliError::ipc("node 'arm-ready-probe'", e))?;
         let t0 = Instant::now();
         loop {
             if let Some(c) = self.children.iter_mut().find(|c| c.name == spec.name) {

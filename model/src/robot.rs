@@ -75,7 +75,7 @@
 //! parsed by the same code as files. Each file's header says where its values come from and
 //! which are assumed.
 
-use crate::{Mat3, Transform, Vec3, MAX_JOINTS};
+use crate::{FileKind, FileLoadError, Mat3, Transform, Vec3, MAX_JOINTS};
 
 /// Which Denavit–Hartenberg convention the joint parameters follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -172,14 +172,6 @@ pub enum RobotLoadError {
     /// No built-in has that name and no file exists at that path.
     #[error("unknown robot '{0}': not a built-in ({builtins}) and no such file", builtins = Robot::BUILTINS.join(", "))]
     Unknown(String),
-    /// The file could not be read.
-    #[error("cannot read robot file '{path}': {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The OS's reason.
-        reason: String,
-    },
     /// The TOML is malformed, has an unknown key or a missing field.
     #[error("{origin}: {reason}")]
     Syntax {
@@ -234,20 +226,21 @@ impl Robot {
     }
 
     /// A built-in name, or else the path of a robot TOML file. A built-in name wins over a file
-    /// of the same name in the working directory (write `./puma560` for the file).
-    pub fn load(name_or_path: &str) -> Result<Robot, RobotLoadError> {
-        if Robot::builtin_toml(name_or_path).is_some() {
-            return Robot::builtin(name_or_path);
+    /// of the same name in the working directory (write `./puma560` for the file). Errors are
+    /// [`FileLoadError`]s of kind robot: unreadable file ([`crate::FileLoadCause::Io`]), or a
+    /// [`RobotLoadError`] (unknown name, bad description) as [`crate::FileLoadCause::Invalid`].
+    pub fn load(name_or_path: &str) -> Result<Robot, FileLoadError> {
+        let invalid = |e: RobotLoadError| FileLoadError::invalid(FileKind::Robot, name_or_path, e);
+        if let Some(text) = Robot::builtin_toml(name_or_path) {
+            return Robot::from_toml_str(text, name_or_path).map_err(invalid);
         }
         let path = std::path::Path::new(name_or_path);
         if !path.exists() {
-            return Err(RobotLoadError::Unknown(name_or_path.to_string()));
+            return Err(invalid(RobotLoadError::Unknown(name_or_path.to_string())));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| RobotLoadError::Io {
-            path: name_or_path.to_string(),
-            reason: e.to_string(),
-        })?;
-        Robot::from_toml_str(&text, name_or_path)
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| FileLoadError::read(FileKind::Robot, path, e))?;
+        Robot::from_toml_str(&text, name_or_path).map_err(invalid)
     }
 
     /// As [`Robot::load`], with a relative file path resolved against `base_dir` (the folder of
@@ -255,7 +248,7 @@ impl Robot {
     pub fn load_relative(
         name_or_path: &str,
         base_dir: Option<&std::path::Path>,
-    ) -> Result<Robot, RobotLoadError> {
+    ) -> Result<Robot, FileLoadError> {
         let path = std::path::Path::new(name_or_path);
         match base_dir {
             Some(dir)

@@ -104,7 +104,10 @@ fn every_shipped_robot_file_loads_and_equals_its_builtin() {
 #[test]
 fn unknown_robot_names_list_the_builtins() {
     let err = Robot::load("puma561").unwrap_err();
-    assert!(matches!(err, RobotLoadError::Unknown(_)));
+    assert!(matches!(
+        err.invalid_as::<RobotLoadError>(),
+        Some(RobotLoadError::Unknown(_))
+    ));
     let msg = err.to_string();
     assert!(
         msg.contains("puma561") && msg.contains("puma560, paper6, ur5, planar2, arm3"),

@@ -128,7 +128,6 @@ impl RobotSpec {
     /// Loads the robot.
     pub fn load(&self) -> Result<Robot, FileLoadError> {
         Robot::load(&self.source())
-            .map_err(|e| FileLoadError::invalid(FileKind::Robot, self.source(), e))
     }
 }
 

@@ -78,7 +78,7 @@ impl RunLog {
 }
 
 /// Why an in-process run could not start.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ScenarioRunError {
     /// The scenario is invalid.

@@ -77,7 +77,7 @@ pub struct ScenarioOverrideError {
 }
 
 /// Why a scenario is not runnable. Each variant names the file and the field.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ScenarioValidateError {
     /// A top-level value is out of range.
@@ -92,7 +92,7 @@ pub enum ScenarioValidateError {
         /// The scenario.
         origin: String,
         /// Why.
-        source: arm_model::RobotLoadError,
+        source: FileLoadError,
     },
     /// The task could not be loaded.
     #[error("{origin}: task: {source}")]
@@ -100,7 +100,7 @@ pub enum ScenarioValidateError {
         /// The scenario.
         origin: String,
         /// Why.
-        source: arm_planner::TaskLoadError,
+        source: FileLoadError,
     },
     /// The task's robot and the scenario's robot have different joint counts.
     #[error("{origin}: the task plans for {task} joints, robot '{robot}' has {n}")]
@@ -284,8 +284,10 @@ impl Scenario {
     pub fn validate(&self) -> Result<Validated, ScenarioValidateError> {
         let origin = self.origin();
         self.file.check_values()?;
-        let robot =
-            Robot::load(&self.robot_source()).map_err(|source| ScenarioValidateError::Robot {
+        let robot = self
+            .robot
+            .load()
+            .map_err(|source| ScenarioValidateError::Robot {
                 origin: origin.clone(),
                 source,
             })?;

@@ -126,7 +126,7 @@ fn latency(a: &LatencyArgs) -> Result<(), CliError> {
         None => None,
     };
     std::fs::create_dir_all(opts.out.join("logs"))
-        .map_err(|e| CliError::Io(format!("--out '{}': {e}", opts.out.display())))?;
+        .map_err(|e| CliError::output("create", &opts.out.join("logs"), e))?;
     let report = bench::run_latency(&opts, &|line| eprintln!("arm bench: {line}"));
     println!("{}", bench::render_table(&report.rows));
     print!("{}", bench::render_floors(&report.rows, opts.wait));

@@ -179,12 +179,8 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
     let draft = crate::scenario_file::load_with_overrides(&scenario_src, &overrides)?;
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
     let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);
-    let run_dir = paths::new_run_dir(&base, &tag).map_err(|e| {
-        CliError::Io(format!(
-            "cannot create a run directory in '{}': {e}",
-            base.display()
-        ))
-    })?;
+    let run_dir = paths::new_run_dir(&base, &tag)
+        .map_err(|e| CliError::output("create a run directory in", &base, e))?;
     let scenario = run_dir.join("scenario.toml");
     if let Err(e) = draft.write_resolved(&scenario) {
         let _ = std::fs::remove_dir_all(&run_dir);
@@ -251,7 +247,7 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     let mut sup = Supervisor::new(paths::bin_dir(), plan.run_dir.join("logs"), plan.echo_logs)?;
     let node = domain
         .node("arm-supervisor")
-        .map_err(|e| CliError::Ipc(e.to_string()))?;
+        .map_err(|e| CliError::ipc("node 'arm-supervisor'", e))?;
     let mut rt_warnings = Vec::new();
 
     let started = start_all(plan, &mut sup, &vars, stop, &mut rt_warnings, &node);
@@ -371,11 +367,11 @@ fn send_operator(
     node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
     cmd: OperatorCommand,
 ) -> Result<(), CliError> {
-    let svc = services::operator(node).map_err(|e| CliError::Ipc(e.to_string()))?;
+    let svc = services::operator(node).map_err(|e| CliError::ipc("operator service", e))?;
     let publisher = svc
         .publisher_builder()
         .create()
-        .map_err(|e| CliError::Ipc(format!("operator channel: {e:?}")))?;
+        .map_err(|e| CliError::ipc("operator channel", e))?;
     // The bridge may connect lazily: repeat for a moment so the request is not lost.
     for i in 0..20 {
         let _ = publisher.send_copy(OperatorRequest::new(i, cmd));
@@ -480,7 +476,7 @@ pub fn progress_line(s: &PlannerStatus, state: Option<&JointState>) -> String {
 
 /// Computes the run's metrics and plots from its recording (`metrics.json`, PNG figures).
 fn report_run(run_dir: &Path, robot: &str) -> Result<arm_analysis::metrics::Metrics, CliError> {
-    let robot = arm_model::Robot::load(robot).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let robot = arm_model::Robot::load(robot)?;
     arm_analysis::report::report_run(run_dir, &robot).map_err(|e| CliError::Failed(e.to_string()))
 }
 

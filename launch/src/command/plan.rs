@@ -31,8 +31,7 @@ pub struct PlanArgs {
 
 /// Runs `arm plan`.
 pub fn run(args: PlanArgs) -> Result<(), CliError> {
-    let task =
-        arm_planner::Task::load(&args.task).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let task = arm_planner::Task::load(&args.task)?;
     let plan = arm_planner::plan(&task)
         .map_err(|e| CliError::BadInput(format!("{}: {e}", task.origin)))?;
     println!(
@@ -68,7 +67,7 @@ fn sample_times(t: &Trajectory) -> Vec<f64> {
 
 /// Writes the CSV: one row per sample.
 pub fn write_csv(path: &Path, t: &Trajectory) -> Result<(), CliError> {
-    let io = |e: std::io::Error| CliError::Io(format!("cannot write '{}': {e}", path.display()));
+    let io = |e: std::io::Error| CliError::output("write", path, e);
     let file = std::fs::File::create(path).map_err(io)?;
     let mut w = std::io::BufWriter::new(file);
     let n = t.n();

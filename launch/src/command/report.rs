@@ -36,7 +36,7 @@ pub fn run_robot(run_dir: &Path, robot: Option<&str>) -> Result<Robot, CliError>
                 .robot
         }
     };
-    spec.load().map_err(|e| CliError::BadInput(e.to_string()))
+    Ok(spec.load()?)
 }
 
 /// Maps a report failure to the CLI's error kinds.

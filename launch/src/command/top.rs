@@ -200,13 +200,13 @@ pub fn run(a: TopArgs) -> Result<(), CliError> {
         Domain::new(&a.domain).map_err(|e| CliError::BadInput(format!("--domain: {e}")))?;
     let node = domain
         .node("arm-top")
-        .map_err(|e| CliError::Ipc(e.to_string()))?;
-    let svc = services::diagnostics(&node).map_err(|e| CliError::Ipc(e.to_string()))?;
+        .map_err(|e| CliError::ipc("node 'arm-top'", e))?;
+    let svc = services::diagnostics(&node).map_err(|e| CliError::ipc("diagnostics service", e))?;
     let sub = svc
         .subscriber_builder()
         .buffer_size(256)
         .create()
-        .map_err(|e| CliError::Ipc(format!("diagnostics subscriber: {e:?}")))?;
+        .map_err(|e| CliError::ipc("diagnostics subscriber", e))?;
     let mut view = TopView::new();
     let drain = |view: &mut TopView| {
         while let Ok(Some(s)) = sub.receive() {
@@ -232,7 +232,7 @@ pub fn run(a: TopArgs) -> Result<(), CliError> {
     }
 
     let stop = arm_runtime::StopFlag::install()
-        .map_err(|e| CliError::Ipc(format!("cannot install the signal handler: {e}")))?;
+        .map_err(|e| CliError::ipc("cannot install the signal handler", e))?;
     let tty = std::io::stdout().is_terminal();
     let period = Duration::from_secs_f64(a.interval_s);
     while !stop.is_set() {

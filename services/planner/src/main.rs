@@ -11,7 +11,7 @@ fn main() -> ExitCode {
         Ok(s) => s,
         Err(e) => {
             tracing::error!("cannot install the SIGINT/SIGTERM handler: {e}");
-            return ExitCode::from(arm_runtime::exit::IPC);
+            return ExitCode::from(arm_runtime::exit::ENVIRONMENT);
         }
     };
     ExitCode::from(arm_planner::service::run(&args, &stop))

@@ -28,7 +28,7 @@ pub const MAX_STRETCH_ROUNDS: usize = 30;
 pub const STRETCH_MARGIN: f64 = 1e-6;
 
 /// Why a plan could not be made. Node, segment and joint numbers count from 1.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlanError {
     /// More segments than the trajectory holds (e.g. after prepending the start segment).

@@ -19,10 +19,11 @@
 //! drains the whole batch each time, so in lockstep it reads hundreds of states per wake-up
 //! and never adds a notification to the plant's tick.
 
-use crate::config::PlannerSettings;
-use crate::{plan, plan_from, Monitor, Plan, Task};
+use crate::config::{PlannerSettings, ScenarioReadError};
+use crate::{plan, plan_from, Monitor, Plan, PlanError, Task};
 use arm_interfaces::clock::{monotonic_ns, s_to_ns};
 use arm_interfaces::{services, Diagnostics, Domain, JointState, ProcessRole, Trajectory};
+use arm_model::FileLoadError;
 use arm_model::JointVector;
 use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -56,104 +57,166 @@ const STARTUP_POLL: Duration = Duration::from_millis(1);
 /// critical path, and the lossless subscriber buffer holds every state between two polls.
 const PACING: Duration = Duration::from_millis(5);
 
-/// A failure with its exit code, logged once by [`run`].
-struct Exit(u8, String);
+/// Why the planner stopped without a verdict. [`PlannerRunError::exit_code`] maps each to the
+/// table in [`arm_runtime::exit`].
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlannerRunError {
+    /// The scenario file or its `[planner]` table was refused.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioReadError),
+    /// The task (or the scenario's robot) file was refused.
+    #[error(transparent)]
+    File(#[from] FileLoadError),
+    /// Neither `--task` nor a scenario `task`.
+    #[error("no task: give --task FILE or a scenario with a 'task' key")]
+    NoTask,
+    /// The scenario's robot and the task's robot, or the joint state, disagree on the joints.
+    #[error("{what} has {n} joints, task robot '{robot}' has {task}")]
+    JointMismatch {
+        /// The other side, e.g. `scenario robot 'paper6'` or `the joint state`.
+        what: String,
+        /// Its joint count.
+        n: usize,
+        /// The task's robot.
+        robot: String,
+        /// The task robot's joint count.
+        task: usize,
+    },
+    /// The task cannot be planned.
+    #[error("{origin}: {source}")]
+    Plan {
+        /// The task file.
+        origin: String,
+        /// Why.
+        source: PlanError,
+    },
+    /// `--domain` is not a valid domain name.
+    #[error(transparent)]
+    Domain(#[from] arm_interfaces::DomainError),
+    /// A node, service or port could not be created.
+    #[error("{what}: {source}")]
+    Ipc {
+        /// What was being opened.
+        what: &'static str,
+        /// iceoryx2's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+    /// No joint state arrived in time, or it stopped while tracking.
+    #[error("{0}")]
+    PeerLost(String),
+}
+
+impl PlannerRunError {
+    /// The process exit code ([`arm_runtime::exit`]).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            PlannerRunError::Ipc { .. } => exit::IPC,
+            PlannerRunError::PeerLost(_) => exit::PEER_LOST,
+            _ => exit::BAD_INPUT,
+        }
+    }
+}
 
 /// Runs the planner until its verdict, a failure or a stop request; returns the exit code.
 pub fn run(args: &Args, stop: &StopFlag) -> u8 {
     match run_inner(args, stop) {
         Ok(code) => code,
-        Err(Exit(code, msg)) => {
-            error!("{msg}");
-            code
+        Err(e) => {
+            error!("{e}");
+            e.exit_code()
         }
     }
 }
 
-fn bad(msg: impl std::fmt::Display) -> Exit {
-    Exit(exit::BAD_INPUT, msg.to_string())
+fn ipc<E: std::error::Error + Send + Sync + 'static>(
+    what: &'static str,
+) -> impl FnOnce(E) -> PlannerRunError {
+    move |e| PlannerRunError::Ipc {
+        what,
+        source: Box::new(e),
+    }
 }
 
-fn ipc(msg: impl std::fmt::Display) -> Exit {
-    Exit(exit::IPC, msg.to_string())
-}
-
-fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
+fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
     // Stage 1: inputs.
     let settings = match &args.scenario {
-        Some(p) => PlannerSettings::from_scenario(p).map_err(bad)?,
+        Some(p) => PlannerSettings::from_scenario(p)?,
         None => PlannerSettings::default(),
     };
     let cfg = settings.planner;
-    cfg.validate().map_err(bad)?;
     let task_path = args
         .task
         .clone()
         .or(settings.task.clone())
-        .ok_or_else(|| bad("no task: give --task FILE or a scenario with a 'task' key"))?;
-    let task = Task::load(&task_path).map_err(bad)?;
+        .ok_or(PlannerRunError::NoTask)?;
+    let task = Task::load(&task_path)?;
+    let mismatch = |what: String, n: usize| PlannerRunError::JointMismatch {
+        what,
+        n,
+        robot: task.robot.name.clone(),
+        task: task.robot.n(),
+    };
     if let Some(r) = &settings.robot {
-        let truth = r.load().map_err(|e| bad(format!("scenario robot: {e}")))?;
+        let truth = r.load()?;
         if truth.n() != task.robot.n() {
-            return Err(bad(format!(
-                "scenario robot '{}' has {} joints, task robot '{}' has {}",
-                truth.name,
+            return Err(mismatch(
+                format!("scenario robot '{}'", truth.name),
                 truth.n(),
-                task.robot.name,
-                task.robot.n()
-            )));
+            ));
         }
     }
+    let plan_err = |source| PlannerRunError::Plan {
+        origin: task.origin.clone(),
+        source,
+    };
     let early: Option<Plan> = if cfg.prepend_from_state {
         None
     } else {
-        Some(plan(&task).map_err(|e| bad(format!("{}: {e}", task.origin)))?)
+        Some(plan(&task).map_err(plan_err)?)
     };
     if let Some(p) = &early {
         info!("{}: planned\n{}", task.origin, p.report);
     }
 
     // Stage 2: IPC and the first state.
-    let domain = Domain::new(&args.domain).map_err(bad)?;
-    let node = domain.node("planner").map_err(ipc)?;
-    let state_svc = services::joint_state(&node).map_err(ipc)?;
+    let domain = Domain::new(&args.domain)?;
+    let node = domain.node("planner").map_err(ipc("planner node"))?;
+    let state_svc = services::joint_state(&node).map_err(ipc("joint-state service"))?;
     let state_sub = state_svc
         .subscriber_builder()
         .buffer_size(services::LOSSLESS_BUFFER)
         .create()
-        .map_err(|e| ipc(format!("joint-state subscriber: {e:?}")))?;
+        .map_err(ipc("joint-state subscriber"))?;
     let traj_pub = services::trajectory(&node)
-        .map_err(ipc)?
+        .map_err(ipc("trajectory service"))?
         .publisher_builder()
         .create()
-        .map_err(|e| {
-            ipc(format!(
-                "trajectory publisher (is another planner running?): {e:?}"
-            ))
-        })?;
+        .map_err(ipc("trajectory publisher (is another planner running?)"))?;
     let traj_notifier = services::event(&node, services::TRAJECTORY)
-        .map_err(ipc)?
+        .map_err(ipc("trajectory event"))?
         .notifier_builder()
         .default_event_id(services::EVENT_NEW_SAMPLE)
         .create()
-        .map_err(|e| ipc(format!("trajectory notifier: {e:?}")))?;
+        .map_err(ipc("trajectory notifier"))?;
     let status_pub = services::planner_status(&node)
-        .map_err(ipc)?
+        .map_err(ipc("planner-status service"))?
         .publisher_builder()
         .create()
-        .map_err(|e| ipc(format!("planner-status publisher: {e:?}")))?;
+        .map_err(ipc("planner-status publisher"))?;
     let status_notifier = services::event(&node, services::PLANNER_STATUS)
-        .map_err(ipc)?
+        .map_err(ipc("planner-status event"))?
         .notifier_builder()
         .default_event_id(services::EVENT_NEW_SAMPLE)
         .create()
-        .map_err(|e| ipc(format!("planner-status notifier: {e:?}")))?;
+        .map_err(ipc("planner-status notifier"))?;
     let mut diag = DiagnosticsReporter::new(
         &node,
         Diagnostics::new(ProcessRole::Planner, "planner"),
         1_000_000_000,
     )
-    .map_err(ipc)?;
+    .map_err(ipc("diagnostics publisher"))?;
 
     info!(
         "waiting for the joint state on domain '{}' (at most {} s)",
@@ -175,24 +238,16 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         }
         let now = monotonic_ns();
         if now >= deadline {
-            return Err(Exit(
-                exit::PEER_LOST,
-                format!(
-                    "no joint state on domain '{}' within {} s: is the plant or bridge running?",
-                    domain.name(),
-                    cfg.state_timeout_s
-                ),
-            ));
+            return Err(PlannerRunError::PeerLost(format!(
+                "no joint state on domain '{}' within {} s: is the plant or bridge running?",
+                domain.name(),
+                cfg.state_timeout_s
+            )));
         }
         std::thread::sleep(Duration::from_nanos(deadline - now).min(STARTUP_POLL));
     };
     if state.n() != task.robot.n() {
-        return Err(bad(format!(
-            "the joint state has {} joints, task robot '{}' has {}",
-            state.n(),
-            task.robot.name,
-            task.robot.n()
-        )));
+        return Err(mismatch("the joint state".into(), state.n()));
     }
 
     // Stage 3: plan (from the state if asked) and publish.
@@ -203,7 +258,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
             for j in 0..state.n() {
                 q[j] = state.q[j];
             }
-            let p = plan_from(&task, &q).map_err(|e| bad(format!("{}: {e}", task.origin)))?;
+            let p = plan_from(&task, &q).map_err(plan_err)?;
             info!(
                 "{}: planned from the measured state\n{}",
                 task.origin, p.report
@@ -213,7 +268,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
     };
     p.trajectory.id = 1;
     p.trajectory.start_ns = state.stamp_ns + s_to_ns(cfg.lead_s);
-    publish_trajectory(&traj_pub, &p.trajectory).map_err(ipc)?;
+    publish_trajectory(&traj_pub, &p.trajectory)?;
     let _ = traj_notifier.notify();
     info!(
         "trajectory {} published: {} segments, {:.3} s, start at {:.6} s (state {} + lead {} s)",
@@ -288,17 +343,14 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
         } else if now - last_state_wall > if moving { stale_ns } else { startup_ns } {
             let report = monitor.fail();
             publish_status(&report);
-            return Err(Exit(
-                exit::PEER_LOST,
-                format!(
-                    "joint state silent for more than {} s while tracking: verdict failed",
-                    if moving {
-                        cfg.stale_after_s
-                    } else {
-                        cfg.state_timeout_s
-                    }
-                ),
-            ));
+            return Err(PlannerRunError::PeerLost(format!(
+                "joint state silent for more than {} s while tracking: verdict failed",
+                if moving {
+                    cfg.stale_after_s
+                } else {
+                    cfg.state_timeout_s
+                }
+            )));
         }
         // History 1 reaches a subscriber that connected after the send (a late controller,
         // the recorder, `arm`) only when the publisher refreshes its connections.
@@ -314,13 +366,11 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, Exit> {
 fn publish_trajectory<S: iceoryx2::service::Service>(
     publisher: &iceoryx2::port::publisher::Publisher<S, Trajectory, ()>,
     trajectory: &Trajectory,
-) -> Result<(), String> {
-    let sample = publisher
-        .loan_uninit()
-        .map_err(|e| format!("trajectory loan: {e:?}"))?;
+) -> Result<(), PlannerRunError> {
+    let sample = publisher.loan_uninit().map_err(ipc("trajectory loan"))?;
     sample
         .write_payload(*trajectory)
         .send()
-        .map_err(|e| format!("trajectory send: {e:?}"))?;
+        .map_err(ipc("trajectory send"))?;
     Ok(())
 }

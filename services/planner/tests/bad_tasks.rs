@@ -55,12 +55,9 @@ fn unknown_robot_is_refused() {
 #[test]
 fn empty_and_single_node_tasks_are_refused() {
     let e = load("robot = \"paper6\"\n");
-    assert_eq!(
-        e,
-        TaskLoadError::TooFewNodes {
-            origin: "bad.toml".into(),
-            count: 0
-        }
+    assert!(
+        matches!(&e, TaskLoadError::TooFewNodes { origin, count: 0 } if origin == "bad.toml"),
+        "{e:?}"
     );
     let e = load(&format!("robot = \"paper6\"\n[[node]]\n{J2}"));
     assert_mentions(&e, &["1 node", "at least 2"]);
@@ -214,7 +211,13 @@ fn malformed_toml_and_unknown_interior_rule_are_refused_with_the_line() {
 #[test]
 fn missing_task_file_is_refused_with_its_path() {
     let e = Task::load(Path::new("/nonexistent/task.toml")).expect_err("no such file");
-    assert!(e.to_string().contains("/nonexistent/task.toml"), "{e}");
+    assert_eq!(e.kind, arm_model::FileKind::Task);
+    assert!(matches!(e.cause, arm_model::FileLoadCause::Io(_)), "{e:?}");
+    assert!(
+        e.to_string()
+            .starts_with("cannot read task file '/nonexistent/task.toml'"),
+        "{e}"
+    );
 }
 
 #[test]
