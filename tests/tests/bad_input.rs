@@ -214,7 +214,7 @@ fn bad_cabinet_files_are_refused_naming_the_field() {
 fn bad_arguments_are_refused() {
     let w = World::new("badargs");
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-    refused(&w, "sim", &s(&["--law", "pid"]), &["pid"]);
+    refused(&w, "sim", &s(&["--law", "lqr"]), &["lqr"]);
     refused(&w, "sim", &s(&["--mode", "fast"]), &["fast"]);
     refused(
         &w,
