@@ -1,4 +1,4 @@
-//! The `arm-planner` process: the imperative shell around [`crate::plan`] and [`Monitor`].
+//! The `arm-planner` process: the imperative shell around [`crate::plan()`] and [`Monitor`].
 //!
 //! Stages:
 //! 1. Inputs: the scenario's planner keys and the task file, validated and (unless the plan

@@ -25,7 +25,7 @@
 //! controller tracks a moving reference and, in lockstep, starts answering.
 //!
 //! Files: this one (binaries, processes, the shared trajectory and task helpers),
-//! [`closed_loop`] (plant and controller, with readers: [`run_loop`]), [`full_stack`]
+//! `closed_loop.rs` (plant and controller, with readers: [`run_loop`]), `full_stack.rs`
 //! (planner, controller, plant and recorder: [`run_full_stack`]).
 
 mod closed_loop;

@@ -17,8 +17,8 @@
 //! bad input, [`CliError::BadInput`] names the flag and quotes the value), compute, print.
 
 //!
-//! Files: this one (arguments, dispatch, parsing and output helpers), [`show`] (the
-//! description), [`kinematics`] (fk, ik), [`dynamics`] (id, mass, gravity, fd).
+//! Files: this one (arguments, dispatch, parsing and output helpers), `show.rs` (the
+//! description), `kinematics.rs` (fk, ik), `dynamics.rs` (id, mass, gravity, fd).
 
 mod dynamics;
 mod kinematics;
