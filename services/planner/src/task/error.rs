@@ -8,12 +8,13 @@ use arm_model::FileLoadError;
 #[non_exhaustive]
 pub enum TaskLoadError {
     /// Malformed TOML, an unknown key, a missing field or a value of the wrong type.
-    #[error("{origin}: {reason}")]
+    #[error("{origin}: {}", source.to_string().trim_end())]
     Syntax {
         /// The file.
         origin: String,
-        /// The parser's message (names the key and line).
-        reason: String,
+        /// The parser's error (names the key and line).
+        #[source]
+        source: Box<toml::de::Error>,
     },
     /// The robot could not be loaded (unknown name, bad robot file).
     #[error("{origin}: robot: {source}")]

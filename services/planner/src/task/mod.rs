@@ -278,7 +278,7 @@ impl Task {
     pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Task, TaskLoadError> {
         let file: TaskFile = toml::from_str(text).map_err(|e| TaskLoadError::Syntax {
             origin: origin.into(),
-            reason: e.to_string().trim_end().to_string(),
+            source: Box::new(e),
         })?;
         let robot = Robot::load_relative(&file.robot, Some(base_dir)).map_err(|source| {
             TaskLoadError::Robot {
