@@ -58,4 +58,13 @@ mod tests {
         assert_eq!(name(i32::from(UNHEALTHY)), name(i32::from(FAULT)));
         assert_eq!(name(7), None);
     }
+
+    #[test]
+    fn the_readme_table_is_this_table() {
+        let readme = include_str!("../../README.md");
+        for (code, name, _) in TABLE {
+            let row = format!("| {code} | {name} |");
+            assert!(readme.contains(&row), "README lacks the row '{row}'");
+        }
+    }
 }
