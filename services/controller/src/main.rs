@@ -20,7 +20,7 @@ struct Args {
     /// Robot (built-in name or file) when no scenario is given.
     #[arg(long, default_value = arm_runtime::scenario_file::DEFAULT_ROBOT)]
     robot: String,
-    /// Control law: rbf, rbf-no-robust, computed-torque, pd-gravity, pd.
+    /// Control law: rbf, rbf-no-robust, computed-torque, pd-gravity, pd, pid.
     #[arg(long)]
     law: Option<ControlLaw>,
     /// Override a `[controller]` key, e.g. `--set robust.phi=0.1` (repeatable).
