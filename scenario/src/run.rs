@@ -133,7 +133,7 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
         if state.stamp_ns > end_ns {
             break;
         }
-        let sp = trajectory.sample(state.stamp_ns);
+        let sp = trajectory.sample(controller.setpoint_stamp_ns(state.stamp_ns));
         controller
             .set_fault(state.status_bits().has(StatusBits::FAULT) || core.latched().is_some());
         let t0 = Instant::now();

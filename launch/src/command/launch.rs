@@ -356,7 +356,12 @@ fn start_all(
             plan.ready_timeout,
             stop,
         )?;
-        if plan.profile.enable_after.as_deref() == Some(spec.name.as_str()) {
+        // Lockstep: time stands still until the enable, so it goes out at once. Realtime (and
+        // every cabinet): only once the controller answers (see `supervise`), so that the
+        // watchdog, which arms at enable, never sees a controller that is not yet warm.
+        if plan.profile.enable_after.as_deref() == Some(spec.name.as_str())
+            && plan.mode == Mode::Lockstep
+        {
             send_operator(node, OperatorCommand::Enable)?;
         }
     }
@@ -395,6 +400,7 @@ fn supervise(
         .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
     let mut last_status: Option<PlannerStatus> = None;
     let mut last_state: Option<JointState> = None;
+    let mut enable_pending = plan.profile.enable_after.is_some() && plan.mode != Mode::Lockstep;
     let mut last_print = Instant::now();
     let job = plan.profile.job.clone();
     loop {
@@ -446,6 +452,11 @@ fn supervise(
             while let Ok(Some(s)) = sub.receive() {
                 last_state = Some(*s);
             }
+        }
+        // The loop has accepted a command: the controller answers, enable now.
+        if enable_pending && last_state.is_some_and(|s| s.last_command_seq != u64::MAX) {
+            enable_pending = false;
+            send_operator(node, OperatorCommand::Enable)?;
         }
         if plan.progress && last_print.elapsed() > Duration::from_millis(100) {
             last_print = Instant::now();

@@ -21,7 +21,7 @@ mod ports;
 
 pub use ports::PortError;
 
-use crate::core::{Latch, LoopCore, Phase};
+use crate::core::{Latch, LoopCore, OperatorRequestError, Phase};
 use crate::hardware::Hardware;
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{services, Domain, JointCommand, OperatorCommand, ProcessRole};
@@ -205,6 +205,10 @@ impl<H: Hardware> Shell<H> {
                     if let Some(c) = OperatorCommand::from_u32(command) {
                         tracing::info!(request = ?c, "{}: operator request accepted", self.name);
                     }
+                }
+                // A repeated enable (senders repeat requests until they connect) is no news.
+                Err(e @ OperatorRequestError::NotDisabled(_)) => {
+                    tracing::debug!("{}: operator request refused: {e}", self.name)
                 }
                 Err(e) => tracing::warn!("{}: operator request refused: {e}", self.name),
             }
