@@ -156,7 +156,7 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
             .unwrap_or_else(|| paths::project_root().join("launch/cabinets/emulated.toml"));
         let c = absolute(&c)
             .map_err(|_| CliError::BadInput(format!("cabinet file '{}' not found", c.display())))?;
-        arm_bridge::cabinet::Cabinet::load(&c).map_err(|e| CliError::BadInput(e.to_string()))?;
+        arm_bridge::cabinet::Cabinet::load(&c)?;
         Some(c)
     } else {
         if args.cabinet.is_some() {

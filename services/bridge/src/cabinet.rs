@@ -59,6 +59,7 @@
 //! ```
 
 use crate::units::AxisUnits;
+use arm_model::{FileKind, FileLoadError};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -66,14 +67,6 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum CabinetLoadError {
-    /// The file could not be read.
-    #[error("cannot read cabinet file '{path}': {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The OS's reason.
-        reason: String,
-    },
     /// Malformed TOML, an unknown key, a missing field or a wrong type.
     #[error("{origin}: {reason}")]
     Syntax {
@@ -299,14 +292,14 @@ fn default_cycle() -> f64 {
 }
 
 impl Cabinet {
-    /// Reads, parses and validates a cabinet file.
-    pub fn load(path: impl AsRef<Path>) -> Result<Cabinet, CabinetLoadError> {
+    /// Reads, parses and validates a cabinet file; the error is the one file-load error of
+    /// every input file (the I/O error, or this module's [`CabinetLoadError`], as its source).
+    pub fn load(path: impl AsRef<Path>) -> Result<Cabinet, FileLoadError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| CabinetLoadError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| FileLoadError::read(FileKind::Cabinet, path, e))?;
         Cabinet::from_toml(&text, &path.display().to_string())
+            .map_err(|e| FileLoadError::invalid(FileKind::Cabinet, path, e))
     }
 
     /// Parses and validates a cabinet description; `origin` names it in errors.

@@ -18,7 +18,7 @@
 //!
 //! After start-up nothing on the loop allocates; it logs only on transitions (faults, enable).
 
-use crate::cabinet::{Cabinet, CabinetLoadError, TransportKind};
+use crate::cabinet::{Cabinet, TransportKind};
 use crate::drives::{loop_settings, DriveLine};
 use crate::emulated::{EmulatedBus, PlantMechanics};
 use crate::transport::{Transport, TransportOpenError};
@@ -65,7 +65,7 @@ pub struct Args {
 pub enum BridgeRunError {
     /// The cabinet file is unreadable or invalid.
     #[error("{0}")]
-    Cabinet(#[from] CabinetLoadError),
+    Cabinet(#[from] arm_model::FileLoadError),
     /// The scenario, the robot, or the arm behind an emulated cabinet is invalid.
     #[error(transparent)]
     Arm(#[from] PlantRunError),
