@@ -73,7 +73,6 @@ pub fn parse_mode(s: &str) -> Result<Mode, String> {
 impl Draft {
     /// Writes the resolved scenario to `path`.
     pub fn write_resolved(&self, path: &Path) -> Result<(), CliError> {
-        std::fs::write(path, &self.resolved)
-            .map_err(|e| CliError::output("write", path, e))
+        std::fs::write(path, &self.resolved).map_err(|e| CliError::output("write", path, e))
     }
 }
