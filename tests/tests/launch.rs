@@ -1,6 +1,6 @@
 //! `arm launch`: the main job end to end, and what the supervisor does when things go wrong.
 
-use arm_interfaces::{services, FaultCode, JointState};
+use arm_interfaces::{services, FaultCode, JointState, StatusBits};
 use arm_tests::*;
 use std::time::Duration;
 
@@ -91,18 +91,12 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
         while let Ok(Some(s)) = sub.receive() {
             states.push(*s);
         }
-        if states
-            .iter()
-            .any(|s| s.is_holding() && s.last_command_seq != u64::MAX)
-        {
+        if held_after_enable(&states).is_some() {
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let hold = states
-        .iter()
-        .position(|s| s.is_holding() && s.last_command_seq != u64::MAX)
-        .expect("the plant never held after the controller died");
+    let hold = held_after_enable(&states).expect("the plant never held after the controller died");
     let last_cmd = states[..hold]
         .iter()
         .rposition(|s| s.last_command_seq != states[hold].last_command_seq)
@@ -248,4 +242,16 @@ fn arm_compare_gives_one_row_per_law() {
         .collect();
     assert!(files.iter().any(|f| f.ends_with(".csv")), "{files:?}");
     assert!(files.iter().any(|f| f.ends_with(".png")), "{files:?}");
+}
+
+/// The first holding state after the plant ran (it starts disabled and holding until the
+/// supervisor enables it).
+fn held_after_enable(states: &[JointState]) -> Option<usize> {
+    let enabled = states
+        .iter()
+        .position(|s| s.status_bits().has(StatusBits::ENABLED))?;
+    states[enabled..]
+        .iter()
+        .position(|s| s.is_holding())
+        .map(|i| i + enabled)
 }
