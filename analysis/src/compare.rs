@@ -3,8 +3,8 @@
 //!
 //! Columns: controller, joints, max error (rad), approach time (s), steady-state max error
 //! (mrad), RMS error (mrad, the worst joint's), torque RMS (N·m, `√Σ_i τ_rms,i²`, the RMS of
-//! ‖τ‖), chattering (N·m/s, summed over the joints), compute time mean and p99 (µs), and the
-//! planner's verdict.
+//! ‖τ‖), chattering (N·m/s, summed over the joints), the joints in a torque limit cycle
+//! ([`crate::health`]), compute time mean and p99 (µs), and the verdict (`yes`, `unhealthy`, `no`).
 //!
 //! # Examples
 //!
@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Column headers, with units.
-pub const COLUMNS: [&str; 11] = [
+pub const COLUMNS: [&str; 12] = [
     "controller",
     "joints",
     "max error (rad)",
@@ -31,12 +31,13 @@ pub const COLUMNS: [&str; 11] = [
     "RMS error of worst joint (mrad)",
     "torque RMS (N·m)",
     "chattering (N·m/s)",
+    "limit cycle (joints)",
     "compute mean (µs)",
     "compute p99 (µs)",
     "reached",
 ];
 
-fn cells(m: &Metrics) -> [String; 11] {
+fn cells(m: &Metrics) -> [String; 12] {
     let rms = m.rms_error_rad.iter().copied().fold(0.0, f64::max);
     let torque = m.torque_rms_nm.iter().map(|t| t * t).sum::<f64>().sqrt();
     let chatter: f64 = m.chattering_nm_per_s.iter().sum();
@@ -51,14 +52,32 @@ fn cells(m: &Metrics) -> [String; 11] {
         format!("{:.3}", rms * 1e3),
         format!("{torque:.2}"),
         format!("{chatter:.1}"),
+        limit_cycle_joints(m),
         format!("{:.2}", m.compute_us.mean),
         format!("{:.2}", m.compute_us.p99),
         match m.reached {
-            Some(true) => "yes".into(),
+            Some(true) if m.unhealthy.is_empty() => "yes".into(),
+            Some(true) => "unhealthy".into(),
             Some(false) => "no".into(),
             None => "unknown".into(),
         },
     ]
+}
+
+/// The joints (1-based) whose torque is in a limit cycle, or `—`.
+fn limit_cycle_joints(m: &Metrics) -> String {
+    let joints: Vec<String> = m
+        .torque_oscillation
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.limit_cycle)
+        .map(|(i, _)| (i + 1).to_string())
+        .collect();
+    if joints.is_empty() {
+        "—".into()
+    } else {
+        joints.join(" ")
+    }
 }
 
 /// The table as GitHub markdown, one row per run.
@@ -150,6 +169,7 @@ pub fn plot_error_norms(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::health::JointOscillation;
     use crate::metrics::{MeanP99, MAX_JOINTS};
 
     fn row(law: &str, approach: Option<f64>) -> Metrics {
@@ -179,9 +199,28 @@ mod tests {
         assert_eq!(lines.len(), 4);
         assert_eq!(
             lines[2],
-            "| rbf | 2 | 0.1000 | 0.094 | 1.200 | 0.700 | 5.00 | 12.5 | 1.50 | 4.00 | yes |"
+            "| rbf | 2 | 0.1000 | 0.094 | 1.200 | 0.700 | 5.00 | 12.5 | — | 1.50 | 4.00 | yes |"
         );
         assert!(lines[3].contains("| never |"));
+        // A limit cycle on joint 2 shows in its column and turns "yes" into "unhealthy".
+        let mut sick = row("rbf", Some(0.094));
+        sick.torque_oscillation = vec![
+            JointOscillation::default(),
+            JointOscillation {
+                reversals_per_s: 29.0,
+                variation_per_limit_per_s: 51.0,
+                limit_cycle: true,
+            },
+        ];
+        sick.unhealthy = vec![crate::health::limit_cycle_reason(
+            1,
+            &sick.torque_oscillation[1],
+        )];
+        let md = markdown_table(&[sick]);
+        assert!(
+            md.contains("| 12.5 | 2 | 1.50 | 4.00 | unhealthy |"),
+            "{md}"
+        );
         let csv = csv_table(&rows);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 3);

@@ -12,6 +12,8 @@
 //! - `torque_rms_nm`: RMS of each joint's commanded torque over the log;
 //! - `chattering_nm_per_s`: total variation of each joint's torque, `Σ_k |τ_{k+1} − τ_k|`,
 //!   divided by the logged duration;
+//! - `torque_oscillation`, `unhealthy`: the limit-cycle check of [`crate::health`] per joint,
+//!   after the approach, and the reasons (if any) that make a reached goal "reached, unhealthy";
 //! - `compute_us`: mean and p99 of the controller's compute time per cycle;
 //! - `loop_latency_us`: p50, p99 and max of the state-publish → answering-command latency.
 //!
@@ -29,6 +31,9 @@
 //! # Ok(()) }
 //! ```
 
+use crate::health::{
+    limit_cycle_reason, torque_oscillation, JointOscillation, OscillationCriteria,
+};
 use arm_model::{JointVector, Robot};
 use serde::{Deserialize, Serialize};
 
@@ -189,6 +194,24 @@ pub struct Metrics {
     pub loop_latency_us: Percentiles,
     /// The planner's verdict (goal reached within tolerance), if known.
     pub reached: Option<bool>,
+    /// The torque limit-cycle figures per joint, after the approach ([`crate::health`]).
+    #[serde(default)]
+    pub torque_oscillation: Vec<JointOscillation>,
+    /// Why the run is unhealthy (one line per joint and reason); empty when healthy.
+    #[serde(default)]
+    pub unhealthy: Vec<String>,
+}
+
+impl Metrics {
+    /// The verdict in words: `reached`, `reached, unhealthy`, `NOT reached` or `unknown`.
+    pub fn verdict(&self) -> &'static str {
+        match self.reached {
+            Some(true) if self.unhealthy.is_empty() => "reached",
+            Some(true) => "reached, unhealthy",
+            Some(false) => "NOT reached",
+            None => "unknown",
+        }
+    }
 }
 
 /// Computes every metric of `log` (see the module doc) for `robot` (used for the tool position).
@@ -196,7 +219,36 @@ pub fn compute(log: &TrackingLog, robot: &Robot, opts: &MetricOptions) -> Metric
     let mut m = joint_metrics(log, opts);
     m.robot = robot.name.clone();
     m.ee_max_error_mm = ee_max_error_m(log, robot) * 1e3;
+    health(&mut m, log, robot);
     m
+}
+
+/// The limit-cycle check of every joint over the samples after the approach.
+fn health(m: &mut Metrics, log: &TrackingLog, robot: &Robot) {
+    let len = log.tau.len().min(log.len());
+    let from_s = m.approach_time_s.unwrap_or(m.steady_state_from_s);
+    let Some(start) = log.t[..len].iter().position(|&t| t >= from_s) else {
+        return;
+    };
+    if len < start + 3 {
+        return;
+    }
+    let duration = log.t[len - 1] - log.t[start];
+    let c = OscillationCriteria::default();
+    let n = m.joints.min(robot.n());
+    m.torque_oscillation = (0..n)
+        .map(|i| {
+            let tau: Vec<f64> = log.tau[start..len].iter().map(|t| t[i]).collect();
+            torque_oscillation(&tau, duration, robot.joints[i].limits.tau_max, &c)
+        })
+        .collect();
+    m.unhealthy = m
+        .torque_oscillation
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.limit_cycle)
+        .map(|(i, o)| limit_cycle_reason(i, o))
+        .collect();
 }
 
 /// Every metric except the robot's name and the end-effector error.

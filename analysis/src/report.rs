@@ -375,11 +375,10 @@ pub fn format_metrics(m: &Metrics) -> String {
         .approach_time_s
         .map(|t| format!("{t:.3} s"))
         .unwrap_or_else(|| "never".into());
-    let reached = match m.reached {
-        Some(true) => "reached",
-        Some(false) => "NOT reached",
-        None => "unknown",
-    };
+    let mut reached = m.verdict().to_string();
+    for why in &m.unhealthy {
+        reached.push_str(&format!("\n{:<24} {why}", ""));
+    }
     let rows: [(&str, String); 13] = [
         ("law", m.law.clone()),
         ("robot", format!("{} ({} joints)", m.robot, m.joints)),
@@ -413,7 +412,7 @@ pub fn format_metrics(m: &Metrics) -> String {
                 m.loop_latency_us.max
             ),
         ),
-        ("verdict", reached.into()),
+        ("verdict", reached),
     ];
     for (k, v) in rows {
         let _ = writeln!(s, "{k:<24} {v}");

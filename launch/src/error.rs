@@ -17,6 +17,9 @@ pub enum CliError {
     /// The job ran and did not succeed (e.g. goal not reached, a check failed).
     #[error("{0}")]
     Failed(String),
+    /// The goal was reached, but not healthily (a torque limit cycle): exit 4.
+    #[error("{0}")]
+    Unhealthy(String),
     /// A process of the system died or went silent.
     #[error("{0}")]
     PeerLost(String),
@@ -62,6 +65,7 @@ impl CliError {
             CliError::Failed(_) | CliError::Io(_) | CliError::Output { .. } => exit::FAILED,
             CliError::PeerLost(_) => exit::PEER_LOST,
             CliError::Fault(_) => exit::FAULT,
+            CliError::Unhealthy(_) => exit::UNHEALTHY,
             CliError::Ipc(_) | CliError::IpcSetup { .. } => exit::IPC,
             CliError::Interrupted(_) => exit::INTERRUPTED,
         }

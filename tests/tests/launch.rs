@@ -244,6 +244,47 @@ fn arm_compare_gives_one_row_per_law() {
     assert!(files.iter().any(|f| f.ends_with(".png")), "{files:?}");
 }
 
+/// A cabinet whose torque slew limits are a fifth of the shipped emulated cabinet's: the
+/// controller fights them in a torque limit cycle. The run may reach its goal, but it never ends
+/// in a plain "reached" with exit 0: "reached, unhealthy" (exit 4, the joint and the reason
+/// named) or "not reached" (exit 1).
+#[test]
+fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
+    let w = World::new("starved");
+    let shipped =
+        std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
+    let starved: String = shipped
+        .lines()
+        .map(|l| match l.split_once("torque_slew_nm_per_cycle = ") {
+            Some((head, v)) => {
+                let v: f64 = v.split_whitespace().next().unwrap().parse().unwrap();
+                format!("{head}torque_slew_nm_per_cycle = {}", v / 5.0)
+            }
+            None => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_ne!(starved, shipped.trim_end(), "the slew limits were found");
+    let cabinet = w.dir.path().join("starved.toml");
+    std::fs::write(&cabinet, starved).unwrap();
+    let out = w
+        .arm()
+        .args(["launch", "hardware", "--quiet", "--cabinet"])
+        .arg(&cabinet)
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    let msg = text(&out);
+    match out.status.code() {
+        Some(4) => assert!(
+            msg.contains("unhealthy") && msg.contains("joint ") && msg.contains("limit cycle"),
+            "{msg}"
+        ),
+        Some(1) => assert!(msg.contains("NOT reached"), "{msg}"),
+        other => panic!("exit {other:?}, expected 4 (reached, unhealthy) or 1:\n{msg}"),
+    }
+}
+
 /// The first holding state after the plant ran (it starts disabled and holding until the
 /// supervisor enables it).
 fn held_after_enable(states: &[JointState]) -> Option<usize> {

@@ -121,7 +121,14 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
         print_summary(m);
     }
     eprintln!("run directory: {}", outcome.run_dir.display());
+    let unhealthy = outcome.metrics.as_ref().map(|m| m.unhealthy.clone());
     match outcome.verdict {
+        Verdict::Reached if unhealthy.as_ref().is_some_and(|u| !u.is_empty()) => {
+            Err(CliError::Unhealthy(format!(
+                "goal reached, but the run is unhealthy: {}",
+                unhealthy.unwrap_or_default().join("; ")
+            )))
+        }
         Verdict::Reached => Ok(()),
         Verdict::NotReached => Err(CliError::Failed(
             "the planner's verdict: goal NOT reached within tolerance".into(),

@@ -1,0 +1,201 @@
+//! The health of a run: did the controller track *without* fighting its actuators?
+//!
+//! The planner's "reached" says the goal was met, not how. A controller in a torque limit cycle
+//! — bang-bang through a slew limiter, or hunting between a drive's torque steps — can still
+//! bring the error inside the tolerance while the arm vibrates. So, per joint, over the samples
+//! after the approach (`t ≥ approach_time_s`, or `t ≥ steady_state_from_s` if there is none):
+//!
+//! - `reversals_per_s`: how often the commanded torque's increment Δτ_k = τ_{k+1} − τ_k changes
+//!   sign, counting only increments larger than a dead band (0.5 % of the joint's torque limit,
+//!   so that quantisation dither and sensor noise do not count);
+//! - `variation_per_limit_per_s`: the total variation Σ|Δτ_k| per second divided by the joint's
+//!   torque limit — how many full-scale swings per second the torque makes.
+//!
+//! A joint is in a **torque limit cycle** when both are high: at least 10 reversals per second
+//! (an oscillation of 5 Hz or faster) *and* at least 5 torque limits of variation per second.
+//! The two conditions separate the cases that one alone would confuse: a smooth fast trajectory
+//! has a large variation but few reversals; dither around a drive's torque step reverses every
+//! cycle with a tiny variation. On the paper scenario the simulator's joints make no reversal
+//! beyond the dead band and 0.06–0.19 limits per second; the relay oscillation through the
+//! emulated cabinet's slew limiter (`launch/cabinets/emulated.toml`) makes about 29 reversals and
+//! 44–51 limits per second on joints 1 and 2.
+//!
+//! A run that reaches its goal with a limit cycle on any joint is **reached, unhealthy**: the
+//! summary names the joint and the figures, and `arm launch` exits 4.
+
+use serde::{Deserialize, Serialize};
+
+/// The thresholds of the limit-cycle check (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OscillationCriteria {
+    /// Dead band of Δτ, as a fraction of the joint's torque limit (0.005).
+    pub deadband_fraction: f64,
+    /// Reversals of Δτ per second at or above which the torque oscillates (10).
+    pub min_reversals_per_s: f64,
+    /// Total variation per second, in torque limits, at or above which it matters (5).
+    pub min_variation_per_limit_per_s: f64,
+}
+
+impl Default for OscillationCriteria {
+    fn default() -> Self {
+        OscillationCriteria {
+            deadband_fraction: 0.005,
+            min_reversals_per_s: 10.0,
+            min_variation_per_limit_per_s: 5.0,
+        }
+    }
+}
+
+/// One joint's torque oscillation figures.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointOscillation {
+    /// Sign changes of Δτ (beyond the dead band) per second.
+    pub reversals_per_s: f64,
+    /// Σ|Δτ| per second over the torque limit, 1/s.
+    pub variation_per_limit_per_s: f64,
+    /// Both at or over their thresholds.
+    pub limit_cycle: bool,
+}
+
+/// The oscillation figures of one joint's commanded torque `tau` (N·m, one sample per cycle)
+/// over `duration_s`, for a joint whose torque limit is `tau_max_nm`.
+pub fn torque_oscillation(
+    tau: &[f64],
+    duration_s: f64,
+    tau_max_nm: f64,
+    c: &OscillationCriteria,
+) -> JointOscillation {
+    if tau.len() < 3 || duration_s <= 0.0 || tau_max_nm <= 0.0 || !tau_max_nm.is_finite() {
+        return JointOscillation::default();
+    }
+    let deadband = c.deadband_fraction * tau_max_nm;
+    let mut reversals = 0usize;
+    let mut variation = 0.0;
+    let mut last_sign = 0.0f64;
+    for w in tau.windows(2) {
+        let d = w[1] - w[0];
+        variation += d.abs();
+        if d.abs() > deadband {
+            let sign = d.signum();
+            if last_sign != 0.0 && sign != last_sign {
+                reversals += 1;
+            }
+            last_sign = sign;
+        }
+    }
+    let reversals_per_s = reversals as f64 / duration_s;
+    let variation_per_limit_per_s = variation / duration_s / tau_max_nm;
+    JointOscillation {
+        reversals_per_s,
+        variation_per_limit_per_s,
+        limit_cycle: reversals_per_s >= c.min_reversals_per_s
+            && variation_per_limit_per_s >= c.min_variation_per_limit_per_s,
+    }
+}
+
+/// The reason a run is unhealthy because of joint `joint` (0-based), for the summary.
+pub fn limit_cycle_reason(joint: usize, o: &JointOscillation) -> String {
+    format!(
+        "joint {}: torque limit cycle ({:.0} reversals/s, {:.1} torque limits/s of variation)",
+        joint + 1,
+        o.reversals_per_s,
+        o.variation_per_limit_per_s
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 1e-3;
+
+    fn signal(seconds: f64, f: impl Fn(f64) -> f64) -> (Vec<f64>, f64) {
+        let n = (seconds / DT) as usize;
+        (
+            (0..n).map(|k| f(k as f64 * DT)).collect(),
+            (n - 1) as f64 * DT,
+        )
+    }
+
+    fn check(tau: &(Vec<f64>, f64)) -> JointOscillation {
+        torque_oscillation(&tau.0, tau.1, 186.4, &OscillationCriteria::default())
+    }
+
+    #[test]
+    fn a_relay_oscillation_through_a_slew_limit_is_a_limit_cycle() {
+        // ±186 N·m as a triangle, at the emulated cabinet's 15 Hz and at 50 Hz.
+        for hz in [15.0, 50.0] {
+            let tri = signal(2.0, |t| {
+                let x = t * hz;
+                186.0 * (4.0 * (x - (x + 0.5).floor()).abs() - 1.0)
+            });
+            let o = check(&tri);
+            assert!(o.limit_cycle, "{hz} Hz: {o:?}");
+            assert!((o.reversals_per_s - 2.0 * hz).abs() < 2.0, "{hz} Hz: {o:?}");
+            assert!(
+                (o.variation_per_limit_per_s - 4.0 * hz).abs() < 2.0,
+                "{hz} Hz: {o:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn smooth_tracking_torque_with_noise_is_healthy() {
+        // The paper's disturbance-like load: 30 N·m at 0.5 Hz, plus ±0.05 N·m of dither.
+        let smooth = signal(5.0, |t| {
+            let dither = if (t / DT) as u64 % 2 == 0 {
+                0.05
+            } else {
+                -0.05
+            };
+            30.0 * (std::f64::consts::PI * t).sin() + dither
+        });
+        let o = check(&smooth);
+        assert!(!o.limit_cycle, "{o:?}");
+        assert!(o.variation_per_limit_per_s < 1.0, "{o:?}");
+    }
+
+    #[test]
+    fn dither_between_drive_torque_steps_is_below_the_dead_band() {
+        // Half a newton-metre up and down every cycle (a coarse drive's steps, hunting).
+        let dither = signal(2.0, |t| if (t / DT) as u64 % 2 == 0 { 10.0 } else { 10.5 });
+        let o = check(&dither);
+        assert_eq!(o.reversals_per_s, 0.0, "{o:?}");
+        assert!(!o.limit_cycle, "{o:?}");
+    }
+
+    #[test]
+    fn a_small_oscillation_above_the_dead_band_reverses_but_is_no_limit_cycle() {
+        // 1 N·m square wave at 125 Hz: 250 reversals/s, 1.3 torque limits/s of variation.
+        let small = signal(2.0, |t| if (t / DT) as u64 % 8 < 4 { 0.0 } else { 1.0 });
+        let o = check(&small);
+        assert!(o.reversals_per_s > 240.0, "{o:?}");
+        assert!(o.variation_per_limit_per_s < 2.0, "{o:?}");
+        assert!(!o.limit_cycle);
+    }
+
+    #[test]
+    fn a_fast_monotone_swing_is_no_limit_cycle() {
+        // Full scale to full scale in 0.2 s, five times a second, in one direction each.
+        let ramp = signal(1.0, |t| {
+            186.0 * (2.0 * std::f64::consts::PI * 2.5 * t).sin()
+        });
+        let o = check(&ramp);
+        assert!(o.variation_per_limit_per_s > 5.0, "{o:?}");
+        assert!(o.reversals_per_s < 10.0, "{o:?}");
+        assert!(!o.limit_cycle);
+    }
+
+    #[test]
+    fn too_few_samples_or_no_limit_give_no_figures() {
+        let c = OscillationCriteria::default();
+        assert_eq!(
+            torque_oscillation(&[1.0, -1.0], 1.0, 10.0, &c),
+            JointOscillation::default()
+        );
+        assert_eq!(
+            torque_oscillation(&[1.0, -1.0, 1.0], 1.0, 0.0, &c),
+            JointOscillation::default()
+        );
+    }
+}
