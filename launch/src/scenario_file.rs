@@ -18,6 +18,9 @@ pub struct Overrides {
     pub law: Option<ControlLaw>,
     /// `mode`.
     pub mode: Option<Mode>,
+    /// `[controller] actuator`: the cabinet's actuator description, used when the scenario
+    /// gives none (the controller then shapes its torque within the drives' limits).
+    pub actuator: Option<arm_interfaces::actuator::ActuatorLimits>,
 }
 
 /// A validated scenario with its overrides applied, ready to be written.
@@ -54,6 +57,11 @@ pub fn load_with_overrides(path: &Path, overrides: &Overrides) -> Result<Draft, 
     }
     if let Some(m) = overrides.mode {
         set("mode", m.name().to_string())?;
+    }
+    if let Some(a) = overrides.actuator {
+        if s.controller.actuator == arm_interfaces::actuator::ActuatorLimits::default() {
+            s.controller.actuator = a;
+        }
     }
     let resolved = s.resolve().map_err(|e| bad(e.to_string()))?;
     Ok(Draft {

@@ -163,8 +163,8 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
             .unwrap_or_else(|| paths::project_root().join("launch/cabinets/emulated.toml"));
         let c = absolute(&c)
             .map_err(|_| CliError::BadInput(format!("cabinet file '{}' not found", c.display())))?;
-        arm_bridge::cabinet::Cabinet::load(&c)?;
-        Some(c)
+        let cab = arm_bridge::cabinet::Cabinet::load(&c)?;
+        Some((c, cab.actuator_limits()))
     } else {
         if args.cabinet.is_some() {
             return Err(CliError::BadInput(
@@ -182,7 +182,9 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         } else {
             args.mode
         },
+        actuator: cabinet.as_ref().map(|(_, a)| *a),
     };
+    let cabinet = cabinet.map(|(c, _)| c);
     let draft = crate::scenario_file::load_with_overrides(&scenario_src, &overrides)?;
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
     let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);

@@ -312,6 +312,22 @@ impl Cabinet {
         Ok(cabinet)
     }
 
+    /// The actuator description of this cabinet's path, the one the controller shapes its
+    /// torque within (the bridge's own limits are then only the safety net): each axis's torque
+    /// limit and slew per cycle, its torque step at the joint (the drive's 1 ‰ of the rated
+    /// torque, times the gear ratio), and a command delay of one cycle (a command computed from
+    /// the state of exchange k goes out in exchange k + 1).
+    pub fn actuator_limits(&self) -> arm_interfaces::actuator::ActuatorLimits {
+        let mut a = arm_interfaces::actuator::ActuatorLimits::unlimited(self.n());
+        for (j, axis) in self.axes.iter().enumerate() {
+            a.torque_limit_nm[j] = axis.torque_limit_nm;
+            a.slew_nm_per_cycle[j] = axis.torque_slew_nm_per_cycle;
+            a.resolution_nm[j] = axis.rated_torque_nm * axis.gear_ratio / 1000.0;
+        }
+        a.delay_cycles = 1;
+        a
+    }
+
     /// The cycle time, ns.
     pub fn cycle_ns(&self) -> u64 {
         arm_interfaces::clock::s_to_ns(self.cycle_time_s)

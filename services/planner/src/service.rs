@@ -5,7 +5,8 @@
 //!    starts from the measured state) planned before any IPC: a bad task exits
 //!    [`exit::BAD_INPUT`] with the error and publishes nothing.
 //! 2. Waits for the newest [`JointState`] (history 1: the plant's state 0 arrives even if it
-//!    was published before the planner started), for at most `state_timeout_s`.
+//!    was published before the planner started) that can follow a trajectory — any state in
+//!    lockstep, an enabled one in realtime — for at most `state_timeout_s`.
 //! 3. Publishes the [`Trajectory`] with `start_ns = state.stamp_ns + lead_s` and notifies the
 //!    trajectory event.
 //! 4. Tracks: each state goes to the [`Monitor`]; its reports are published on the planner-
@@ -22,7 +23,9 @@
 use crate::config::{PlannerSettings, ScenarioReadError};
 use crate::{plan, plan_from, Monitor, Plan, PlanError, Task};
 use arm_interfaces::clock::{monotonic_ns, s_to_ns};
-use arm_interfaces::{services, Diagnostics, Domain, JointState, ProcessRole, Trajectory};
+use arm_interfaces::{
+    services, Diagnostics, Domain, JointState, ProcessRole, StatusBits, Trajectory,
+};
 use arm_model::FileLoadError;
 use arm_model::JointVector;
 use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
@@ -224,6 +227,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
         cfg.state_timeout_s
     );
     let deadline = monotonic_ns() + s_to_ns(cfg.state_timeout_s);
+    let mut waiting_logged = false;
     let state = loop {
         if stop.is_set() {
             info!("stop requested before the first joint state");
@@ -233,8 +237,18 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
         while let Ok(Some(s)) = state_sub.receive() {
             latest = Some(*s.payload());
         }
+        // A trajectory starts once the arm can follow it: in lockstep time stands still until
+        // the loop runs, so any state will do; in realtime the first enabled one (a cabinet's
+        // enabling sequence, brake release and torque ramp take a good part of a second).
         if let Some(s) = latest {
-            break s;
+            let bits = s.status_bits();
+            if bits.has(StatusBits::LOCKSTEP) || bits.has(StatusBits::ENABLED) {
+                break s;
+            }
+            if !waiting_logged {
+                info!("waiting for the loop to be enabled before starting the trajectory");
+                waiting_logged = true;
+            }
         }
         let now = monotonic_ns();
         if now >= deadline {

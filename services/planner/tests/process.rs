@@ -93,6 +93,7 @@ fn state(seq: u64, stamp_ns: u64, q: &[f64]) -> JointState {
     let mut s = JointState::zeroed(q.len());
     s.seq = seq;
     s.stamp_ns = stamp_ns;
+    s.status = arm_interfaces::StatusBits::ENABLED; // the planner starts on an enabled loop
     s.q[..q.len()].copy_from_slice(q);
     s
 }
