@@ -1,5 +1,6 @@
 //! [`DiagnosticsReporter`]: publishes a process's [`Diagnostics`] once a second.
 
+use crate::stats::Summary;
 use arm_interfaces::{clock::monotonic_ns, services, Diagnostics};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
@@ -41,6 +42,23 @@ impl<S: iceoryx2::service::Service> DiagnosticsReporter<S> {
     #[inline]
     pub fn due(&self) -> bool {
         monotonic_ns() >= self.next_ns
+    }
+
+    /// Fills the report's timing from this window's statistics: the cycle period (clock
+    /// masters only), the execution time and the loop latency, all in s.
+    pub fn set_timing(&mut self, period: Option<&Summary>, exec: &Summary, latency: &Summary) {
+        let r = &mut self.report;
+        if let Some(p) = period {
+            r.period_mean_s = p.mean;
+            r.period_p99_s = p.p99;
+            r.period_max_s = p.max;
+        }
+        r.exec_mean_s = exec.mean;
+        r.exec_p99_s = exec.p99;
+        r.exec_max_s = exec.max;
+        r.latency_p50_s = latency.p50;
+        r.latency_p99_s = latency.p99;
+        r.latency_max_s = latency.max;
     }
 
     /// Stamps and publishes the report (errors are ignored: diagnostics never stop the loop).

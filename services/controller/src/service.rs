@@ -358,17 +358,12 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         if reporter.due() {
             let ex = exec.summary();
             let re = reaction.summary();
+            reporter.set_timing(None, &ex, &re);
             let r = &mut reporter.report;
             r.cycles = cycles;
             r.overruns = counters.overruns;
             r.faults = counters.faults;
             r.last_fault = last_fault as u32;
-            r.exec_mean_s = ex.mean;
-            r.exec_p99_s = ex.p99;
-            r.exec_max_s = ex.max;
-            r.latency_p50_s = re.p50;
-            r.latency_p99_s = re.p99;
-            r.latency_max_s = re.max;
             r.set_counter(0, "commands", counters.commands);
             r.set_counter(1, "rejected_traj", counters.rejected_trajectories);
             r.set_counter(2, "stale", counters.stale_episodes);
