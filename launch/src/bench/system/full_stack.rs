@@ -70,11 +70,12 @@ pub fn run_full_stack(
         match find_binary("arm-recorder") {
             Ok(exe) => {
                 // The recorder takes no scenario: it records whatever the domain carries.
+                // The bench's own scratch recording: a new one each run (the recorder never
+                // overwrites a file).
+                let recording = log_dir.join("stack-recording");
+                let _ = std::fs::remove_file(&recording);
                 let mut a = to_args(&["--domain", &d]);
-                a.extend(to_args(&[
-                    "--out",
-                    &log_dir.join("stack-recording").display().to_string(),
-                ]));
+                a.extend(to_args(&["--out", &recording.display().to_string()]));
                 procs.push(Proc::spawn(&exe, &a, log_dir, "stack")?);
                 m.processes.push("recorder".into());
             }
@@ -91,6 +92,8 @@ pub fn run_full_stack(
             "lockstep",
             "--rate-hz",
             &rate_hz.to_string(),
+            // The plant starts disabled; in lockstep time stands still until it is enabled.
+            "--auto-enable",
         ]));
         a.push(format!("--q0={}", q0.join(",")));
         procs.push(Proc::spawn(&plant_exe, &a, log_dir, "stack")?);
