@@ -56,6 +56,13 @@ fn a_short_bench_run_writes_its_json_and_png() {
             row.samples == 200 || row.skipped.is_some() || path.starts_with("stack"),
             "{path}: neither measured nor skipped: {row:?}"
         );
+        // The real processes' paths may be skipped only for a binary that was not built;
+        // a loop that never ran is a failure (a plant that is never enabled, say).
+        if path.starts_with("loop") || path.starts_with("stack") {
+            if let Some(why) = &row.skipped {
+                assert!(why.contains("not found"), "{path} skipped: {why}");
+            }
+        }
     }
     let iox = rows.iter().find(|r| r.path == "iox/event").unwrap();
     assert_eq!(
