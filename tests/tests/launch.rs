@@ -167,6 +167,34 @@ fn sigint_to_the_supervisor_stops_everything_and_leaves_nothing() {
     );
 }
 
+/// Ctrl-C on the cabinet: the supervisor waits for the bridge's whole stop sequence (quick stop,
+/// then disable), which the bridge logs as completed, and exits 130.
+#[test]
+fn sigint_on_the_cabinet_waits_for_the_bridges_quick_stop_and_disable() {
+    let mut w = World::new("sigint-hw");
+    let mut cmd = w.arm();
+    cmd.args(["launch", "hardware", "--quiet", "--no-report"])
+        .args(w.launch_args())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let sup = w.spawn(cmd).id() as i32;
+    assert!(w
+        .wait_for_node("planner", Duration::from_secs(60))
+        .is_some());
+    // Let the drives enable and run a moment.
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(sup, libc::SIGINT);
+    let child = w.children_mut().last_mut().unwrap();
+    let out = wait_output(child);
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out));
+    let run = w.run_dirs().pop().expect("a run directory");
+    let log = std::fs::read_to_string(run.join("logs/bridge.log")).unwrap();
+    assert!(
+        log.contains("quick-stopping") && log.contains("stopped (disabled, brakes engaged)"),
+        "the bridge did not log a completed stop:\n{log}"
+    );
+}
+
 /// A bad task file: an error naming the node, exit code 2, and nothing started.
 #[test]
 fn a_bad_task_file_is_refused_before_anything_starts() {

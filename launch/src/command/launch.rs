@@ -84,6 +84,10 @@ pub struct LaunchPlan {
     pub cabinet: Option<PathBuf>,
     /// Readiness timeout per process.
     pub ready_timeout: Duration,
+    /// How long each process may take to stop on SIGTERM before it is killed: at least the
+    /// loop closer's whole stop sequence (a cabinet's quick stop, then disable, each bounded by
+    /// its `quick_stop_timeout_s`).
+    pub stop_grace: Duration,
     /// Stream children's logs to the terminal.
     pub echo_logs: bool,
     /// Show live progress (a terminal is attached).
@@ -164,7 +168,7 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         let c = absolute(&c)
             .map_err(|_| CliError::BadInput(format!("cabinet file '{}' not found", c.display())))?;
         let cab = arm_bridge::cabinet::Cabinet::load(&c)?;
-        Some((c, cab.actuator_limits()))
+        Some((c, cab.actuator_limits(), cab.watchdog.quick_stop_timeout_s))
     } else {
         if args.cabinet.is_some() {
             return Err(CliError::BadInput(
@@ -182,9 +186,13 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         } else {
             args.mode
         },
-        actuator: cabinet.as_ref().map(|(_, a)| *a),
+        actuator: cabinet.as_ref().map(|(_, a, _)| *a),
     };
-    let cabinet = cabinet.map(|(c, _)| c);
+    let stop_grace = match &cabinet {
+        Some((_, _, qs)) => Duration::from_secs_f64(2.0 * qs + 0.5),
+        None => Duration::from_millis(500),
+    };
+    let cabinet = cabinet.map(|(c, _, _)| c);
     let draft = crate::scenario_file::load_with_overrides(&scenario_src, &overrides)?;
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
     let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);
@@ -206,6 +214,7 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         robot: draft.robot,
         cabinet,
         ready_timeout: Duration::from_secs_f64(args.ready_timeout_s),
+        stop_grace,
         echo_logs: !args.quiet,
         progress: interactive && !args.quiet,
         report: !args.no_report,
@@ -276,10 +285,12 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
 
     let result = supervise(plan, &mut sup, stop, &node);
     let order: Vec<String> = plan.profile.stop_order.clone();
+    // On Ctrl-C the others stop at once, but the loop closer gets the whole stop sequence of
+    // its hardware (quick stop, then disable) before anything is forced.
     let grace = if stop.is_set() {
-        Duration::from_millis(250)
+        plan.stop_grace
     } else {
-        Duration::from_secs(3)
+        Duration::from_secs(3).max(plan.stop_grace)
     };
     let statuses = sup.stop(&order, grace);
     drop(sup);
