@@ -222,6 +222,13 @@ fn bad_arguments_are_refused() {
         &s(&["--ready-timeout-s=-1"]),
         &["ready-timeout-s"],
     );
+    // Finite but absurd: refused with the flag named, never a panic.
+    refused(
+        &w,
+        "sim",
+        &s(&["--ready-timeout-s=1e300"]),
+        &["ready-timeout-s"],
+    );
     refused(
         &w,
         "sim",
@@ -238,4 +245,19 @@ fn bad_arguments_are_refused() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("no spaces"));
+}
+
+#[test]
+fn absurd_durations_are_refused_by_every_command_without_a_panic() {
+    let w = World::new("absurd");
+    for args in [
+        vec!["top", "--once", "--interval-s", "1e300"],
+        vec!["compare", "--laws", "pd", "--ready-timeout-s", "1e300"],
+    ] {
+        let out = w.arm().args(&args).output().unwrap();
+        let msg = text(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
+        assert!(!msg.contains("panicked"), "{args:?}: {msg}");
+        assert!(msg.contains(args[args.len() - 2]), "{args:?}: {msg}");
+    }
 }

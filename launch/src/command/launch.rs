@@ -150,9 +150,12 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
             "--mode lockstep is only possible with the simulator: hardware runs in realtime".into(),
         ));
     }
-    if !(args.ready_timeout_s.is_finite() && args.ready_timeout_s > 0.0) {
+    if !(args.ready_timeout_s.is_finite()
+        && args.ready_timeout_s > 0.0
+        && args.ready_timeout_s <= 3600.0)
+    {
         return Err(CliError::BadInput(format!(
-            "--ready-timeout-s must be > 0, got {}",
+            "--ready-timeout-s must be in (0, 3600] s, got {}",
             args.ready_timeout_s
         )));
     }
@@ -189,7 +192,8 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         actuator: cabinet.as_ref().map(|(_, a, _)| *a),
     };
     let stop_grace = match &cabinet {
-        Some((_, _, qs)) => Duration::from_secs_f64(2.0 * qs + 0.5),
+        // (The cabinet's own bounds keep `qs` small; the clamp keeps a Duration from overflowing.)
+        Some((_, _, qs)) => Duration::from_secs_f64((2.0 * qs + 0.5).min(600.0)),
         None => Duration::from_millis(500),
     };
     let cabinet = cabinet.map(|(c, _, _)| c);

@@ -190,9 +190,9 @@ impl TopView {
 
 /// Runs `arm top`.
 pub fn run(a: TopArgs) -> Result<(), CliError> {
-    if !(a.interval_s.is_finite() && a.interval_s >= 0.05) {
+    if !(a.interval_s.is_finite() && (0.05..=3600.0).contains(&a.interval_s)) {
         return Err(CliError::BadInput(format!(
-            "--interval-s {}: expected at least 0.05 s",
+            "--interval-s {}: expected 0.05 to 3600 s",
             a.interval_s
         )));
     }
