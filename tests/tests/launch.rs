@@ -134,22 +134,7 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
 #[test]
 fn sigint_to_the_supervisor_stops_everything_and_leaves_nothing() {
     let mut w = World::new("sigint");
-    let mut cmd = w.arm();
-    cmd.args([
-        "launch",
-        "sim",
-        "--quiet",
-        "--no-report",
-        "--mode",
-        "realtime",
-    ])
-    .args(w.launch_args())
-    .stdout(std::process::Stdio::piped())
-    .stderr(std::process::Stdio::piped());
-    let sup = w.spawn(cmd).id() as i32;
-    assert!(w
-        .wait_for_node("planner", Duration::from_secs(60))
-        .is_some());
+    let sup = launch_until_planned(&mut w, &["sim", "--mode", "realtime"]);
     let pids: Vec<i32> = w.domain.nodes().into_iter().filter_map(|n| n.pid).collect();
     assert!(pids.len() >= 4, "{pids:?}");
     signal(sup, libc::SIGINT);
@@ -172,15 +157,7 @@ fn sigint_to_the_supervisor_stops_everything_and_leaves_nothing() {
 #[test]
 fn sigint_on_the_cabinet_waits_for_the_bridges_quick_stop_and_disable() {
     let mut w = World::new("sigint-hw");
-    let mut cmd = w.arm();
-    cmd.args(["launch", "hardware", "--quiet", "--no-report"])
-        .args(w.launch_args())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
-    let sup = w.spawn(cmd).id() as i32;
-    assert!(w
-        .wait_for_node("planner", Duration::from_secs(60))
-        .is_some());
+    let sup = launch_until_planned(&mut w, &["hardware"]);
     // Let the drives enable and run a moment.
     std::thread::sleep(Duration::from_millis(1500));
     signal(sup, libc::SIGINT);
@@ -311,6 +288,23 @@ fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
         Some(1) => assert!(msg.contains("NOT reached"), "{msg}"),
         other => panic!("exit {other:?}, expected 4 (reached, unhealthy) or 1:\n{msg}"),
     }
+}
+
+/// Starts `arm launch <args> --quiet --no-report` and waits until its planner runs; returns the
+/// supervisor's pid.
+fn launch_until_planned(w: &mut World, args: &[&str]) -> i32 {
+    let mut cmd = w.arm();
+    cmd.arg("launch")
+        .args(args)
+        .args(["--quiet", "--no-report"])
+        .args(w.launch_args())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let sup = w.spawn(cmd).id() as i32;
+    assert!(w
+        .wait_for_node("planner", Duration::from_secs(60))
+        .is_some());
+    sup
 }
 
 /// The first holding state after the plant ran (it starts disabled and holding until the
