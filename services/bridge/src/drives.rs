@@ -102,6 +102,14 @@ enum LineState {
     Disabling,
 }
 
+/// The fault-reset pulse on controlword bit 7: low for one cycle, then high for one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ResetPulse {
+    Idle,
+    Low,
+    High,
+}
+
 /// Bus counters (published in diagnostics).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct BusCounters {
@@ -139,7 +147,7 @@ pub struct DriveLine<T> {
     enable: EnableSequence,
     cycle: u64,
     line_cycle: u64,
-    reset_pulse: u8,
+    reset_pulse: ResetPulse,
     reset_grace_until: u64,
     torque_scale: f64,
     out: [AxisOutputs; MAX_AXES],
@@ -194,7 +202,7 @@ impl<T: Transport> DriveLine<T> {
             ),
             cycle: 0,
             line_cycle: 0,
-            reset_pulse: 0,
+            reset_pulse: ResetPulse::Idle,
             reset_grace_until: 0,
             torque_scale: 0.0,
             out: [AxisOutputs::default(); MAX_AXES],
@@ -292,10 +300,10 @@ impl<T: Transport> DriveLine<T> {
         match self.line {
             LineState::Off => {
                 // Fault reset: bit 7 high for one cycle after at least one cycle low.
-                if self.reset_pulse == 1 {
-                    self.reset_pulse = 2;
-                } else if self.reset_pulse == 2 {
-                    self.reset_pulse = 0;
+                if self.reset_pulse == ResetPulse::Low {
+                    self.reset_pulse = ResetPulse::High;
+                } else if self.reset_pulse == ResetPulse::High {
+                    self.reset_pulse = ResetPulse::Idle;
                     return Command::FaultReset.controlword();
                 }
                 Command::DisableVoltage.controlword()
@@ -408,7 +416,7 @@ impl<T: Transport> Hardware for DriveLine<T> {
     fn write(&mut self, act: &Actuation) {
         self.cycle += 1;
         if act.fault_reset {
-            self.reset_pulse = 1;
+            self.reset_pulse = ResetPulse::Low;
             // Faulted drives need the pulse (2 cycles) and a cycle to report.
             self.reset_grace_until = self.cycle + 6;
         }
