@@ -36,6 +36,10 @@ pub struct Draft {
     pub robot: String,
     /// The resolved scenario as TOML.
     pub resolved: String,
+    /// The run's simulated end, s: the planned trajectory's end (after `planner.lead_s`) plus
+    /// `settle_s`, the state the planner gives its verdict on; `inf` when the planner prepends
+    /// a segment from the measured state (its length is known only at run time).
+    pub end_s: f64,
 }
 
 /// Loads `path`, applies `overrides`, validates and resolves the whole scenario.
@@ -64,12 +68,19 @@ pub fn load_with_overrides(path: &Path, overrides: &Overrides) -> Result<Draft, 
         }
     }
     let resolved = s.resolve().map_err(|e| bad(e.to_string()))?;
+    let planned = s.validate().map_err(|e| bad(e.to_string()))?;
+    let end_s = if s.planner.prepend_from_state {
+        f64::INFINITY
+    } else {
+        s.planner.lead_s + planned.plan.trajectory.end_ns() as f64 * 1e-9 + s.settle_s
+    };
     Ok(Draft {
         name: s.name.clone(),
         law: s.controller.law,
         mode: s.mode,
         robot: s.robot_source(),
         resolved,
+        end_s,
     })
 }
 

@@ -290,6 +290,43 @@ fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
     }
 }
 
+/// Two lockstep runs of the paper scenario end at the same simulated time and record the same
+/// joint states and commands, message by message (everything but the wall-clock stamps and the
+/// measured latencies and compute times).
+#[test]
+fn two_lockstep_runs_record_the_same_states_and_commands_to_the_last_sample() {
+    let w = World::new("determ");
+    let mut runs = Vec::new();
+    for _ in 0..2 {
+        let out = w
+            .arm()
+            .args(["launch", "sim", "--quiet", "--no-report"])
+            .args(w.launch_args())
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        let dir = w.run_dirs().pop().unwrap();
+        runs.push(arm_analysis::mcap_read::read_run(&dir.join("recording.mcap")).unwrap());
+    }
+    let (a, b) = (&runs[0], &runs[1]);
+    assert!(a.states.len() > 11_000, "{} states", a.states.len());
+    assert_eq!(a.states.len(), b.states.len(), "state counts");
+    assert_eq!(a.commands.len(), b.commands.len(), "command counts");
+    for (x, y) in a.states.iter().zip(&b.states) {
+        let strip = |s: &JointState| JointState {
+            publish_mono_ns: 0,
+            loop_latency_ns: 0,
+            ..*s
+        };
+        assert_eq!(strip(&x.msg), strip(&y.msg), "state {}", x.msg.seq);
+    }
+    for (x, y) in a.commands.iter().zip(&b.commands) {
+        let (x, y) = (&x.msg, &y.msg);
+        assert_eq!((x.seq, x.state_seq), (y.seq, y.state_seq));
+        assert_eq!(x.tau, y.tau, "command {}", x.seq);
+    }
+}
+
 /// Starts `arm launch <args> --quiet --no-report` and waits until its planner runs; returns the
 /// supervisor's pid.
 fn launch_until_planned(w: &mut World, args: &[&str]) -> i32 {

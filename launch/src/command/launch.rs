@@ -76,6 +76,8 @@ pub struct LaunchPlan {
     pub scenario: PathBuf,
     /// The law.
     pub law: ControlLaw,
+    /// The run's simulated end in lockstep, s (see `scenario_file::Draft::end_s`).
+    pub end_s: f64,
     /// The mode.
     pub mode: Mode,
     /// The true robot's name or file.
@@ -214,6 +216,7 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         run_dir,
         scenario,
         law: draft.law,
+        end_s: draft.end_s,
         mode: draft.mode,
         robot: draft.robot,
         cabinet,
@@ -258,6 +261,15 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     vars.insert("run_dir", plan.run_dir.display().to_string());
     vars.insert("law", plan.law.name().to_string());
     vars.insert("mode", plan.mode.name().to_string());
+    // Lockstep ends at a fixed simulated time, so two runs record the same states.
+    vars.insert(
+        "end_s",
+        if plan.mode == Mode::Lockstep {
+            format!("{}", plan.end_s)
+        } else {
+            "inf".to_string()
+        },
+    );
     vars.insert(
         "cabinet",
         plan.cabinet

@@ -47,6 +47,10 @@ pub enum Clock {
         peer_timeout: Duration,
         /// Busy-poll the command subscriber instead of waiting on its event.
         spin: bool,
+        /// Stop ticking once the state's simulated time reaches this, ns (then wait for the
+        /// stop request): a run then ends at a fixed simulated time, not when the wall clock
+        /// says, and two runs record the same states.
+        end_ns: Option<u64>,
     },
 }
 
@@ -143,8 +147,9 @@ pub fn run<H: Hardware>(
         Clock::Lockstep {
             startup_timeout,
             peer_timeout,
+            end_ns,
             ..
-        } => shell.lockstep(startup_timeout, peer_timeout),
+        } => shell.lockstep(startup_timeout, peer_timeout, end_ns),
         Clock::Realtime { spin_ns } => shell.realtime(spin_ns),
     }
     shell.finish();
@@ -351,11 +356,17 @@ impl<H: Hardware> Shell<H> {
         }
     }
 
-    fn lockstep(&mut self, startup: Duration, peer: Duration) {
+    fn lockstep(&mut self, startup: Duration, peer: Duration, end_ns: Option<u64>) {
         const HOLD_PERIOD_NS: u64 = 10_000_000; // 100 Hz while not running
         let mut next_hold_tick = 0u64;
         let mut answered_since_enable = false;
         while !self.stop.is_set() {
+            if end_ns.is_some_and(|end| self.core.state().stamp_ns >= end) {
+                // The run's simulated end: the last state stays published until the stop.
+                self.drain();
+                self.wait_for_command(Duration::from_millis(10));
+                continue;
+            }
             if !self.core.is_active() {
                 answered_since_enable = false;
                 // Before the first enable time stands still; later, publish the hold slowly.

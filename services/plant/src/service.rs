@@ -75,6 +75,10 @@ pub struct Args {
     /// plant enabled before its controller runs times out and latches).
     #[arg(long)]
     pub auto_enable: bool,
+    /// Lockstep: stop ticking at this simulated time, s (`inf`: never); the supervisor passes
+    /// the trajectory's end plus the settle time, so a run ends at a fixed simulated time.
+    #[arg(long)]
+    pub end_s: Option<f64>,
 }
 
 /// Why the plant could not start (or stopped with an error).
@@ -178,6 +182,8 @@ pub struct PlantSetup {
     pub spin: bool,
     /// Enable at once instead of waiting for the supervisor's request.
     pub auto_enable: bool,
+    /// Lockstep: the simulated end of the run, ns.
+    pub end_ns: Option<u64>,
 }
 
 /// The domain of `--domain`, or the error naming the flag.
@@ -223,6 +229,17 @@ impl PlantSetup {
                 FileMode::Realtime => Mode::Realtime,
             });
         let mode = args.mode.or(written).unwrap_or(Mode::Realtime);
+        let end_ns = match args.end_s {
+            Some(e) if e.is_nan() || e < 0.0 => {
+                return Err(PlantRunError::Argument {
+                    flag: "end-s",
+                    value: e.to_string(),
+                    reason: "expected a simulated time >= 0 s, or inf",
+                })
+            }
+            Some(e) if e.is_finite() && e < 1e9 => Some((e * 1e9).round() as u64),
+            _ => None,
+        };
         Ok(PlantSetup {
             domain,
             robot: arm.robot,
@@ -233,6 +250,7 @@ impl PlantSetup {
             spin_ns: args.spin_us.saturating_mul(1000),
             spin: args.spin,
             auto_enable: args.auto_enable,
+            end_ns,
         })
     }
 }
@@ -248,6 +266,7 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
             startup_timeout: Duration::from_secs_f64(setup.config.startup_timeout_s),
             peer_timeout: Duration::from_secs_f64(setup.config.peer_timeout_s),
             spin: setup.spin,
+            end_ns: setup.end_ns,
         }
     } else {
         Clock::Realtime {
