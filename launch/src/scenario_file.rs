@@ -67,8 +67,8 @@ pub fn load_with_overrides(path: &Path, overrides: &Overrides) -> Result<Draft, 
             s.controller.actuator = a;
         }
     }
-    let resolved = s.resolve().map_err(|e| bad(e.to_string()))?;
     let planned = s.validate().map_err(|e| bad(e.to_string()))?;
+    let resolved = s.resolve_validated(&planned);
     let end_s = if s.planner.prepend_from_state {
         f64::INFINITY
     } else {

@@ -5,6 +5,9 @@
 //! file; the core never reads a file.
 
 use arm_interfaces::MAX_JOINTS;
+
+/// The most cycles any watchdog threshold counting single cycles may be (command age, reuse).
+pub const MAX_WATCHDOG_CYCLES: u32 = 1000;
 use arm_model::Robot;
 
 /// The command watchdog's thresholds, in cycles.
@@ -111,14 +114,14 @@ impl LoopSettings {
             );
         }
         let w = &self.watchdog;
-        if w.command_max_age_cycles > 1000 {
+        if w.command_max_age_cycles > MAX_WATCHDOG_CYCLES {
             return bad(
                 "command_max_age_cycles".into(),
                 w.command_max_age_cycles.to_string(),
                 "at most 1000 cycles",
             );
         }
-        if w.reuse_cycles > 1000 {
+        if w.reuse_cycles > MAX_WATCHDOG_CYCLES {
             return bad(
                 "reuse_cycles".into(),
                 w.reuse_cycles.to_string(),

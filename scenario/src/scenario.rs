@@ -364,7 +364,11 @@ impl Scenario {
     /// paths, `[plant.initial] q_rad` = resolved initial position (no `offset_rad`), every
     /// override applied and every table written out in full.
     pub fn resolve(&self) -> Result<String, ScenarioValidateError> {
-        let v = self.validate()?;
+        Ok(self.resolve_validated(&self.validate()?))
+    }
+
+    /// [`Self::resolve`] with what [`Self::validate`] already gave.
+    pub fn resolve_validated(&self, v: &Validated) -> String {
         let mut doc = self.file.table().clone();
         doc.insert("name".into(), toml::Value::String(self.name.clone()));
         doc.insert("robot".into(), toml::Value::String(self.robot_source()));
@@ -390,7 +394,7 @@ impl Scenario {
         if let Ok(t) = toml::Value::try_from(&self.controller) {
             doc.insert("controller".into(), t);
         }
-        Ok(toml::to_string(&doc).expect("a TOML table always serialises"))
+        toml::to_string(&doc).expect("a TOML table always serialises")
     }
 }
 

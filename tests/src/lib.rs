@@ -88,6 +88,15 @@ impl World {
         ]
     }
 
+    /// Runs `arm launch sim --quiet --no-report` in this world and waits for it to end.
+    pub fn launch_sim(&self) -> Output {
+        self.arm()
+            .args(["launch", "sim", "--quiet", "--no-report"])
+            .args(self.launch_args())
+            .output()
+            .expect("arm launch sim")
+    }
+
     /// Starts a command and keeps it to be killed at the end if still running.
     pub fn spawn(&mut self, mut cmd: Command) -> &mut Child {
         let child = cmd.spawn().expect("spawn");

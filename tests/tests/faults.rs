@@ -122,12 +122,7 @@ fn recording_readable(w: &World) -> usize {
 }
 
 fn relaunch_works(w: &World) {
-    let out = w
-        .arm()
-        .args(["launch", "sim", "--quiet", "--no-report"])
-        .args(w.launch_args())
-        .output()
-        .unwrap();
+    let out = w.launch_sim();
     assert!(out.status.success(), "relaunch failed:\n{}", text(&out));
 }
 
@@ -263,12 +258,7 @@ fn a_frozen_controller_makes_the_plant_hold_and_sigcont_restarts_nothing() {
 fn a_second_system_in_the_same_domain_refuses_to_start() {
     let mut w = World::new("twice");
     start_realtime(&mut w, &[]);
-    let out = w
-        .arm()
-        .args(["launch", "sim", "--quiet", "--no-report"])
-        .args(w.launch_args())
-        .output()
-        .unwrap();
+    let out = w.launch_sim();
     assert_eq!(out.status.code(), Some(5), "{}", text(&out));
     assert!(
         text(&out).contains("another system is running in domain"),

@@ -120,12 +120,7 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
         "{msg}"
     );
 
-    let again = w
-        .arm()
-        .args(["launch", "sim", "--quiet", "--no-report"])
-        .args(w.launch_args())
-        .output()
-        .unwrap();
+    let again = w.launch_sim();
     assert!(again.status.success(), "relaunch failed:\n{}", text(&again));
 }
 
@@ -298,12 +293,7 @@ fn two_lockstep_runs_record_the_same_states_and_commands_to_the_last_sample() {
     let w = World::new("determ");
     let mut runs = Vec::new();
     for _ in 0..2 {
-        let out = w
-            .arm()
-            .args(["launch", "sim", "--quiet", "--no-report"])
-            .args(w.launch_args())
-            .output()
-            .unwrap();
+        let out = w.launch_sim();
         assert!(out.status.success(), "{}", text(&out));
         let dir = w.run_dirs().pop().unwrap();
         runs.push(arm_analysis::mcap_read::read_run(&dir.join("recording.mcap")).unwrap());

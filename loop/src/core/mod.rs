@@ -336,7 +336,6 @@ impl<H: Hardware> LoopCore<H> {
     pub fn tick(&mut self) -> &JointState {
         self.cycle += 1;
         self.counters.cycles += 1;
-        let n = self.n;
         let new = std::mem::replace(&mut self.new_command, false);
         let mut tau = [0.0; MAX_JOINTS];
         let request = match self.phase {
@@ -374,7 +373,6 @@ impl<H: Hardware> LoopCore<H> {
         self.check_feedback();
         self.power_transitions();
         self.at_limit = self.outside_soft_limits() || self.fb.at_limit;
-        let _ = n;
         self.state.seq += 1;
         self.publish_fields();
         &self.state

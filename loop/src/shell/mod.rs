@@ -310,14 +310,18 @@ impl<H: Hardware> Shell<H> {
             let _ = ports.state_notifier.notify();
         }
         ports.state_subscribers = subscribers;
-        match &ports.cmd_listener {
-            Some(l) => {
-                let _ = l.timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
-            }
-            None if timeout >= Duration::from_millis(1) => {
-                std::thread::sleep(Duration::from_micros(50));
-            }
-            None => {}
+        if let Some(l) = &ports.cmd_listener {
+            let _ = l.timed_wait(|_| {}, timeout.min(Duration::from_millis(5)));
+        }
+    }
+
+    /// Waits while nothing is to be answered (before the enable, while holding, after the
+    /// end): like [`Self::wait_for_command`], but a busy-polling loop sleeps too, since no
+    /// answer is due within microseconds.
+    fn idle(&mut self, timeout: Duration) {
+        self.wait_for_command(timeout);
+        if self.ports.cmd_listener.is_none() {
+            std::thread::sleep(timeout.min(Duration::from_millis(1)));
         }
     }
 
@@ -364,7 +368,7 @@ impl<H: Hardware> Shell<H> {
             if end_ns.is_some_and(|end| self.core.state().stamp_ns >= end) {
                 // The run's simulated end: the last state stays published until the stop.
                 self.drain();
-                self.wait_for_command(Duration::from_millis(10));
+                self.idle(Duration::from_millis(10));
                 continue;
             }
             if !self.core.is_active() {
@@ -377,7 +381,7 @@ impl<H: Hardware> Shell<H> {
                 }
                 self.drain();
                 let left = next_hold_tick.saturating_sub(monotonic_ns());
-                self.wait_for_command(Duration::from_nanos(left.clamp(1_000_000, HOLD_PERIOD_NS)));
+                self.idle(Duration::from_nanos(left.clamp(1_000_000, HOLD_PERIOD_NS)));
                 continue;
             }
             let grace = if answered_since_enable { peer } else { startup };

@@ -452,7 +452,6 @@ impl<T: Transport> Hardware for DriveLine<T> {
     }
 
     fn read(&mut self, fb: &mut Feedback) {
-        fb.fault = None;
         self.decode(fb);
         if let Some(f) = self.pending_fault.take() {
             fb.fault = Some(f);

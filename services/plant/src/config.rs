@@ -386,8 +386,14 @@ impl PlantConfig {
         non_negative("sensors.encoder_resolution_rad", s.encoder_resolution_rad)?;
         non_negative("sensors.position_noise_rad", s.position_noise_rad)?;
         non_negative("sensors.velocity_noise_rad_s", s.velocity_noise_rad_s)?;
-        if self.hold_after == 0 {
-            return Err(invalid("hold_after", 0, "expected at least 1 tick"));
+        // The loop core reuses a command for `hold_after − 1` ticks; its bound is the core's.
+        let max = arm_loop::settings::MAX_WATCHDOG_CYCLES + 1;
+        if self.hold_after == 0 || self.hold_after > max {
+            return Err(invalid(
+                "hold_after",
+                self.hold_after,
+                &format!("expected 1 to {max} ticks"),
+            ));
         }
         if let Some(q) = &self.initial.q_rad {
             for (i, v) in q.iter().enumerate() {
@@ -598,5 +604,14 @@ mod tests {
             }
         );
         assert_eq!(Disturbance::paper(7)[6], Disturbance::None);
+    }
+
+    #[test]
+    fn a_hold_after_past_the_loop_cores_bound_is_refused_naming_the_field() {
+        let cfg: PlantConfig = toml::from_str("hold_after = 5000").unwrap();
+        let err = cfg.validate_for(6).unwrap_err().to_string();
+        assert!(err.contains("hold_after") && err.contains("1001"), "{err}");
+        let ok: PlantConfig = toml::from_str("hold_after = 1001").unwrap();
+        assert!(ok.validate_for(6).is_ok());
     }
 }

@@ -21,21 +21,10 @@ use crate::sim::plant_core;
 use arm_interfaces::{Domain, ProcessRole};
 use arm_loop::shell::{self, Clock, PortError, ShellConfig};
 use arm_model::{FileLoadError, Robot};
-use arm_runtime::scenario_file::{Mode as FileMode, RobotSpec, ScenarioFile, DEFAULT_RATE_HZ};
+use arm_runtime::scenario_file::{Mode, RobotSpec, ScenarioFile, DEFAULT_RATE_HZ};
 use arm_runtime::StopFlag;
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-
-/// The clock mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Mode {
-    /// Wait for the command answering each state (deterministic, as fast as IPC allows).
-    Lockstep,
-    /// Tick at `rate_hz` from the monotonic clock.
-    Realtime,
-}
 
 /// The command line of `arm-plant`.
 #[derive(Debug, Clone, clap::Parser)]
@@ -55,7 +44,7 @@ pub struct Args {
     #[arg(long)]
     pub robot: Option<String>,
     /// Clock mode, overriding the scenario's `mode` (default realtime).
-    #[arg(long, value_enum)]
+    #[arg(long)]
     pub mode: Option<Mode>,
     /// Tick rate, Hz, overriding the scenario's `rate_hz` (default 1000).
     #[arg(long)]
@@ -220,14 +209,7 @@ impl PlantSetup {
             });
         }
         // Without a scenario the plant alone defaults to realtime, its hardware-like clock.
-        let written = arm
-            .file
-            .as_ref()
-            .and_then(|f| f.mode_written)
-            .map(|m| match m {
-                FileMode::Lockstep => Mode::Lockstep,
-                FileMode::Realtime => Mode::Realtime,
-            });
+        let written = arm.file.as_ref().and_then(|f| f.mode_written);
         let mode = args.mode.or(written).unwrap_or(Mode::Realtime);
         let end_ns = match args.end_s {
             Some(e) if e.is_nan() || e < 0.0 => {
