@@ -1,6 +1,6 @@
 //! The bridge's per-cycle path allocates nothing after start-up: the loop core (gate, watchdog,
 //! limits) and the drive line, and the emulated bus (drive models and the paper6 dynamics),
-//! counted by a global allocator that tallies every allocation of this test binary.
+//! counted on the test's thread by a counting global allocator.
 
 use arm_bridge::cabinet::Cabinet;
 use arm_bridge::drives::{loop_settings, BridgeCore, DriveLine};
@@ -8,29 +8,10 @@ use arm_bridge::emulated::{EmulatedBus, PlantMechanics};
 use arm_interfaces::{ControlLaw, JointCommand, OperatorCommand};
 use arm_loop::{LoopCore, Phase};
 use arm_model::{JointVector, Robot};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use arm_testkit::{count_allocations, CountingAllocator};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 /// Enabled and running with a command every cycle, including the hold stage (gravity model)
 /// and the quick stop: zero allocations over 2000 cycles.
@@ -68,15 +49,15 @@ fn a_running_bridge_cycle_allocates_nothing() {
         cycle(&mut sut, true);
         assert!(k < 1000, "never enabled");
     }
-    let before = ALLOCS.load(Ordering::Relaxed);
-    for _ in 0..1000 {
-        cycle(&mut sut, true);
-    }
-    for _ in 0..1000 {
-        // reuse, hold (gravity model), timeout, quick stop, disable
-        cycle(&mut sut, false);
-    }
-    let after = ALLOCS.load(Ordering::Relaxed);
+    let ((), allocations) = count_allocations(|| {
+        for _ in 0..1000 {
+            cycle(&mut sut, true);
+        }
+        for _ in 0..1000 {
+            // reuse, hold (gravity model), timeout, quick stop, disable
+            cycle(&mut sut, false);
+        }
+    });
     assert_eq!(sut.phase(), Phase::Disabled);
-    assert_eq!(after - before, 0, "allocations on the cycle path");
+    assert_eq!(allocations, 0, "allocations on the cycle path");
 }

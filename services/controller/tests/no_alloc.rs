@@ -5,36 +5,10 @@
 use arm_controller::{Controller, ControllerConfig, MeasuredState};
 use arm_interfaces::{ControlLaw, Trajectory};
 use arm_model::Robot;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-static COUNTING: AtomicBool = AtomicBool::new(false);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use arm_testkit::{count_allocations, CountingAllocator};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 fn trajectory(n: usize) -> Trajectory {
     let mut t = Trajectory::empty(n);
@@ -74,23 +48,21 @@ fn update_allocates_nothing_for_any_law() {
             sut.prepare(&traj);
             let mut state = MeasuredState::at_rest(0.0, &robot);
             sut.update(&state, &traj.sample_at(0.0)).unwrap();
-            ALLOCATIONS.store(0, Ordering::SeqCst);
-            COUNTING.store(true, Ordering::SeqCst);
-            for k in 1..1000 {
-                state.t = k as f64 * 1e-3;
-                let sp = traj.sample_at(state.t);
-                for i in 0..n {
-                    state.q[i] = sp.q[i] + 1e-3;
-                    state.qd[i] = sp.qd[i];
+            let ((), allocations) = count_allocations(|| {
+                for k in 1..1000 {
+                    state.t = k as f64 * 1e-3;
+                    let sp = traj.sample_at(state.t);
+                    for i in 0..n {
+                        state.q[i] = sp.q[i] + 1e-3;
+                        state.qd[i] = sp.qd[i];
+                    }
+                    let out = sut.update(&state, &sp).unwrap();
+                    std::hint::black_box(out);
+                    sut.set_fault(k % 100 == 0);
                 }
-                let out = sut.update(&state, &sp).unwrap();
-                std::hint::black_box(out);
-                sut.set_fault(k % 100 == 0);
-            }
-            COUNTING.store(false, Ordering::SeqCst);
+            });
             assert_eq!(
-                ALLOCATIONS.load(Ordering::SeqCst),
-                0,
+                allocations, 0,
                 "law {law} (estimator {estimator}, shaped {shaped}) allocated in update"
             );
         }

@@ -4,40 +4,17 @@
 
 use arm_ecat_emu::executor::block_on;
 use arm_ecat_emu::{runner, EmulatedSegment, EscConfig, SimpleAxis};
+use arm_testkit::{count_allocations, CountingAllocator};
 use ethercrab::std::ethercat_now;
 use ethercrab::{MainDevice, MainDeviceConfig, PduStorage, Timeouts};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::future::Future;
 use std::pin::pin;
 use std::sync::Arc;
 use std::task::{Context, Poll, Wake, Waker};
 use std::time::Duration;
 
-struct Counting;
-
-thread_local! {
-    static COUNT: Cell<Option<u64>> = const { Cell::new(None) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = COUNT.try_with(|c| {
-            if let Some(n) = c.get() {
-                c.set(Some(n + 1));
-            }
-        });
-        // SAFETY: forwarded to the system allocator with the same layout.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 struct Unpark(std::thread::Thread);
 impl Wake for Unpark {
@@ -90,12 +67,16 @@ fn an_ethercrab_cycle_does_not_allocate_on_the_cycle_thread() {
         run_with(&waker, group.tx_rx(md)).expect("warm-up cycle");
     }
     let cycles = 1000u64;
-    COUNT.with(|c| c.set(Some(0)));
-    for _ in 0..cycles {
-        let r = run_with(&waker, group.tx_rx(md)).expect("cycle");
-        assert_eq!(r.working_counter, 18);
-    }
-    let n = COUNT.with(|c| c.replace(None)).expect("counting");
+    let (wkc, n) = count_allocations(|| {
+        (0..cycles)
+            .map(|_| {
+                run_with(&waker, group.tx_rx(md))
+                    .expect("cycle")
+                    .working_counter
+            })
+            .min()
+    });
+    assert_eq!(wkc, Some(18));
     eprintln!(
         "ethercrab tx_rx with 6 SubDevices: {n} allocations in {cycles} cycles ({:.2} per cycle)",
         n as f64 / cycles as f64
