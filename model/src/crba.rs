@@ -30,6 +30,7 @@ pub(crate) fn mass_matrix_with_trig(robot: &Robot, trig: &[JointTrig; MAX_JOINTS
     match robot.convention {
         DhConvention::Standard => crba::<false>(robot, trig),
         DhConvention::Modified => crba::<true>(robot, trig),
+        DhConvention::General => crba_general(robot, trig),
     }
 }
 
@@ -112,6 +113,15 @@ impl Sym3 {
         }
     }
 
+    /// R · self · Rᵀ for any rotation R.
+    #[inline(always)]
+    fn rotated(&self, r: &Mat3) -> Sym3 {
+        let s = Mat3::new(
+            self.xx, self.xy, self.xz, self.xy, self.yy, self.yz, self.xz, self.yz, self.zz,
+        );
+        Sym3::from_mat(&(r * s * r.transpose()))
+    }
+
     #[inline(always)]
     fn add(&self, o: &Sym3) -> Sym3 {
         Sym3 {
@@ -189,6 +199,51 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
                 )
             };
             let p = origin[i];
+            let mi = mass[i];
+            mass[i - 1] += mi;
+            first[i - 1] += h + p * mi;
+            rot_inertia[i - 1] = rot_inertia[i - 1].add(&rotated.shifted(mi, &h, &p));
+        }
+    }
+    m
+}
+
+/// CRBA of the general joint form (each joint `origin · Rz(θ)`, motion subspace the link's z
+/// axis through its own origin): the modified-D-H recursion with a full origin rotation.
+#[inline(always)]
+fn crba_general(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
+    let n = robot.n();
+    let mut mass = [0.0; MAX_JOINTS];
+    let mut first = [Vec3::zeros(); MAX_JOINTS]; // m·c, frame i
+    let mut rot_inertia = [Sym3::default(); MAX_JOINTS]; // about o(i), frame i
+    for (i, joint) in robot.joints.iter().enumerate() {
+        let link = &joint.inertial;
+        mass[i] = link.mass;
+        first[i] = link.com * link.mass;
+        rot_inertia[i] =
+            Sym3::from_mat(&link.inertia).shifted(link.mass, &Vec3::zeros(), &link.com);
+    }
+    let mut m = JointMatrix::identity();
+    for i in (0..n).rev() {
+        // a unit rotation about z through o(i): angular z, no linear velocity of o(i)
+        let mut f = Vec3::z().cross(&first[i]);
+        let mut nn = rot_inertia[i].mul(&Vec3::z());
+        m[(i, i)] = nn.z + robot.joints[i].armature;
+        for j in (0..i).rev() {
+            let next = &robot.joints[j + 1].origin;
+            let t = &trig[j + 1];
+            let fr = t.mul_gen(&next.rot, &f);
+            nn = t.mul_gen(&next.rot, &nn) + next.xyz.cross(&fr);
+            f = fr;
+            m[(j, i)] = nn.z;
+            m[(i, j)] = nn.z;
+        }
+        if i > 0 {
+            let origin = &robot.joints[i].origin;
+            let t = &trig[i];
+            let h = t.mul_gen(&origin.rot, &first[i]);
+            let rotated = rot_inertia[i].rot_z(t.c, t.s).rotated(&origin.rot);
+            let p = origin.xyz;
             let mi = mass[i];
             mass[i - 1] += mi;
             first[i - 1] += h + p * mi;

@@ -464,7 +464,7 @@ pub fn ik_numerical(
     let reach: f64 = robot
         .joints
         .iter()
-        .map(|j| j.dh.a.abs() + j.dh.d.abs())
+        .map(|j| j.dh.a.abs() + j.dh.d.abs() + j.origin.xyz.norm())
         .sum::<f64>()
         + robot.flange_from_tool.translation.vector.norm();
     if target_pos.norm() > reach * (1.0 + 1e-9) + 1e-12 {

@@ -1,7 +1,8 @@
 //! Forward kinematics: every link frame and the tool pose (paper eqs. 1–3).
 //!
 //! Standard D-H: `link(i−1)_from_link(i) = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`; modified (Craig)
-//! D-H: `Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)`; θ_i = q_i + theta_offset_i. Then
+//! D-H: `Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)`; the general (URDF) form:
+//! `origin_i · Rz(θ_i)`; θ_i = q_i + theta_offset_i. Then
 //! `base_from_tool = base_from_link(n) · flange_from_tool`.
 //!
 //! # Examples
@@ -67,6 +68,13 @@ pub fn tool_pose(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
                 let t = JointTrig::new(joint, q[i]);
                 pos += rot * t.origin_mod(joint);
                 rot *= t.rot_mod();
+            }
+        }
+        DhConvention::General => {
+            for (i, joint) in robot.joints.iter().enumerate() {
+                let t = JointTrig::new(joint, q[i]);
+                pos += rot * joint.origin.xyz;
+                rot = t.after_rz(&(rot * joint.origin.rot));
             }
         }
     }
@@ -164,6 +172,38 @@ impl JointTrig {
         Vec3::new(joint.dh.a, -self.sa * joint.dh.d, self.ca * joint.dh.d)
     }
 
+    /// `m · Rz(θ)`: the columns of `m` turned by θ about its z column.
+    #[inline(always)]
+    pub fn after_rz(&self, m: &Mat3) -> Mat3 {
+        let (c, s) = (self.c, self.s);
+        let (x, y) = (m.column(0), m.column(1));
+        let nx = x * c + y * s;
+        let ny = y * c - x * s;
+        Mat3::from_columns(&[nx, ny, m.column(2).into_owned()])
+    }
+
+    /// General form: Rᵀ v with R = origin · Rz(θ).
+    #[inline(always)]
+    pub fn tmul_gen(&self, origin: &Mat3, v: &Vec3) -> Vec3 {
+        let u = origin.tr_mul(v);
+        Vec3::new(
+            self.c * u.x + self.s * u.y,
+            -self.s * u.x + self.c * u.y,
+            u.z,
+        )
+    }
+
+    /// General form: R v with R = origin · Rz(θ).
+    #[inline(always)]
+    pub fn mul_gen(&self, origin: &Mat3, v: &Vec3) -> Vec3 {
+        origin
+            * Vec3::new(
+                self.c * v.x - self.s * v.y,
+                self.s * v.x + self.c * v.y,
+                v.z,
+            )
+    }
+
     /// Standard: Rᵀ v with R = Rz(θ) Rx(α).
     #[inline(always)]
     pub fn tmul_std(&self, v: &Vec3) -> Vec3 {
@@ -249,6 +289,12 @@ impl Chain {
                 DhConvention::Modified => {
                     pos += rot * t.origin_mod(joint);
                     rot *= t.rot_mod();
+                    chain.axis[i] = rot.column(2).into_owned();
+                    chain.point[i] = pos;
+                }
+                DhConvention::General => {
+                    pos += rot * joint.origin.xyz;
+                    rot = t.after_rz(&(rot * joint.origin.rot));
                     chain.axis[i] = rot.column(2).into_owned();
                     chain.point[i] = pos;
                 }

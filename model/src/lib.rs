@@ -6,6 +6,8 @@
 //! - [`robot`]: the [`Robot`] description (standard or modified D-H, limits, inertial parameters,
 //!   armature, friction, tool offset, gravity), loaded from TOML or a built-in
 //!   (`puma560`, `paper6`, `ur5`, `planar2`, `arm3`), validated with errors naming the joint and field.
+//! - [`urdf`]: robots imported from URDF (the general joint form: an origin transform and an
+//!   axis per joint) and built-ins exported as URDF.
 //! - [`kinematics`]: forward kinematics of every link frame and the tool.
 //! - [`jacobian`]: the geometric Jacobian of the tool.
 //! - [`ik`]: closed-form inverse kinematics for PUMA-type arms (8 branches) and a damped
@@ -42,9 +44,10 @@ pub mod kinematics;
 pub mod rnea;
 pub mod robot;
 mod robot_file;
+pub mod urdf;
 
 pub use file_error::{FileKind, FileLoadCause, FileLoadError};
-pub use robot::{Dh, DhConvention, Inertial, Joint, JointLimits, Robot, RobotLoadError};
+pub use robot::{Dh, DhConvention, Inertial, Joint, JointLimits, Origin, Robot, RobotLoadError};
 
 /// Capacity of every joint vector (equal to `arm_interfaces::MAX_JOINTS`).
 pub const MAX_JOINTS: usize = 7;

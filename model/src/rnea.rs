@@ -1,7 +1,8 @@
 //! Inverse dynamics by the recursive Newton–Euler algorithm.
 //!
 //! The recursion runs in the D-H link frames (standard: Corke's form, the joint axis through
-//! the parent's origin; modified: Craig's form, the axis through the link's own origin), with
+//! the parent's origin; modified: Craig's form, the axis through the link's own origin; the
+//! general form like the modified one, with a full origin rotation in place of Rx(α)), with
 //! gravity entered as an upward acceleration of the base. Armature adds `armature_i · q̈_i`;
 //! friction is [`crate::dynamics::friction`].
 //!
@@ -82,6 +83,7 @@ pub(crate) fn rnea_with_trig(
     let mut tau = match robot.convention {
         DhConvention::Standard => rnea_rigid::<false, true>(robot, trig, qd, qdd, terms.gravity),
         DhConvention::Modified => rnea_rigid::<true, true>(robot, trig, qd, qdd, terms.gravity),
+        DhConvention::General => rnea_general::<true>(robot, trig, qd, qdd, terms.gravity),
     };
     for (i, joint) in robot.joints.iter().enumerate() {
         tau[i] += joint.armature * qdd[i];
@@ -99,7 +101,73 @@ pub(crate) fn gravity_torque(robot: &Robot, q: &JointVector) -> JointVector {
     match robot.convention {
         DhConvention::Standard => rnea_rigid::<false, false>(robot, &trig, &zero, &zero, true),
         DhConvention::Modified => rnea_rigid::<true, false>(robot, &trig, &zero, &zero, true),
+        DhConvention::General => rnea_general::<false>(robot, &trig, &zero, &zero, true),
     }
+}
+
+/// Rigid-body RNEA of the general joint form (each joint `origin · Rz(θ)`, the axis through the
+/// link's own origin), without armature or friction. `MOVING = false` assumes q̇ = q̈ = 0.
+#[inline(always)]
+fn rnea_general<const MOVING: bool>(
+    robot: &Robot,
+    trig: &[JointTrig; MAX_JOINTS],
+    qd: &JointVector,
+    qdd: &JointVector,
+    gravity: bool,
+) -> JointVector {
+    let n = robot.n();
+    let mut force = [Vec3::zeros(); MAX_JOINTS];
+    let mut moment = [Vec3::zeros(); MAX_JOINTS];
+    let mut w = Vec3::zeros();
+    let mut dw = Vec3::zeros();
+    let mut acc = if gravity {
+        -robot.gravity
+    } else {
+        Vec3::zeros()
+    };
+    for (i, joint) in robot.joints.iter().enumerate() {
+        let t = trig[i];
+        let (rot, p) = (&joint.origin.rot, joint.origin.xyz);
+        let link = &joint.inertial;
+        let c = link.com;
+        if !MOVING {
+            acc = t.tmul_gen(rot, &acc);
+            let f = acc * link.mass;
+            force[i] = f;
+            moment[i] = c.cross(&f);
+            continue;
+        }
+        acc = t.tmul_gen(rot, &(acc + dw.cross(&p) + w.cross(&w.cross(&p))));
+        let wp = t.tmul_gen(rot, &w);
+        let spin = Vec3::new(0.0, 0.0, qd[i]);
+        w = wp + spin;
+        dw = t.tmul_gen(rot, &dw) + wp.cross(&spin) + Vec3::new(0.0, 0.0, qdd[i]);
+        let acc_com = acc + dw.cross(&c) + w.cross(&w.cross(&c));
+        let f = acc_com * link.mass;
+        let iw = link.inertia * w;
+        force[i] = f;
+        moment[i] = link.inertia * dw + w.cross(&iw) + c.cross(&f);
+    }
+    let mut tau = JointVector::zeros();
+    let mut f = Vec3::zeros(); // force on link i+1 from link i, frame i+1
+    let mut m = Vec3::zeros(); // its moment about o(i+1), frame i+1
+    for i in (0..n).rev() {
+        let (fi, mi) = if i + 1 < n {
+            let next = &robot.joints[i + 1].origin;
+            let t = &trig[i + 1];
+            let fc = t.mul_gen(&next.rot, &f);
+            (
+                force[i] + fc,
+                moment[i] + t.mul_gen(&next.rot, &m) + next.xyz.cross(&fc),
+            )
+        } else {
+            (force[i], moment[i])
+        };
+        tau[i] = mi.z;
+        m = mi;
+        f = fi;
+    }
+    tau
 }
 
 /// Rigid-body RNEA without armature or friction. `MODIFIED` selects the D-H convention;

@@ -86,6 +86,32 @@ pub enum DhConvention {
     /// Modified (proximal, Craig) D-H: `T_i = Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)`, with
     /// `a` and `alpha` of joint i holding `a_{i−1}` and `α_{i−1}`.
     Modified,
+    /// No D-H: the general joint form of a URDF. Each joint's [`Joint::origin`] is a fixed
+    /// transform from the parent link's frame, and the joint turns about the z axis of its own
+    /// link frame: `link(i−1)_from_link(i) = origin_i · Rz(q_i + theta_offset_i)`. (An import
+    /// turns each URDF axis onto z by a constant rotation of the link frame; see [`crate::urdf`].)
+    /// The `dh` parameters of such joints are unused (zero).
+    General,
+}
+
+/// The fixed part of a joint in the general form ([`DhConvention::General`]): the joint frame
+/// at q = 0 in the parent link's frame, `parent_from_joint = (rot, xyz)`. For D-H joints it is
+/// the identity and unused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Origin {
+    /// Position of the joint frame's origin in the parent link frame, m.
+    pub xyz: Vec3,
+    /// Orientation of the joint frame in the parent link frame (a rotation matrix).
+    pub rot: Mat3,
+}
+
+impl Default for Origin {
+    fn default() -> Self {
+        Origin {
+            xyz: Vec3::zeros(),
+            rot: Mat3::identity(),
+        }
+    }
 }
 
 /// The D-H parameters of one revolute joint.
@@ -132,8 +158,10 @@ pub struct Inertial {
 pub struct Joint {
     /// Name (e.g. `shoulder`), defaults to `j1`, `j2`, ….
     pub name: String,
-    /// Geometry.
+    /// Geometry (D-H conventions).
     pub dh: Dh,
+    /// Geometry ([`DhConvention::General`]): the fixed transform before the joint's rotation.
+    pub origin: Origin,
     /// Limits.
     pub limits: JointLimits,
     /// The link moved by this joint.
@@ -163,6 +191,8 @@ pub struct Robot {
     pub flange_from_tool: Transform,
     /// Velocity scale of the Coulomb smoothing: friction = Tc · tanh(q̇ / coulomb_smoothing), rad/s.
     pub coulomb_smoothing: f64,
+    /// Visual meshes of an imported URDF, for the viewer (empty for D-H robots).
+    pub meshes: Vec<crate::urdf::Mesh>,
 }
 
 /// Why a robot description was refused.
@@ -192,6 +222,16 @@ pub enum RobotLoadError {
         /// The field, e.g. `inertia` or `limits.q_min`.
         field: String,
         /// What is wrong, quoting the value.
+        reason: String,
+    },
+    /// A URDF was refused: the element (`link 'x'`, `joint 'y'`) and what is wrong with it.
+    #[error("{origin}: {element}: {reason}")]
+    Urdf {
+        /// File path.
+        origin: String,
+        /// The link or joint at fault, e.g. `joint 'elbow'`.
+        element: String,
+        /// What is wrong.
         reason: String,
     },
 }
@@ -225,22 +265,40 @@ impl Robot {
         }
     }
 
-    /// A built-in name, or else the path of a robot TOML file. A built-in name wins over a file
-    /// of the same name in the working directory (write `./puma560` for the file). Errors are
-    /// [`FileLoadError`]s of kind robot: unreadable file ([`crate::FileLoadCause::Io`]), or a
-    /// [`RobotLoadError`] (unknown name, bad description) as [`crate::FileLoadCause::Invalid`].
+    /// A built-in name, or else the path of a robot file: TOML, or URDF (a `.urdf` or `.xml`
+    /// name, or text starting with `<`; see [`crate::urdf`]), with URDF options after a `#`
+    /// (`arm.urdf#tip=tool0,no-friction`, [`crate::urdf::split_spec`]). A built-in name wins
+    /// over a file of the same name in the working directory (write `./puma560` for the file).
+    /// Errors are [`FileLoadError`]s of kind robot: unreadable file
+    /// ([`crate::FileLoadCause::Io`]), or a [`RobotLoadError`] (unknown name, bad description)
+    /// as [`crate::FileLoadCause::Invalid`].
     pub fn load(name_or_path: &str) -> Result<Robot, FileLoadError> {
         let invalid = |e: RobotLoadError| FileLoadError::invalid(FileKind::Robot, name_or_path, e);
         if let Some(text) = Robot::builtin_toml(name_or_path) {
             return Robot::from_toml_str(text, name_or_path).map_err(invalid);
         }
-        let path = std::path::Path::new(name_or_path);
+        let (file, options) = crate::urdf::split_spec(name_or_path).map_err(|reason| {
+            invalid(RobotLoadError::Syntax {
+                origin: name_or_path.to_string(),
+                reason,
+            })
+        })?;
+        let path = std::path::Path::new(file);
         if !path.exists() {
             return Err(invalid(RobotLoadError::Unknown(name_or_path.to_string())));
         }
         let text = std::fs::read_to_string(path)
             .map_err(|e| FileLoadError::read(FileKind::Robot, path, e))?;
-        Robot::from_toml_str(&text, name_or_path).map_err(invalid)
+        if crate::urdf::is_urdf(file, &text) {
+            return Robot::from_urdf_str(&text, file, &options).map_err(invalid);
+        }
+        if !options.is_default() {
+            return Err(invalid(RobotLoadError::Syntax {
+                origin: file.to_string(),
+                reason: "the options after '#' (tip, no-friction) apply to URDF files only".into(),
+            }));
+        }
+        Robot::from_toml_str(&text, file).map_err(invalid)
     }
 
     /// As [`Robot::load`], with a relative file path resolved against `base_dir` (the folder of
@@ -249,14 +307,15 @@ impl Robot {
         name_or_path: &str,
         base_dir: Option<&std::path::Path>,
     ) -> Result<Robot, FileLoadError> {
-        let path = std::path::Path::new(name_or_path);
+        let file = crate::urdf::split_spec(name_or_path).map_or(name_or_path, |(f, _)| f);
+        let path = std::path::Path::new(file);
         match base_dir {
             Some(dir)
                 if Robot::builtin_toml(name_or_path).is_none()
                     && path.is_relative()
                     && dir.join(path).exists() =>
             {
-                Robot::load(&dir.join(path).to_string_lossy())
+                Robot::load(&dir.join(name_or_path).to_string_lossy())
             }
             _ => Robot::load(name_or_path),
         }

@@ -313,6 +313,7 @@ pub(crate) fn parse(text: &str, origin: &str) -> Result<Robot, RobotLoadError> {
         gravity,
         flange_from_tool,
         coulomb_smoothing,
+        meshes: Vec::new(),
     })
 }
 
@@ -423,6 +424,7 @@ fn parse_joint(origin: &str, number: usize, table: &Table) -> Result<Joint, Robo
             d,
             theta_offset,
         },
+        origin: crate::robot::Origin::default(),
         limits: JointLimits {
             q_min,
             q_max,
@@ -456,6 +458,13 @@ fn format_inertia(i: &Mat3) -> String {
 
 /// Positive definiteness and the triangle inequality of the principal moments.
 fn check_inertia(ctx: &Ctx, mass: f64, inertia: &Mat3, exempt: bool) -> Result<(), RobotLoadError> {
+    inertia_problem(mass, inertia, exempt).map_err(|reason| ctx.invalid("inertia", reason))
+}
+
+/// Why an inertia tensor (kg·m², about the centre of mass) is not that of a rigid body, if it
+/// is not: not positive definite (semi-definite when `exempt`), or principal moments that
+/// violate the triangle inequality. Zero mass with zero inertia (a virtual link) passes.
+pub(crate) fn inertia_problem(mass: f64, inertia: &Mat3, exempt: bool) -> Result<(), String> {
     if mass == 0.0 && inertia.iter().all(|&x| x == 0.0) {
         return Ok(()); // a virtual link: no body at all
     }
@@ -465,34 +474,25 @@ fn check_inertia(ctx: &Ctx, mass: f64, inertia: &Mat3, exempt: bool) -> Result<(
     let quoted = format_inertia(inertia);
     if exempt {
         if lo < -1e-12 * scale {
-            return Err(ctx.invalid(
-                "inertia",
-                format!(
-                    "inertia = {quoted} is not positive semi-definite (smallest principal moment {lo:e})"
-                ),
+            return Err(format!(
+                "inertia = {quoted} is not positive semi-definite (smallest principal moment {lo:e})"
             ));
         }
         return Ok(());
     }
     if lo <= 0.0 {
-        return Err(ctx.invalid(
-            "inertia",
-            format!(
-                "inertia = {quoted} is not positive definite (smallest principal moment {lo:e})"
-            ),
+        return Err(format!(
+            "inertia = {quoted} is not positive definite (smallest principal moment {lo:e})"
         ));
     }
     let sum = eig.sum();
     for k in 0..3 {
         // each principal moment at most the sum of the other two
         if eig[k] > sum - eig[k] + 1e-9 * scale {
-            return Err(ctx.invalid(
-                "inertia",
-                format!(
-                    "inertia = {quoted} violates the triangle inequality: principal moment {} exceeds the sum of the other two ({}); no rigid body has it (set inertia_exemption = \"reason\" to accept published data)",
-                    eig[k],
-                    sum - eig[k]
-                ),
+            return Err(format!(
+                "inertia = {quoted} violates the triangle inequality: principal moment {} exceeds the sum of the other two ({}); no rigid body has it (set inertia_exemption = \"reason\" to accept published data)",
+                eig[k],
+                sum - eig[k]
             ));
         }
     }
