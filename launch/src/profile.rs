@@ -53,15 +53,19 @@ pub struct ProcessSpec {
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RtSpec {
-    /// SCHED_FIFO priority (1..=99).
+    /// SCHED_FIFO priority (1..=99) of the process's cycle thread (the bridge's EtherCAT
+    /// exchange thread runs one above it); every other thread keeps the normal scheduler.
     #[serde(default)]
     pub fifo_priority: Option<i32>,
-    /// CPUs to pin to.
+    /// CPUs to pin the cycle thread (and the EtherCAT exchange thread) to.
     #[serde(default)]
     pub cpus: Vec<usize>,
     /// Lock memory (`mlockall`), applied by the process itself at start-up.
     #[serde(default)]
     pub mlockall: bool,
+    /// Stop the process when a setting cannot be applied (default: a warning, the run goes on).
+    #[serde(default)]
+    pub required: bool,
 }
 
 /// Why a profile was refused.

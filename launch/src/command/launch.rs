@@ -366,19 +366,23 @@ fn start_all(
                 "1".to_string(),
             ));
         }
-        let pid = sup.spawn(spec, &args, &env)?;
+        // Per thread: the child applies them to its cycle thread only; a probe here tells
+        // now whether it can (same user, limits and capabilities).
+        let thread_rt = arm_runtime::realtime::ThreadRt {
+            settings: arm_runtime::realtime::RtSettings {
+                fifo_priority: spec.rt.fifo_priority,
+                cpus: spec.rt.cpus.clone(),
+                mlockall: false,
+            },
+            required: spec.rt.required,
+        };
+        env.extend(thread_rt.env());
         rt_warnings.extend(
-            arm_runtime::realtime::apply_to(
-                pid as i32,
-                &arm_runtime::realtime::RtSettings {
-                    fifo_priority: spec.rt.fifo_priority,
-                    cpus: spec.rt.cpus.clone(),
-                    mlockall: false,
-                },
-            )
-            .into_iter()
-            .map(|w| format!("{}: {w}", spec.name)),
+            arm_runtime::realtime::probe(&thread_rt.settings)
+                .into_iter()
+                .map(|w| format!("{}: {w}", spec.name)),
         );
+        sup.spawn(spec, &args, &env)?;
         let ready_file = spec
             .ready_file
             .as_ref()

@@ -100,7 +100,13 @@ pub struct ShellPorts {
 }
 
 /// Opens the ports of `cfg.name` in `domain` (dead nodes of earlier runs are cleaned first).
+/// Call it on the thread that will [`run`] the cycle: that thread takes the profile's
+/// real-time settings here (`arm_runtime::realtime::apply_cycle_thread_from_env`).
 pub fn open(domain: &Domain, cfg: &ShellConfig) -> Result<ShellPorts, PortError> {
+    arm_runtime::realtime::apply_cycle_thread_from_env(cfg.name).map_err(|e| PortError {
+        what: "real-time settings",
+        source: Box::new(e),
+    })?;
     let (lockstep, listen) = match cfg.clock {
         Clock::Lockstep { spin, .. } => (true, !spin),
         Clock::Realtime { .. } => (false, false),

@@ -87,13 +87,18 @@ pub enum ControllerRunError {
     /// A service or port could not be opened.
     #[error(transparent)]
     Ipc(#[from] services::ServiceOpenError),
+    /// The profile requires real-time settings the machine refused (`rt.required`).
+    #[error(transparent)]
+    Realtime(#[from] arm_runtime::realtime::RtRequiredError),
 }
 
 impl ControllerRunError {
     /// The process exit code for this error (`arm_runtime::exit`).
     pub fn exit_code(&self) -> u8 {
         match self {
-            ControllerRunError::Domain(_) | ControllerRunError::Ipc(_) => arm_runtime::exit::IPC,
+            ControllerRunError::Domain(_)
+            | ControllerRunError::Ipc(_)
+            | ControllerRunError::Realtime(_) => arm_runtime::exit::IPC,
             _ => arm_runtime::exit::BAD_INPUT,
         }
     }
@@ -158,6 +163,8 @@ pub struct RunCounters {
 /// Runs the controller process until `stop` is set. Returns the counters of the run.
 pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, ControllerRunError> {
     let setup = setup(args)?;
+    // This thread runs the cycle: it alone takes the profile's priority and CPUs.
+    arm_runtime::realtime::apply_cycle_thread_from_env("controller")?;
     let domain = Domain::new(&args.domain)?;
     domain.cleanup_dead_nodes();
     let node = domain.node("controller")?;

@@ -334,12 +334,26 @@ impl EthercatBus {
             None => {
                 let task = ethercrab::std::tx_rx_task(&c.interface, tx, rx)
                     .map_err(|e| interface_error(&c.interface, &e))?;
+                // The cycle thread waits on this one every cycle: same CPUs, one priority above.
+                let rt = arm_runtime::realtime::ThreadRt::from_env()
+                    .unwrap_or_default()
+                    .raised(1);
+                let (rt_tx, rt_rx) = std::sync::mpsc::sync_channel(1);
                 thread::Builder::new()
                     .name("ecat-txrx".into())
                     .spawn(move || {
-                        let _ = block_on(task);
+                        let applied = rt.apply_to_current_thread("ecat-txrx");
+                        let ok = applied.is_ok();
+                        let _ = rt_tx.send(applied);
+                        if ok {
+                            let _ = block_on(task);
+                        }
                     })
                     .map_err(|e| TransportOpenError::Other(format!("tx/rx thread: {e}")))?;
+                rt_rx
+                    .recv()
+                    .map_err(|_| TransportOpenError::Other("tx/rx thread ended at start".into()))?
+                    .map_err(|e| TransportOpenError::Other(e.to_string()))?;
                 None
             }
         };
