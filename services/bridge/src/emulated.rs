@@ -11,8 +11,26 @@
 //!    locked).
 //!
 //! The mechanics are [`PlantMechanics`] (the plant library's [`arm_plant::Plant`]: the true
-//! robot's full rigid-body dynamics) in the process, or [`RigidRotors`] (independent rotors)
-//! for focused tests.
+//! robot's full rigid-body dynamics, payload, disturbances, environment and sensors, from the
+//! scenario's `[plant]` table as the plant process builds it) in the process, or
+//! [`RigidRotors`] (independent rotors) for focused tests.
+//!
+//! What of a cabinet's path the emulation models, item by item (the simulator of a cabinet,
+//! `arm launch sim --cabinet`, is this bus behind the bridge's drive line):
+//! - **command delay**: one cycle — a frame samples the inputs before it latches the outputs,
+//!   so the command answering the state of exchange k acts from exchange k + 1;
+//! - **torque resolution**: target torque 0x6071 is an integer ‰ of the rated torque (the
+//!   bridge rounds, the drive applies the integer);
+//! - **torque limits**: the drive clamps at its max torque 0x6072 (the cabinet's limit, set by
+//!   SDO at start-up); the slew and torque limits of the safety net are the bridge's loop core;
+//! - **encoder resolution**: position actual 0x6064 in counts of the motor encoder through the
+//!   gear (`encoder_counts_per_rev`);
+//! - **velocity**: velocity actual 0x606C is the sensed joint velocity in counts/s (an
+//!   ideal drive-side estimate, rounded to 1 count/s);
+//! - **the drive's watchdog**: connection-loss reaction 0x6007 after `drive_watchdog_cycles`
+//!   without outputs, and the SyncManager watchdog (SubDevices leave OP);
+//! - **the enabling**: the CiA 402 state machine, the holding brake's release time, the
+//!   quick stop and the fault reaction.
 //!
 //! Faults ([`InjectedFault`]) are injected at once ([`EmulatedBus::inject`]) or at a bus time
 //! ([`EmulatedBus::schedule`], or `[[transport.fault]]` in the cabinet file): dropped cycles
@@ -51,6 +69,11 @@ pub trait Mechanics: Send {
     fn q(&self) -> JointVector;
     /// Joint velocities, rad/s.
     fn qd(&self) -> JointVector;
+    /// What the joints' sensors give the drives' encoders: position (rad) and velocity (rad/s).
+    /// The true state unless the mechanics model their sensors.
+    fn sensed(&self) -> (JointVector, JointVector) {
+        (self.q(), self.qd())
+    }
     /// Diagonal of the joint-space inertia at the current position, kg·m² (the load each drive
     /// has tuned its loops for).
     fn inertia_diag(&self) -> JointVector;
@@ -92,6 +115,12 @@ impl Mechanics for PlantMechanics {
     }
     fn qd(&self) -> JointVector {
         *self.plant.qd()
+    }
+    /// The plant's sensor model (`[plant.sensors]`: quantisation, noise, delay), as the plant
+    /// process publishes it; the drives then encode it in counts.
+    fn sensed(&self) -> (JointVector, JointVector) {
+        let m = self.plant.measure();
+        (m.q, m.qd)
     }
     fn inertia_diag(&self) -> JointVector {
         let m = arm_model::crba::mass_matrix(self.plant.true_robot(), self.plant.q());
@@ -350,8 +379,7 @@ impl EmulatedBus {
     }
 
     fn sense(&mut self) {
-        let q = self.mech.q();
-        let qd = self.mech.qd();
+        let (q, qd) = self.mech.sensed();
         for (j, d) in self.drives.iter_mut().enumerate() {
             d.sense(q[j], qd[j]);
         }

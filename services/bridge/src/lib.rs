@@ -16,6 +16,8 @@
 //!   [`arm_loop::Hardware`] that closes the loop: power sequences, units, bus and drive faults.
 //!   The gate, watchdog, limits, latch, reset and the `JointState` are the shared
 //!   [`arm_loop::LoopCore`]'s, the same as the simulator's.
+//! - [`sim_clock`]: [`sim_clock::SimulatedClock`], a drive line on simulated time (lockstep
+//!   runs of an emulated cabinet: the simulator that predicts the cabinet).
 //! - [`service`]: the `arm-bridge` process (setup, then the shared clock-master shell).
 #![warn(missing_docs)]
 
@@ -26,5 +28,6 @@ pub mod drives;
 pub mod emulated;
 pub mod enable;
 pub mod service;
+pub mod sim_clock;
 pub mod transport;
 pub mod units;

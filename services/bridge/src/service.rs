@@ -9,26 +9,36 @@
 //! the emulated drives; `plant.initial.q_rad` is its initial position) — other keys are
 //! ignored. The robot also gives the gravity compensation of the position hold.
 //!
-//! The bridge is the clock master at the bus cycle (realtime only: there is no lockstep on a
-//! real cabinet). Each cycle: operator requests and new commands are drained (through the
+//! The bridge is the clock master at the bus cycle. Each cycle: operator requests and new commands are drained (through the
 //! loop core's gate), the outputs computed, the process image exchanged, the feedback checked
 //! and the `JointState` published (with its event notification), stamped with
 //! `CLOCK_MONOTONIC`. It starts DISABLED and enables on an `OperatorRequest::Enable` (or
 //! `--auto-enable`), exactly as the simulator does: both run [`arm_loop::LoopCore`].
+//!
+//! **The simulator of a cabinet** (`--emulate`, what `arm launch sim --cabinet FILE` runs): the
+//! cabinet's drives are emulated in process ([`EmulatedBus`] built from its `[[axis]]`, whatever
+//! its transport kind) in front of the scenario's true arm ([`PlantMechanics`] from `[plant]`,
+//! exactly as the plant process builds it). With `--mode lockstep` (emulated drives only) the
+//! shell's lockstep clock drives the line on simulated time ([`SimulatedClock`]): stamps from 0
+//! as the plant's, each state waits for its answer, the run ends at `--end-s`; everything else —
+//! the drive line, the units, the limits, the watchdog, the enabling — is the realtime bridge's.
 //!
 //! After start-up nothing on the loop allocates; it logs only on transitions (faults, enable).
 
 use crate::cabinet::{Cabinet, TransportKind};
 use crate::drives::{loop_settings, DriveLine};
 use crate::emulated::{EmulatedBus, PlantMechanics};
+use crate::sim_clock::SimulatedClock;
 use crate::transport::{Transport, TransportOpenError};
 use arm_interfaces::{Domain, ProcessRole};
 use arm_loop::shell::{self, Clock, PortError, ShellConfig};
 use arm_loop::LoopCore;
 use arm_model::Robot;
 use arm_plant::service::{domain_arg, ArmSetup, PlantRunError};
+use arm_runtime::scenario_file::Mode;
 use arm_runtime::StopFlag;
 use std::path::PathBuf;
+use std::time::Duration;
 
 /// The command line of `arm-bridge`.
 #[derive(Debug, Clone, clap::Parser)]
@@ -57,6 +67,17 @@ pub struct Args {
     /// Enable the drives at start instead of waiting for an operator Enable request.
     #[arg(long)]
     pub auto_enable: bool,
+    /// Emulate the cabinet's drives in process (from its `[[axis]]`), whatever its transport
+    /// kind: the simulator of that cabinet.
+    #[arg(long)]
+    pub emulate: bool,
+    /// Clock: `realtime` (the bus cycle, default) or `lockstep` (simulated time, each state
+    /// waits for its answer; emulated drives only).
+    #[arg(long)]
+    pub mode: Option<Mode>,
+    /// Lockstep: stop ticking at this simulated time, s (`inf`: never).
+    #[arg(long)]
+    pub end_s: Option<f64>,
 }
 
 /// Why the bridge could not start (or stopped with an error).
@@ -119,6 +140,12 @@ pub struct BridgeSetup {
     pub q0: arm_model::JointVector,
     /// Enable at start.
     pub auto_enable: bool,
+    /// The drives are emulated in process ([`EmulatedBus`]), whatever the transport kind.
+    pub emulate: bool,
+    /// The clock mode.
+    pub mode: Mode,
+    /// Lockstep: the simulated end of the run, ns.
+    pub end_ns: Option<u64>,
 }
 
 impl BridgeSetup {
@@ -140,6 +167,15 @@ impl BridgeSetup {
                 cabinet.n()
             )));
         }
+        let emulate = args.emulate || cabinet.transport.kind == TransportKind::Emulated;
+        let mode = args.mode.unwrap_or(Mode::Realtime);
+        if mode == Mode::Lockstep && !emulate {
+            return Err(BridgeRunError::Argument {
+                flag: "mode",
+                value: "lockstep".into(),
+                reason: "a real bus runs in realtime; lockstep needs emulated drives (--emulate)",
+            });
+        }
         Ok(BridgeSetup {
             domain,
             cabinet,
@@ -148,57 +184,83 @@ impl BridgeSetup {
             plant: arm.config,
             q0: arm.q0,
             auto_enable: args.auto_enable,
+            emulate,
+            mode,
+            end_ns: end_ns(args.end_s)?,
         })
     }
 }
 
-/// Builds the cabinet's transport (not yet opened).
-pub fn make_transport(setup: &BridgeSetup) -> Result<Box<dyn Transport>, BridgeRunError> {
-    match setup.cabinet.transport.kind {
-        TransportKind::Emulated => {
-            let mech = PlantMechanics::new(&setup.robot, &setup.plant, setup.q0)
-                .map_err(|e| BridgeRunError::Robot(format!("emulated arm: {e}")))?;
-            Ok(Box::new(EmulatedBus::from_cabinet(
-                &setup.cabinet,
-                Box::new(mech),
-            )))
-        }
-        TransportKind::Ethercat => {
-            let origin = setup.cabinet_path.display().to_string();
-            let bus = crate::transport::ethercat::EthercatBus::from_cabinet(
-                &setup.cabinet,
-                &origin,
-                || {
-                    PlantMechanics::new(&setup.robot, &setup.plant, setup.q0)
-                        .map(|m| Box::new(m) as Box<dyn crate::emulated::Mechanics>)
-                        .map_err(|e| format!("emulated arm: {e}"))
-                },
-            )?;
-            Ok(Box::new(bus))
-        }
+/// `--end-s` in ns: `None` for none, `inf` or a time past 10⁹ s; refused if negative or NaN.
+fn end_ns(end_s: Option<f64>) -> Result<Option<u64>, BridgeRunError> {
+    match end_s {
+        None => Ok(None),
+        Some(e) if e.is_nan() || e < 0.0 => Err(BridgeRunError::Argument {
+            flag: "end-s",
+            value: e.to_string(),
+            reason: "expected a simulated time >= 0 s, or inf",
+        }),
+        Some(e) => Ok((e < 1e9).then(|| (e * 1e9).round() as u64)),
     }
 }
 
+/// Builds the cabinet's transport (not yet opened): the emulated drives in process if
+/// `setup.emulate` or the cabinet's transport is `emulated`, else its EtherCAT line.
+pub fn make_transport(setup: &BridgeSetup) -> Result<Box<dyn Transport>, BridgeRunError> {
+    let arm = || PlantMechanics::new(&setup.robot, &setup.plant, setup.q0);
+    if setup.emulate || setup.cabinet.transport.kind == TransportKind::Emulated {
+        let mech = arm().map_err(|e| BridgeRunError::Robot(format!("emulated arm: {e}")))?;
+        return Ok(Box::new(EmulatedBus::from_cabinet(
+            &setup.cabinet,
+            Box::new(mech),
+        )));
+    }
+    let origin = setup.cabinet_path.display().to_string();
+    let bus =
+        crate::transport::ethercat::EthercatBus::from_cabinet(&setup.cabinet, &origin, || {
+            arm()
+                .map(|m| Box::new(m) as Box<dyn crate::emulated::Mechanics>)
+                .map_err(|e| format!("emulated arm: {e}"))
+        })?;
+    Ok(Box::new(bus))
+}
+
 /// Runs the bridge until `stop` is set and the stop sequence finished: opens the ports, then the
-/// transport (to OP), runs the shared clock-master shell, then shuts the bus down.
+/// transport (to OP), runs the shared clock-master shell (on simulated time in lockstep), then
+/// shuts the bus down.
 pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
     arm_runtime::realtime::apply_from_env();
     let n = setup.cabinet.n();
-    let settings = loop_settings(&setup.cabinet, Some(&setup.robot));
+    let mut settings = loop_settings(&setup.cabinet, Some(&setup.robot));
+    let lockstep = setup.mode == Mode::Lockstep;
+    settings.lockstep = lockstep;
     settings
         .validate(n)
         .map_err(|e| BridgeRunError::Robot(format!("cabinet '{}': {e}", setup.cabinet.name)))?;
     let bus = make_transport(setup)?;
+    let clock = if lockstep {
+        Clock::Lockstep {
+            startup_timeout: Duration::from_secs_f64(setup.plant.startup_timeout_s),
+            peer_timeout: Duration::from_secs_f64(setup.plant.peer_timeout_s),
+            spin: false,
+            end_ns: setup.end_ns,
+        }
+    } else {
+        Clock::Realtime { spin_ns: 0 }
+    };
     let cfg = ShellConfig {
         name: "bridge",
         role: ProcessRole::Bridge,
-        clock: Clock::Realtime { spin_ns: 0 },
+        clock,
         auto_enable: setup.auto_enable,
     };
     // Ports first: once the bus is in OP, outputs must flow every cycle or the drives'
     // watchdogs (a few cycles) take them out of OP.
     let ports = shell::open(&setup.domain, &cfg)?;
-    let (line, info) = DriveLine::open(bus, &setup.cabinet)?;
+    let (mut line, info) = DriveLine::open(bus, &setup.cabinet)?;
+    if setup.emulate {
+        line.set_simulated(true);
+    }
     for (k, (a, c)) in info.axes.iter().zip(&setup.cabinet.axes).enumerate() {
         let expected = (c.rated_torque_nm * 1000.0).round() as u32;
         if a.rated_torque_mnm != expected {
@@ -210,17 +272,27 @@ pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
             );
         }
     }
-    let core = LoopCore::new(line, settings);
     tracing::info!(
         domain = setup.domain.name(),
         cabinet = %setup.cabinet.name,
         axes = n,
         cycle_s = setup.cabinet.cycle_time_s,
         robot = %setup.robot.name,
+        mode = setup.mode.name(),
+        emulated = setup.emulate,
         "bridge running (disabled until an enable request)"
     );
-    let mut core = shell::run(ports, core, &cfg, stop);
-    if let Err(e) = core.hardware_mut().transport_mut().shutdown() {
+    let shutdown = if lockstep {
+        // The enabling sequence bounds the cycles before torque (its timeout), plus a margin.
+        let max_hidden = (setup.cabinet.enable.timeout_s / setup.cabinet.cycle_time_s).ceil();
+        let timed = SimulatedClock::new(line, settings.period_ns, max_hidden as u64 + 10);
+        let mut core = shell::run(ports, LoopCore::new(timed, settings), &cfg, stop);
+        core.hardware_mut().inner_mut().transport_mut().shutdown()
+    } else {
+        let mut core = shell::run(ports, LoopCore::new(line, settings), &cfg, stop);
+        core.hardware_mut().transport_mut().shutdown()
+    };
+    if let Err(e) = shutdown {
         tracing::warn!("{e}");
     }
     Ok(())
