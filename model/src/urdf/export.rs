@@ -190,11 +190,13 @@ pub fn to_urdf(robot: &Robot) -> String {
         num(robot.coulomb_smoothing)
     );
     for j in &robot.joints {
-        let exempt =
-            crate::robot_file::inertia_problem(j.inertial.mass, &j.inertial.inertia, false)
-                .is_err()
-                .then(|| format!(" inertia_exemption=\"carried over from {}\"", robot.name))
-                .unwrap_or_default();
+        let inertia = &j.inertial.inertia;
+        let exempt = if crate::robot_file::inertia_problem(j.inertial.mass, inertia, false).is_err()
+        {
+            format!(" inertia_exemption=\"carried over from {}\"", robot.name)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             w,
             "    <joint name=\"{}\" armature=\"{}\" coulomb_neg=\"{}\" qdd_max=\"{}\"{exempt}/>",
