@@ -3,6 +3,7 @@
 //! ```sh
 //! cargo bench -p arm-model -- --warm-up-time 1 --measurement-time 2
 //! cargo bench -p arm-model -- ur5/rnea        # one algorithm (criterion filter)
+//! cargo bench -p arm-model -- ur5_urdf/        # the UR5 imported from model/robots/ur5.urdf
 //! ```
 //!
 //! The fixture (robot, random q, q̇, q̈, τ from a fixed seed) is built outside the timed loop;
@@ -25,7 +26,12 @@ struct Fixture {
 }
 
 fn fixture(name: &str) -> Fixture {
-    let robot = Robot::builtin(name).expect("built-in robot");
+    let robot = match name {
+        // the general joint form: the same UR5 imported from URDF
+        "ur5_urdf" => Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/ur5.urdf"))
+            .expect("model/robots/ur5.urdf"),
+        _ => Robot::builtin(name).expect("built-in robot"),
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mut v = |scale: f64| {
         let mut x = JointVector::zeros();
@@ -92,6 +98,7 @@ fn bench_robot(c: &mut Criterion, name: &str) {
 fn benches(c: &mut Criterion) {
     bench_robot(c, "puma560");
     bench_robot(c, "ur5");
+    bench_robot(c, "ur5_urdf");
 }
 
 criterion_group!(dynamics_benches, benches);

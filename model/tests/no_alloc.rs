@@ -10,10 +10,12 @@ static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 #[test]
 fn dynamics_and_kinematics_do_not_allocate() {
-    let robots: Vec<Robot> = Robot::BUILTINS
+    let mut robots: Vec<Robot> = Robot::BUILTINS
         .iter()
         .map(|n| Robot::builtin(n).unwrap())
         .collect();
+    // the general joint form (URDF import)
+    robots.push(Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/ur5.urdf")).unwrap());
     let q = JointVector::from_column_slice(&[0.1, 0.2, -0.3, 0.4, -0.5, 0.6, 0.0]);
     let qd = JointVector::repeat(0.3);
     let mut sink = 0.0;
