@@ -39,10 +39,11 @@ pub const DEFAULT_SETTLE_S: f64 = 0.5;
 pub const MAX_RATE_HZ: f64 = 100_000.0;
 
 /// The top-level keys a scenario may have (besides [`SECTIONS`]).
-pub const KEYS: [&str; 8] = [
+pub const KEYS: [&str; 9] = [
     "name",
     "description",
     "robot",
+    "tip",
     "task",
     "cabinet",
     "rate_hz",
@@ -157,12 +158,26 @@ pub struct ScenarioValueError {
     pub reason: &'static str,
 }
 
+/// `robot` with a URDF `tip` appended as an option (`arm.urdf#tip=tool0`), if one is written.
+fn with_tip(robot: &str, tip: Option<&str>) -> String {
+    match tip {
+        None => robot.to_string(),
+        Some(tip) => {
+            let (path, mut options) = arm_model::urdf::split_spec(robot)
+                .unwrap_or((robot, arm_model::urdf::UrdfOptions::default()));
+            options.tip = Some(tip.to_string());
+            arm_model::urdf::spec_with_options(path, &options)
+        }
+    }
+}
+
 /// The top-level keys, typed (tables are read on demand).
 #[derive(Deserialize)]
 struct TopLevel {
     name: Option<String>,
     description: Option<String>,
     robot: Option<String>,
+    tip: Option<String>,
     task: Option<String>,
     cabinet: Option<String>,
     rate_hz: Option<f64>,
@@ -181,7 +196,8 @@ pub struct ScenarioFile {
     pub name: Option<String>,
     /// `description`, free text.
     pub description: Option<String>,
-    /// `robot`, resolved (default [`DEFAULT_ROBOT`]).
+    /// `robot`, resolved (default [`DEFAULT_ROBOT`]); a URDF robot's `tip = "LINK"` is carried
+    /// in it as `FILE.urdf#tip=LINK` (see `arm_model::urdf::split_spec`).
     pub robot: RobotSpec,
     /// Whether `robot` was written in the file (a service's `--robot` default applies if not).
     pub robot_written: bool,
@@ -259,7 +275,7 @@ impl ScenarioFile {
             robot: top
                 .robot
                 .as_deref()
-                .map(|r| RobotSpec::resolve(r, base_dir))
+                .map(|r| RobotSpec::resolve(&with_tip(r, top.tip.as_deref()), base_dir))
                 .unwrap_or_default(),
             task: top.task.as_deref().map(resolve),
             cabinet: top.cabinet.as_deref().map(resolve),
@@ -346,6 +362,17 @@ mod tests {
         );
         assert_eq!((&f.task, &f.cabinet, f.mode_written), (&None, &None, None));
         assert_eq!(f.section::<Table>("plant").unwrap(), Table::default());
+    }
+
+    #[test]
+    fn a_urdf_tip_travels_with_the_robot_path() {
+        let f = sut("robot = \"r/arm.urdf\"\ntip = \"tool0\"").unwrap();
+        assert_eq!(f.robot, RobotSpec::File("/base/r/arm.urdf#tip=tool0".into()));
+        let f = sut("robot = \"arm.urdf#no-friction\"\ntip = \"flange\"").unwrap();
+        assert_eq!(
+            f.robot,
+            RobotSpec::File("/base/arm.urdf#tip=flange,no-friction".into())
+        );
     }
 
     #[test]
