@@ -367,7 +367,10 @@ mod tests {
     #[test]
     fn a_urdf_tip_travels_with_the_robot_path() {
         let f = sut("robot = \"r/arm.urdf\"\ntip = \"tool0\"").unwrap();
-        assert_eq!(f.robot, RobotSpec::File("/base/r/arm.urdf#tip=tool0".into()));
+        assert_eq!(
+            f.robot,
+            RobotSpec::File("/base/r/arm.urdf#tip=tool0".into())
+        );
         let f = sut("robot = \"arm.urdf#no-friction\"\ntip = \"flange\"").unwrap();
         assert_eq!(
             f.robot,
