@@ -31,7 +31,7 @@ pub(super) fn id(a: &DynamicsArgs) -> Result<String, CliError> {
 
 /// `arm model mass`: the mass matrix M(q), kg·m².
 pub(super) fn mass(a: &StateArgs) -> Result<String, CliError> {
-    let robot = load(&a.robot.robot)?;
+    let robot = load(&a.robot)?;
     let q = parse_joint_vector("--q", &a.q, &robot)?;
     let m = crba::mass_matrix(&robot, &q);
     let n = robot.n();
@@ -54,7 +54,7 @@ pub(super) fn mass(a: &StateArgs) -> Result<String, CliError> {
 
 /// `arm model gravity`: the gravity torque G(q), N·m.
 pub(super) fn gravity(a: &StateArgs) -> Result<String, CliError> {
-    let robot = load(&a.robot.robot)?;
+    let robot = load(&a.robot)?;
     let q = parse_joint_vector("--q", &a.q, &robot)?;
     let g = dynamics::gravity(&robot, &q);
     Ok(vector_output(
@@ -96,7 +96,7 @@ fn terms(a: &DynamicsArgs) -> Terms {
 }
 
 fn dynamics_state(a: &DynamicsArgs) -> Result<(Robot, JointVector, JointVector), CliError> {
-    let robot = load(&a.state.robot.robot)?;
+    let robot = load(&a.state.robot)?;
     let q = parse_joint_vector("--q", &a.state.q, &robot)?;
     let qd = optional_vector("--qd", a.qd.as_deref(), &robot)?;
     Ok((robot, q, qd))

@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 /// `arm model fk`: the tool pose and every link frame.
 pub(super) fn fk(a: &StateArgs) -> Result<String, CliError> {
-    let robot = load(&a.robot.robot)?;
+    let robot = load(&a.robot)?;
     let q = parse_joint_vector("--q", &a.q, &robot)?;
     let frames = kinematics::fk_frames(&robot, &q);
     let t = frames.base_from_tool;
@@ -65,7 +65,7 @@ pub(super) fn fk(a: &StateArgs) -> Result<String, CliError> {
 
 /// `arm model ik`: the nearest solution, or every closed-form branch with `--all`.
 pub(super) fn ik(a: &IkArgs) -> Result<String, CliError> {
-    let robot = load(&a.robot.robot)?;
+    let robot = load(&a.robot)?;
     let xyz = parse_triple("--xyz", &a.xyz)?;
     let rpy = match (&a.rpy, &a.rpy_deg) {
         (Some(t), _) => parse_triple("--rpy", t)?,

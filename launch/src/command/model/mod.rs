@@ -8,7 +8,11 @@
 //! arm model mass    --robot R --q Q [--json]                      M (kg·m²)
 //! arm model gravity --robot R --q Q [--json]                      G (N·m)
 //! arm model fd      --robot R --q Q [--qd QD] [--tau TAU] [--no-friction] [--json]   q̈ (rad/s²)
+//! arm model export-urdf --robot R [--out FILE]                    the robot as URDF
 //! ```
+//!
+//! `--robot` takes a built-in name, a robot TOML file or a URDF file (`--tip LINK` names the end
+//! of a URDF's chain; URDF options may also follow a `#`: `arm.urdf#tip=tool0,no-friction`).
 //!
 //! Joint vectors are comma-separated radians, one value per joint (`--q=-0.1,0.2,0,0,0,0`, or
 //! `--q -0.1,…`: values may start with `-`). Omitted `--qd`, `--qdd`, `--tau`, `--seed` are zero.
@@ -18,9 +22,11 @@
 
 //!
 //! Files: this one (arguments, dispatch, parsing and output helpers), `show.rs` (the
-//! description), `kinematics.rs` (fk, ik), `dynamics.rs` (id, mass, gravity, fd).
+//! description), `kinematics.rs` (fk, ik), `dynamics.rs` (id, mass, gravity, fd), `export.rs`
+//! (export-urdf).
 
 mod dynamics;
+mod export;
 mod kinematics;
 mod show;
 #[cfg(test)]
@@ -49,14 +55,34 @@ pub enum ModelCommand {
     Gravity(StateArgs),
     /// Forward dynamics: q̈ = M⁻¹ (τ − C q̇ − G − F), rad/s².
     Fd(DynamicsArgs),
+    /// Write the robot as URDF (a built-in, a TOML or a URDF file); importing it gives the same
+    /// kinematics and dynamics.
+    ExportUrdf(ExportArgs),
+}
+
+/// Arguments of `arm model export-urdf`.
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// Built-in name (puma560, paper6, ur5, planar2, arm3), a robot TOML or a URDF file.
+    #[arg(long, value_name = "NAME_OR_FILE")]
+    pub robot: String,
+    /// The end of a URDF robot's chain (default: the end of the longest chain).
+    #[arg(long, value_name = "LINK")]
+    pub tip: Option<String>,
+    /// Write to this file instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<std::path::PathBuf>,
 }
 
 /// The robot and output format, common to every subcommand.
 #[derive(Debug, clap::Args)]
 pub struct RobotArgs {
-    /// Built-in name (puma560, paper6, ur5, planar2, arm3) or a robot TOML file.
+    /// Built-in name (puma560, paper6, ur5, planar2, arm3), a robot TOML or a URDF file.
     #[arg(long, value_name = "NAME_OR_FILE")]
     pub robot: String,
+    /// The end of a URDF robot's chain (default: the end of the longest chain).
+    #[arg(long, value_name = "LINK")]
+    pub tip: Option<String>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -152,11 +178,26 @@ pub fn render(cmd: &ModelCommand) -> Result<String, CliError> {
         ModelCommand::Mass(a) => dynamics::mass(a),
         ModelCommand::Gravity(a) => dynamics::gravity(a),
         ModelCommand::Fd(a) => dynamics::fd(a),
+        ModelCommand::ExportUrdf(a) => export::export(a),
     }
 }
 
-pub(super) fn load(name_or_path: &str) -> Result<Robot, CliError> {
-    Robot::load(name_or_path).map_err(|e| CliError::BadInput(format!("--robot: {e}")))
+pub(super) fn load(a: &RobotArgs) -> Result<Robot, CliError> {
+    load_spec(&a.robot, a.tip.as_deref())
+}
+
+/// Loads `--robot`, with `--tip` added to a URDF spec's options.
+pub(super) fn load_spec(robot: &str, tip: Option<&str>) -> Result<Robot, CliError> {
+    let spec = match tip {
+        None => robot.to_string(),
+        Some(tip) => {
+            let (path, mut options) = arm_model::urdf::split_spec(robot)
+                .map_err(|e| CliError::BadInput(format!("--robot: {e}")))?;
+            options.tip = Some(tip.to_string());
+            arm_model::urdf::spec_with_options(path, &options)
+        }
+    };
+    Robot::load(&spec).map_err(|e| CliError::BadInput(format!("--robot: {e}")))
 }
 
 pub(super) fn optional_vector(

@@ -1,5 +1,5 @@
-//! `arm model show`: the robot description (D-H table, limits, inertial parameters, friction,
-//! tool) as a table or JSON.
+//! `arm model show`: the robot description (D-H table or, for a URDF import, each joint's
+//! origin; limits, inertial parameters, friction, tool) as a table or JSON.
 
 use super::{json_line, load, matrix4, ShowArgs};
 use crate::CliError;
@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 
 /// `arm model show`: the description as a table or JSON.
 pub(super) fn show(a: &ShowArgs) -> Result<String, CliError> {
-    let robot = load(&a.robot.robot)?;
+    let robot = load(&a.robot)?;
     Ok(if a.robot.json {
         json_line(&show_json(&robot))
     } else {
@@ -29,6 +29,7 @@ fn show_json(robot: &Robot) -> Value {
             json!({
                 "name": j.name,
                 "a": j.dh.a, "alpha": j.dh.alpha, "d": j.dh.d, "theta_offset": j.dh.theta_offset,
+                "origin": { "xyz": [j.origin.xyz.x, j.origin.xyz.y, j.origin.xyz.z], "rpy": rpy(&j.origin.rot) },
                 "q_min": j.limits.q_min, "q_max": j.limits.q_max,
                 "qd_max": j.limits.qd_max, "qdd_max": j.limits.qdd_max, "tau_max": j.limits.tau_max,
                 "mass": i.mass, "com": [i.com.x, i.com.y, i.com.z], "inertia": inertia,
@@ -39,7 +40,7 @@ fn show_json(robot: &Robot) -> Value {
         .collect();
     json!({
         "name": robot.name,
-        "convention": match robot.convention { DhConvention::Standard => "standard", DhConvention::Modified => "modified" },
+        "convention": match robot.convention { DhConvention::Standard => "standard", DhConvention::Modified => "modified", DhConvention::General => "general" },
         "units": "SI: m, rad, rad/s, rad/s², kg, kg·m², N·m",
         "gravity": [robot.gravity.x, robot.gravity.y, robot.gravity.z],
         "coulomb_smoothing": robot.coulomb_smoothing,
@@ -54,6 +55,7 @@ fn show_table(robot: &Robot) -> String {
     let conv = match robot.convention {
         DhConvention::Standard => "standard D-H",
         DhConvention::Modified => "modified (Craig) D-H: a, α are a(i−1), α(i−1)",
+        DhConvention::General => "general form: link(i−1)_from_link(i) = origin · Rz(q)",
     };
     let g = robot.gravity;
     let _ = writeln!(s, "robot '{}': {} joints, {conv}", robot.name, robot.n());
@@ -84,6 +86,61 @@ fn show_table(robot: &Robot) -> String {
         y.to_degrees()
     );
     let _ = writeln!(s);
+    if robot.convention == DhConvention::General {
+        origin_table(&mut s, robot);
+    } else {
+        dh_table(&mut s, robot);
+    }
+    inertial_table(&mut s, robot);
+    s
+}
+
+/// roll, pitch, yaw (rad) of a rotation matrix, `R = Rz(yaw) Ry(pitch) Rx(roll)`.
+fn rpy(m: &arm_model::Mat3) -> [f64; 3] {
+    let (r, p, y) = nalgebra::Rotation3::from_matrix_unchecked(*m).euler_angles();
+    [r, p, y]
+}
+
+/// The general form: each joint's origin (xyz, rpy) and limits.
+fn origin_table(s: &mut String, robot: &Robot) {
+    let _ = writeln!(
+        s,
+        " j  {:<20} {:>30} {:>26} {:>8} {:>8} {:>9} {:>10} {:>8}",
+        "name",
+        "origin xyz [m]",
+        "origin rpy [°]",
+        "qmin [°]",
+        "qmax [°]",
+        "q̇max r/s",
+        "q̈max r/s²",
+        "τmax N·m"
+    );
+    for (i, j) in robot.joints.iter().enumerate() {
+        let (p, r) = (j.origin.xyz, rpy(&j.origin.rot));
+        let _ = writeln!(
+            s,
+            " {:<2} {:<20} {:>30} {:>26} {:>8.2} {:>8.2} {:>9.3} {:>10.2} {:>8.2}",
+            i + 1,
+            j.name,
+            format!("({:.5}, {:.5}, {:.5})", p.x, p.y, p.z),
+            format!(
+                "({:.2}, {:.2}, {:.2})",
+                r[0].to_degrees(),
+                r[1].to_degrees(),
+                r[2].to_degrees()
+            ),
+            j.limits.q_min.to_degrees(),
+            j.limits.q_max.to_degrees(),
+            j.limits.qd_max,
+            j.limits.qdd_max,
+            j.limits.tau_max
+        );
+    }
+    let _ = writeln!(s);
+}
+
+/// D-H parameters and limits.
+fn dh_table(s: &mut String, robot: &Robot) {
     let _ = writeln!(
         s,
         " j  {:<13} {:>9} {:>8} {:>9} {:>8} {:>8} {:>8} {:>9} {:>10} {:>8}",
@@ -116,6 +173,10 @@ fn show_table(robot: &Robot) -> String {
         );
     }
     let _ = writeln!(s);
+}
+
+/// Inertial parameters, armature and friction.
+fn inertial_table(s: &mut String, robot: &Robot) {
     let _ = writeln!(
         s,
         " j  {:>8} {:>28} {:>40} {:>9} {:>9} {:>8} {:>8}",
@@ -159,5 +220,4 @@ fn show_table(robot: &Robot) -> String {
             j.coulomb_neg
         );
     }
-    s
 }

@@ -269,3 +269,75 @@ fn show_reads_a_robot_file_path() {
     assert_eq!(v["name"], "arm3");
     assert_eq!(v["convention"], "modified");
 }
+
+#[test]
+fn export_urdf_writes_every_builtin_and_the_file_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in Robot::BUILTINS {
+        let path = dir.path().join(format!("{name}.urdf"));
+        let p = path.to_str().unwrap();
+        let note = render(&model_cmd(&["export-urdf", "--robot", name, "--out", p])).unwrap();
+        assert!(note.contains(p), "{note}");
+        let q = "0.1,0.2,0.3,0.4,0.5,0.6,0.7";
+        let n = Robot::builtin(name).unwrap().n();
+        let q: Vec<&str> = q.split(',').take(n).collect();
+        let q = q.join(",");
+        let from_file = json(&["gravity", "--robot", p, "--q", &q, "--json"]);
+        let builtin = json(&["gravity", "--robot", name, "--q", &q, "--json"]);
+        let (a, b) = (
+            from_file["tau"].as_array().unwrap(),
+            builtin["tau"].as_array().unwrap(),
+        );
+        for (x, y) in a.iter().zip(b) {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-12 * y.abs().max(1.0),
+                "{name}: {x} vs {y}"
+            );
+        }
+    }
+}
+
+#[test]
+fn tip_shortens_a_urdf_chain_and_an_unknown_tip_is_bad_input() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/robots/ur5.urdf");
+    let shown = json(&["show", "--robot", urdf, "--tip", "elbow_link", "--json"]);
+    assert_eq!(shown["joints"].as_array().unwrap().len(), 3);
+    assert_eq!(shown["convention"], "general");
+    let msg = bad_input(render(&model_cmd(&[
+        "show", "--robot", urdf, "--tip", "hand",
+    ])));
+    assert!(msg.contains("link 'hand'"), "{msg}");
+}
+
+#[test]
+fn ik_reaches_a_pose_of_an_imported_arm() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/robots/ur5.urdf");
+    let q = "0.3,-1.2,1.1,-0.4,0.8,0.2";
+    let fk = json(&["fk", "--robot", urdf, "--q", q, "--json"]);
+    let t = &fk["T"];
+    let xyz = format!("{},{},{}", t[0][3], t[1][3], t[2][3]);
+    let seed = "0.2,-1.0,1.0,-0.3,0.7,0.1";
+    let rot = nalgebra::Matrix3::from_fn(|r, c| t[r][c].as_f64().unwrap());
+    let (r, p, y) = nalgebra::Rotation3::from_matrix_unchecked(rot).euler_angles();
+    let rpy = format!("{r},{p},{y}");
+    let ik = json(&[
+        "ik", "--robot", urdf, "--xyz", &xyz, "--rpy", &rpy, "--seed", seed, "--json",
+    ]);
+    let solved: Vec<String> = ik["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
+    let back = json(&["fk", "--robot", urdf, "--q", &solved.join(","), "--json"]);
+    for row in 0..3 {
+        for col in 0..4 {
+            let (a, b) = (
+                back["T"][row][col].as_f64().unwrap(),
+                t[row][col].as_f64().unwrap(),
+            );
+            assert!((a - b).abs() < 1e-6, "T[{row}][{col}]: {a} vs {b}");
+        }
+    }
+}
