@@ -35,6 +35,9 @@ pub enum Command {
     Report(command::report::ReportArgs),
     /// Run several control laws on the same scenario and compare them (the paper's Table 1).
     Compare(Box<command::compare::CompareArgs>),
+    /// Check the machine before a first run on a cabinet PC (kernel, CPUs, limits, shared
+    /// memory, timers, the NIC, a running system's threads, the systemd unit).
+    Doctor(Box<command::doctor::DoctorArgs>),
 }
 
 #[cfg(test)]

@@ -4,8 +4,10 @@
 //! environment ([`ThreadRt::env`]), and only the threads that need them take them —
 //! the cycle thread ([`apply_cycle_thread_from_env`], called by the loop shell and the
 //! controller) and the bridge's EtherCAT exchange thread (one priority above it, same CPUs).
-//! Every other thread (the supervisor, log streams, start-up helpers) keeps the normal
-//! scheduler. Locked memory (`mlockall`) is process-wide and applied at start-up
+//! Threads the cycle thread starts afterwards inherit its settings (Linux): in the bridge,
+//! the bus's own (ethercrab's `async-io` reactor, the in-process emulator), which stand on the
+//! cycle's path. Every other thread (the supervisor, log streams, other processes) keeps the
+//! normal scheduler. Locked memory (`mlockall`) is process-wide and applied at start-up
 //! ([`apply_from_env`]).
 
 /// Environment variable asking a process to lock its memory at start-up (set by the supervisor;

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod compare;
+pub mod doctor;
 pub mod launch;
 pub mod model;
 pub mod plan;
@@ -22,5 +23,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Top(a) => top::run(a),
         Command::Report(a) => report::run(a),
         Command::Compare(a) => compare::run(*a),
+        Command::Doctor(a) => doctor::run(*a),
     }
 }
