@@ -4,6 +4,7 @@
 //! parallel; nothing here asserts a duration.
 
 mod bad_input;
+mod doctor;
 mod faults;
 mod fuzz;
 mod launch;
