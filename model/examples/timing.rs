@@ -1,5 +1,6 @@
-//! Per-call timings of the model's algorithms for `puma560` and `ur5`, as the minimum over 300
-//! batches of 1000 calls: robust when other work shares the CPU (criterion's means are not).
+//! Per-call timings of the model's algorithms for `puma560`, `ur5` and the same UR5 imported
+//! from URDF (`ur5_urdf`: `model/robots/ur5.urdf`, the general joint form), as the minimum over
+//! 300 batches of 1000 calls: robust when other work shares the CPU (criterion's means are not).
 //!
 //! ```sh
 //! cargo run --release -p arm-model --example timing
@@ -24,8 +25,12 @@ fn time<F: FnMut() -> f64>(mut f: F) -> f64 {
 }
 
 fn main() {
-    for name in ["puma560", "ur5"] {
-        let r = Robot::builtin(name).unwrap();
+    for name in ["puma560", "ur5", "ur5_urdf"] {
+        let r = match name {
+            "ur5_urdf" => Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/ur5.urdf")),
+            _ => Robot::load(name),
+        }
+        .unwrap();
         let q = JointVector::from_column_slice(&[0.3, -0.7, 1.1, 0.4, -0.9, 0.2, 0.0]);
         let qd = JointVector::from_column_slice(&[0.5, -0.2, 0.8, -0.4, 0.3, 0.6, 0.0]);
         let qdd = JointVector::from_column_slice(&[1.5, -1.2, 0.8, 1.4, -1.3, 0.6, 0.0]);

@@ -105,6 +105,17 @@ pub(crate) fn gravity_torque(robot: &Robot, q: &JointVector) -> JointVector {
     }
 }
 
+/// The force and the moment (about the link-frame origin) that accelerate one link, given the
+/// acceleration of its frame origin, its angular velocity and acceleration (link frame).
+#[inline(always)]
+fn link_wrench(link: &crate::Inertial, acc: &Vec3, w: &Vec3, dw: &Vec3) -> (Vec3, Vec3) {
+    let c = link.com;
+    let acc_com = acc + dw.cross(&c) + w.cross(&w.cross(&c));
+    let f = acc_com * link.mass;
+    let iw = link.inertia * w;
+    (f, link.inertia * dw + w.cross(&iw) + c.cross(&f))
+}
+
 /// Rigid-body RNEA of the general joint form (each joint `origin · Rz(θ)`, the axis through the
 /// link's own origin), without armature or friction. `MOVING = false` assumes q̇ = q̈ = 0.
 #[inline(always)]
@@ -142,11 +153,7 @@ fn rnea_general<const MOVING: bool>(
         let spin = Vec3::new(0.0, 0.0, qd[i]);
         w = wp + spin;
         dw = t.tmul_gen(rot, &dw) + wp.cross(&spin) + Vec3::new(0.0, 0.0, qdd[i]);
-        let acc_com = acc + dw.cross(&c) + w.cross(&w.cross(&c));
-        let f = acc_com * link.mass;
-        let iw = link.inertia * w;
-        force[i] = f;
-        moment[i] = link.inertia * dw + w.cross(&iw) + c.cross(&f);
+        (force[i], moment[i]) = link_wrench(link, &acc, &w, &dw);
     }
     let mut tau = JointVector::zeros();
     let mut f = Vec3::zeros(); // force on link i+1 from link i, frame i+1
@@ -231,12 +238,7 @@ fn rnea_rigid<const MODIFIED: bool, const MOVING: bool>(
             acc = dw.cross(&r) + w.cross(&w.cross(&r)) + t.tmul_std(&acc);
             offset[i] = r;
         }
-        let c = link.com;
-        let acc_com = acc + dw.cross(&c) + w.cross(&w.cross(&c));
-        let f = acc_com * link.mass;
-        let iw = link.inertia * w;
-        force[i] = f;
-        moment[i] = link.inertia * dw + w.cross(&iw) + c.cross(&f);
+        (force[i], moment[i]) = link_wrench(link, &acc, &w, &dw);
     }
 
     let mut tau = JointVector::zeros();

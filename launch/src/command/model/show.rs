@@ -119,7 +119,7 @@ fn origin_table(s: &mut String, robot: &Robot) {
         let (p, r) = (j.origin.xyz, rpy(&j.origin.rot));
         let _ = writeln!(
             s,
-            " {:<2} {:<20} {:>30} {:>26} {:>8.2} {:>8.2} {:>9.3} {:>10.2} {:>8.2}",
+            " {:<2} {:<20} {:>30} {:>26} {}",
             i + 1,
             j.name,
             format!("({:.5}, {:.5}, {:.5})", p.x, p.y, p.z),
@@ -129,14 +129,23 @@ fn origin_table(s: &mut String, robot: &Robot) {
                 r[1].to_degrees(),
                 r[2].to_degrees()
             ),
-            j.limits.q_min.to_degrees(),
-            j.limits.q_max.to_degrees(),
-            j.limits.qd_max,
-            j.limits.qdd_max,
-            j.limits.tau_max
+            limit_cells(j)
         );
     }
     let _ = writeln!(s);
+}
+
+/// The limit columns of a joint row (qmin, qmax in °; q̇max, q̈max, τmax).
+fn limit_cells(j: &arm_model::Joint) -> String {
+    let l = &j.limits;
+    format!(
+        "{:>8.2} {:>8.2} {:>9.3} {:>10.2} {:>8.2}",
+        l.q_min.to_degrees(),
+        l.q_max.to_degrees(),
+        l.qd_max,
+        l.qdd_max,
+        l.tau_max
+    )
 }
 
 /// D-H parameters and limits.
@@ -158,18 +167,14 @@ fn dh_table(s: &mut String, robot: &Robot) {
     for (i, j) in robot.joints.iter().enumerate() {
         let _ = writeln!(
             s,
-            " {:<2} {:<13} {:>9.5} {:>8.2} {:>9.5} {:>8.2} {:>8.2} {:>8.2} {:>9.3} {:>10.2} {:>8.2}",
+            " {:<2} {:<13} {:>9.5} {:>8.2} {:>9.5} {:>8.2} {}",
             i + 1,
             j.name,
             j.dh.a,
             j.dh.alpha.to_degrees(),
             j.dh.d,
             j.dh.theta_offset.to_degrees(),
-            j.limits.q_min.to_degrees(),
-            j.limits.q_max.to_degrees(),
-            j.limits.qd_max,
-            j.limits.qdd_max,
-            j.limits.tau_max
+            limit_cells(j)
         );
     }
     let _ = writeln!(s);
