@@ -1,9 +1,10 @@
 //! Launch profiles (`launch/profiles/*.toml`): which processes run, with what arguments, in what
 //! order they start and stop, how readiness is known, and their real-time settings.
 //!
-//! The built-in profiles `sim` and `hardware` are embedded in the binary; a path to another TOML
-//! file works too. The only difference between `sim` and `hardware` is which process closes the
-//! loop (plant or bridge).
+//! The built-in profiles `sim`, `sim-cabinet` and `hardware` are embedded in the binary; a path
+//! to another TOML file works too. The only difference between `sim` and `hardware` is which
+//! process closes the loop (plant or bridge); `sim-cabinet` (what `sim` becomes with a cabinet) is
+//! `hardware` with the cabinet's drives emulated and a lockstep clock.
 
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -22,6 +23,15 @@ pub struct Profile {
     /// Send an operator Enable once this process is ready (hardware: drives start disabled).
     #[serde(default)]
     pub enable_after: Option<String>,
+    /// The loop closer can run in lockstep (a simulator); default: it is the `plant`.
+    #[serde(default)]
+    pub lockstep: Option<bool>,
+    /// The loop closer takes a cabinet file (`{cabinet}`); default: it is not the `plant`.
+    #[serde(default)]
+    pub cabinet: Option<bool>,
+    /// The profile to run instead when a cabinet is named (`sim` → `sim-cabinet`).
+    #[serde(default)]
+    pub with_cabinet: Option<String>,
     /// The processes, in start order.
     #[serde(rename = "process")]
     pub processes: Vec<ProcessSpec>,
@@ -72,7 +82,9 @@ pub struct RtSpec {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ProfileLoadError {
     /// Not a built-in and not a readable file.
-    #[error("unknown profile '{0}' (built-ins: sim, hardware; or a path to a profile TOML)")]
+    #[error(
+        "unknown profile '{0}' (built-ins: sim, sim-cabinet, hardware; or a path to a profile TOML)"
+    )]
     Unknown(String),
     /// Malformed TOML or unknown key.
     #[error("profile '{origin}': {reason}")]
@@ -94,12 +106,14 @@ pub enum ProfileLoadError {
 
 const SIM: &str = include_str!("../profiles/sim.toml");
 const HARDWARE: &str = include_str!("../profiles/hardware.toml");
+const SIM_CABINET: &str = include_str!("../profiles/sim-cabinet.toml");
 
 impl Profile {
-    /// Loads a built-in (`sim`, `hardware`) or a profile file.
+    /// Loads a built-in (`sim`, `sim-cabinet`, `hardware`) or a profile file.
     pub fn load(name_or_path: &str) -> Result<Profile, ProfileLoadError> {
         let text = match name_or_path {
             "sim" => SIM.to_string(),
+            "sim-cabinet" => SIM_CABINET.to_string(),
             "hardware" => HARDWARE.to_string(),
             p if Path::new(p).is_file() => {
                 std::fs::read_to_string(p).map_err(|_| ProfileLoadError::Unknown(p.to_string()))?
@@ -163,6 +177,16 @@ impl Profile {
     pub fn loop_closer(&self) -> &str {
         self.stop_order.last().map(String::as_str).unwrap_or("")
     }
+
+    /// True if the loop closer can run in lockstep (`lockstep`, default: it is the plant).
+    pub fn can_lockstep(&self) -> bool {
+        self.lockstep.unwrap_or(self.loop_closer() == "plant")
+    }
+
+    /// True if the loop closer takes a cabinet file (`cabinet`, default: it is not the plant).
+    pub fn takes_cabinet(&self) -> bool {
+        self.cabinet.unwrap_or(self.loop_closer() != "plant")
+    }
 }
 
 /// Replaces `{key}` placeholders in `template` with `vars`; an unknown placeholder is an error.
@@ -205,6 +229,35 @@ mod tests {
         assert_eq!(others(&sim), others(&hw));
         assert_eq!(sim.processes[0].name, "plant");
         assert_eq!(hw.processes[0].name, "bridge");
+    }
+
+    #[test]
+    fn the_cabinet_simulator_is_the_hardware_profile_with_emulated_drives_and_lockstep() {
+        let sim = Profile::load("sim").unwrap();
+        assert_eq!(sim.with_cabinet.as_deref(), Some("sim-cabinet"));
+        assert!(sim.can_lockstep() && !sim.takes_cabinet());
+        let hw = Profile::load("hardware").unwrap();
+        assert!(!hw.can_lockstep() && hw.takes_cabinet());
+        let sc = Profile::load("sim-cabinet").unwrap();
+        assert!(sc.can_lockstep() && sc.takes_cabinet());
+        assert_eq!(sc.loop_closer(), "bridge");
+        assert_eq!(sc.stop_order, hw.stop_order);
+        assert_eq!(
+            sc.processes[1..],
+            hw.processes[1..],
+            "only the bridge differs"
+        );
+        let (a, b) = (&sc.processes[0], &hw.processes[0]);
+        assert_eq!((&a.binary, &a.rt), (&b.binary, &b.rt));
+        assert_eq!(
+            a.args[..b.args.len()],
+            b.args[..],
+            "the hardware arguments first"
+        );
+        assert_eq!(
+            a.args[b.args.len()..],
+            ["--emulate", "--mode", "{mode}", "--end-s", "{end_s}"]
+        );
     }
 
     #[test]

@@ -1,5 +1,9 @@
 //! `arm launch sim|hardware`: run a scenario as separate processes and report on it.
 //!
+//! A cabinet (`--cabinet FILE`, else the scenario's `cabinet` key) turns `sim` into
+//! `sim-cabinet`: the simulator of that cabinet (the bridge with its drives emulated, lockstep by
+//! default). The cabinet's actuator description goes to the controller on every cabinet path.
+//!
 //! Stages: (1) parse the command line; (2) build a [`LaunchPlan`]: load the profile, load the
 //! scenario with the command-line overrides, validate everything (scenario, robot, task, cabinet)
 //! and write the resolved scenario into a fresh run directory — nothing is started on bad input;
@@ -14,6 +18,7 @@ use arm_interfaces::{
     services, ControlLaw, Domain, JointState, OperatorCommand, OperatorRequest, PlannerPhase,
     PlannerStatus,
 };
+use arm_runtime::scenario_file::{RobotSpec, ScenarioFile};
 use arm_runtime::{exit, StopFlag};
 use arm_scenario::Mode;
 use std::collections::BTreeMap;
@@ -24,8 +29,8 @@ use std::time::{Duration, Instant};
 /// Arguments of `arm launch`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LaunchArgs {
-    /// Which process closes the loop: `sim` (dynamics plant) or `hardware` (cabinet bridge), or
-    /// a profile TOML file.
+    /// Which process closes the loop: `sim` (dynamics plant; with a cabinet, the bridge with
+    /// the cabinet's drives emulated) or `hardware` (cabinet bridge), or a profile TOML file.
     pub profile: String,
     /// Scenario file (default: launch/scenarios/paper.toml, the paper scenario).
     #[arg(long)]
@@ -40,7 +45,7 @@ pub struct LaunchArgs {
     #[arg(long)]
     pub law: Option<ControlLaw>,
     /// Clock mode, `lockstep` or `realtime`, overriding the scenario's (hardware is always
-    /// realtime).
+    /// realtime; the simulator of a cabinet runs either).
     #[arg(long, value_parser = crate::scenario_file::parse_mode)]
     pub mode: Option<Mode>,
     /// iceoryx2 domain of this system.
@@ -49,7 +54,8 @@ pub struct LaunchArgs {
     /// Directory for the run directories (default: ./runs).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Cabinet file (hardware profile; default launch/cabinets/emulated.toml).
+    /// Cabinet file, overriding the scenario's `cabinet` (hardware: default
+    /// launch/cabinets/emulated.toml; sim: simulate this cabinet's path).
     #[arg(long)]
     pub cabinet: Option<PathBuf>,
     /// Seconds each process may take to become ready.
@@ -82,7 +88,7 @@ pub struct LaunchPlan {
     pub mode: Mode,
     /// The true robot's name or file.
     pub robot: String,
-    /// Cabinet file (hardware).
+    /// Cabinet file (hardware, or the simulator of a cabinet).
     pub cabinet: Option<PathBuf>,
     /// Readiness timeout per process.
     pub ready_timeout: Duration,
@@ -144,9 +150,24 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
 
 /// Stage 2: validate everything and prepare the run directory.
 pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
-    let profile = Profile::load(&args.profile).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let load_profile = |p: &str| Profile::load(p).map_err(|e| CliError::BadInput(e.to_string()));
+    let mut profile = load_profile(&args.profile)?;
     let domain = Domain::new(&args.domain).map_err(|e| CliError::BadInput(e.to_string()))?;
-    let hardware = profile.loop_closer() != "plant";
+    let scenario_src = args
+        .scenario
+        .clone()
+        .unwrap_or_else(paths::default_scenario);
+    let scenario_file = ScenarioFile::load(&scenario_src)?;
+    let named_cabinet = match &args.cabinet {
+        Some(c) => Some((c.clone(), "--cabinet")),
+        None => scenario_cabinet(&scenario_file).map(|c| (c, "the scenario's `cabinet`")),
+    };
+    if named_cabinet.is_some() {
+        if let Some(alt) = profile.with_cabinet.clone() {
+            profile = load_profile(&alt)?;
+        }
+    }
+    let hardware = !profile.can_lockstep();
     if hardware && args.mode == Some(Mode::Lockstep) {
         return Err(CliError::BadInput(
             "--mode lockstep is only possible with the simulator: hardware runs in realtime".into(),
@@ -161,24 +182,37 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
             args.ready_timeout_s
         )));
     }
-    let scenario_src = args
-        .scenario
-        .clone()
-        .unwrap_or_else(paths::default_scenario);
-    let cabinet = if hardware {
-        let c = args
-            .cabinet
-            .clone()
-            .unwrap_or_else(|| paths::project_root().join("launch/cabinets/emulated.toml"));
-        let c = absolute(&c)
-            .map_err(|_| CliError::BadInput(format!("cabinet file '{}' not found", c.display())))?;
+    let cabinet = if profile.takes_cabinet() {
+        let (c, from) = named_cabinet.unwrap_or_else(|| {
+            let default = paths::project_root().join("launch/cabinets/emulated.toml");
+            (default, "the default cabinet")
+        });
+        let c = absolute(&c).map_err(|_| {
+            CliError::BadInput(format!("{from}: cabinet file '{}' not found", c.display()))
+        })?;
         let cab = arm_bridge::cabinet::Cabinet::load(&c)?;
-        Some((c, cab.actuator_limits(), cab.watchdog.quick_stop_timeout_s))
+        check_cabinet_rate(&cab, &c, &scenario_file)?;
+        let robot = match &args.robot {
+            Some(r) => RobotSpec::from_arg(r),
+            None => scenario_file.robot.clone(),
+        }
+        .load()?;
+        if robot.n() != cab.n() {
+            return Err(CliError::BadInput(format!(
+                "cabinet '{}' has {} axes, robot '{}' has {} joints",
+                c.display(),
+                cab.n(),
+                robot.name,
+                robot.n()
+            )));
+        }
+        Some((c, cab))
     } else {
-        if args.cabinet.is_some() {
-            return Err(CliError::BadInput(
-                "--cabinet only applies to `arm launch hardware`".into(),
-            ));
+        if let Some((_, from)) = named_cabinet {
+            return Err(CliError::BadInput(format!(
+                "{from} does not apply to profile '{}' (its loop closer takes no cabinet)",
+                profile.name
+            )));
         }
         None
     };
@@ -191,15 +225,17 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         } else {
             args.mode
         },
-        actuator: cabinet.as_ref().map(|(_, a, _)| *a),
+        actuator: cabinet.as_ref().map(|(_, cab)| cab.actuator_limits()),
     };
     let stop_grace = match &cabinet {
         // (The cabinet's own bounds keep `qs` small; the clamp keeps a Duration from overflowing.)
-        Some((_, _, qs)) => Duration::from_secs_f64((2.0 * qs + 0.5).min(600.0)),
+        Some((_, cab)) => {
+            Duration::from_secs_f64((2.0 * cab.watchdog.quick_stop_timeout_s + 0.5).min(600.0))
+        }
         None => Duration::from_millis(500),
     };
-    let cabinet = cabinet.map(|(c, _, _)| c);
     let draft = crate::scenario_file::load_with_overrides(&scenario_src, &overrides)?;
+    let cabinet = cabinet.map(|(c, _)| c);
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
     let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);
     let run_dir = paths::new_run_dir(&base, &tag)
@@ -230,6 +266,41 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
 
 fn absolute(p: &Path) -> std::io::Result<PathBuf> {
     std::fs::canonicalize(p)
+}
+
+/// The scenario's `cabinet`, resolved like its robot file: against the scenario's folder, or
+/// (a relative path not found there) against the project root.
+fn scenario_cabinet(file: &ScenarioFile) -> Option<PathBuf> {
+    let resolved = file.cabinet.clone()?;
+    let raw = file.table().get("cabinet").and_then(|v| v.as_str());
+    match raw.map(Path::new) {
+        Some(r) if r.is_relative() && !resolved.exists() => {
+            let root = paths::project_root().join(r);
+            Some(if root.exists() { root } else { resolved })
+        }
+        _ => Some(resolved),
+    }
+}
+
+/// The bridge ticks at the cabinet's cycle, the controller at the scenario's `rate_hz`: they
+/// must agree.
+fn check_cabinet_rate(
+    cab: &arm_bridge::cabinet::Cabinet,
+    path: &Path,
+    scenario: &ScenarioFile,
+) -> Result<(), CliError> {
+    let cycle_hz = 1.0 / cab.cycle_time_s;
+    if (scenario.rate_hz * cab.cycle_time_s - 1.0).abs() > 1e-9 {
+        return Err(CliError::BadInput(format!(
+            "scenario '{}': rate_hz = {} Hz, but cabinet '{}' cycles at {cycle_hz} Hz \
+             (cycle_time_s = {} s): set rate_hz = {cycle_hz}",
+            scenario.path.display(),
+            scenario.rate_hz,
+            path.display(),
+            cab.cycle_time_s
+        )));
+    }
+    Ok(())
 }
 
 /// Stage 3 and 4: start, supervise, stop, report.
