@@ -108,6 +108,8 @@ pub fn plans(args: &CompareArgs, out: &Path) -> Result<Vec<LaunchPlan>, CliError
                 scenario: Some(scenario.clone()),
                 task: args.task.clone(),
                 robot: robot.clone(),
+                tip: None,
+                no_friction: false,
                 law: Some(law),
                 mode: Some(Mode::Lockstep),
                 domain: args.domain.clone(),

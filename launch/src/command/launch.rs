@@ -38,9 +38,15 @@ pub struct LaunchArgs {
     /// Task file, overriding the scenario's.
     #[arg(long)]
     pub task: Option<PathBuf>,
-    /// Robot (built-in name or robot TOML), overriding the scenario's.
+    /// Robot (built-in name, robot TOML or URDF), overriding the scenario's.
     #[arg(long)]
     pub robot: Option<String>,
+    /// The end of a URDF robot's chain (default: the end of the longest chain).
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub tip: Option<String>,
+    /// Leave a URDF robot's `<dynamics damping friction>` out.
+    #[arg(long, requires = "robot")]
+    pub no_friction: bool,
     /// Control law, overriding the scenario's.
     #[arg(long)]
     pub law: Option<ControlLaw>,
@@ -148,6 +154,20 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     }
 }
 
+/// `--robot` with `--tip` and `--no-friction` as URDF options (`arm.urdf#tip=tool0,no-friction`).
+fn robot_arg(args: &LaunchArgs) -> Result<Option<String>, CliError> {
+    let Some(robot) = &args.robot else {
+        return Ok(None);
+    };
+    let (path, mut options) = arm_model::urdf::split_spec(robot)
+        .map_err(|e| CliError::BadInput(format!("--robot: {e}")))?;
+    if let Some(tip) = &args.tip {
+        options.tip = Some(tip.clone());
+    }
+    options.friction &= !args.no_friction;
+    Ok(Some(arm_model::urdf::spec_with_options(path, &options)))
+}
+
 /// Stage 2: validate everything and prepare the run directory.
 pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
     let load_profile = |p: &str| Profile::load(p).map_err(|e| CliError::BadInput(e.to_string()));
@@ -192,7 +212,7 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         })?;
         let cab = arm_bridge::cabinet::Cabinet::load(&c)?;
         check_cabinet_rate(&cab, &c, &scenario_file)?;
-        let robot = match &args.robot {
+        let robot = match &robot_arg(args)? {
             Some(r) => RobotSpec::from_arg(r),
             None => scenario_file.robot.clone(),
         }
@@ -218,7 +238,7 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
     };
     let overrides = crate::scenario_file::Overrides {
         task: args.task.clone(),
-        robot: args.robot.clone(),
+        robot: robot_arg(args)?,
         law: args.law,
         mode: if hardware {
             Some(Mode::Realtime)
