@@ -3,8 +3,9 @@
 //! The one physics library that the planner, the controller, the plant and the bridge share.
 //! No IPC in here: pure functions of a [`Robot`] and joint vectors.
 //!
-//! - [`robot`]: the [`Robot`] description (standard or modified D-H, limits, inertial parameters,
-//!   armature, friction, tool offset, gravity), loaded from TOML or a built-in
+//! - [`robot`]: the [`Robot`] description (standard or modified D-H, or the general joint form of
+//!   a URDF import; limits, inertial parameters,
+//!   armature, friction, tool offset, gravity), loaded from TOML, URDF or a built-in
 //!   (`puma560`, `paper6`, `ur5`, `planar2`, `arm3`), validated with errors naming the joint and field.
 //! - [`urdf`]: robots imported from URDF (the general joint form: an origin transform and an
 //!   axis per joint) and built-ins exported as URDF.

@@ -1,4 +1,5 @@
-//! [`Robot`]: the description of a serial manipulator, loaded from TOML or a built-in.
+//! [`Robot`]: the description of a serial manipulator, loaded from TOML, from URDF
+//! ([`crate::urdf`]) or a built-in.
 //!
 //! # Examples
 //!
@@ -236,6 +237,14 @@ pub enum RobotLoadError {
     },
 }
 
+/// [`crate::urdf::split_spec`], except that a file whose name holds a `#` is taken whole.
+fn split_existing(spec: &str) -> Result<(&str, crate::urdf::UrdfOptions), String> {
+    if std::path::Path::new(spec).is_file() {
+        return Ok((spec, crate::urdf::UrdfOptions::default()));
+    }
+    crate::urdf::split_spec(spec)
+}
+
 impl Robot {
     /// Names of the built-in robots.
     pub const BUILTINS: [&'static str; 5] = ["puma560", "paper6", "ur5", "planar2", "arm3"];
@@ -277,7 +286,7 @@ impl Robot {
         if let Some(text) = Robot::builtin_toml(name_or_path) {
             return Robot::from_toml_str(text, name_or_path).map_err(invalid);
         }
-        let (file, options) = crate::urdf::split_spec(name_or_path).map_err(|reason| {
+        let (file, options) = split_existing(name_or_path).map_err(|reason| {
             invalid(RobotLoadError::Syntax {
                 origin: name_or_path.to_string(),
                 reason,
@@ -307,7 +316,7 @@ impl Robot {
         name_or_path: &str,
         base_dir: Option<&std::path::Path>,
     ) -> Result<Robot, FileLoadError> {
-        let file = crate::urdf::split_spec(name_or_path).map_or(name_or_path, |(f, _)| f);
+        let file = split_existing(name_or_path).map_or(name_or_path, |(f, _)| f);
         let path = std::path::Path::new(file);
         match base_dir {
             Some(dir)

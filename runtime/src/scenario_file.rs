@@ -258,6 +258,11 @@ impl ScenarioFile {
             ))));
         }
         let top: TopLevel = toml::Value::Table(doc.clone()).try_into().map_err(syntax)?;
+        if top.tip.is_some() && top.robot.is_none() {
+            return Err(syntax(serde::de::Error::custom(
+                "`tip` names the end of a URDF robot's chain: it needs `robot = \"FILE.urdf\"`",
+            )));
+        }
         let resolve = |p: &str| {
             let p = Path::new(p);
             if p.is_absolute() {
@@ -371,6 +376,7 @@ mod tests {
             f.robot,
             RobotSpec::File("/base/r/arm.urdf#tip=tool0".into())
         );
+        assert!(sut("tip = \"tool0\"").is_err(), "a tip without a robot");
         let f = sut("robot = \"arm.urdf#no-friction\"\ntip = \"flange\"").unwrap();
         assert_eq!(
             f.robot,
