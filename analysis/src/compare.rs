@@ -4,7 +4,8 @@
 //! Columns: controller, joints, max error (rad), approach time (s), steady-state max error
 //! (mrad), RMS error (mrad, the worst joint's), torque RMS (N·m, `√Σ_i τ_rms,i²`, the RMS of
 //! ‖τ‖), chattering (N·m/s, summed over the joints), the joints in a torque limit cycle
-//! ([`crate::health`]), compute time mean and p99 (µs), and the verdict (`yes`, `unhealthy`, `no`).
+//! ([`crate::health`]), the largest limiter activity after the approach (%, with its joint),
+//! compute time mean and p99 (µs), and the verdict (`yes`, `unhealthy`, `no`).
 //!
 //! # Examples
 //!
@@ -22,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Column headers, with units.
-pub const COLUMNS: [&str; 12] = [
+pub const COLUMNS: [&str; 13] = [
     "controller",
     "joints",
     "max error (rad)",
@@ -32,12 +33,13 @@ pub const COLUMNS: [&str; 12] = [
     "torque RMS (N·m)",
     "chattering (N·m/s)",
     "limit cycle (joints)",
+    "limiters active (% worst joint)",
     "compute mean (µs)",
     "compute p99 (µs)",
     "reached",
 ];
 
-fn cells(m: &Metrics) -> [String; 12] {
+fn cells(m: &Metrics) -> [String; 13] {
     let rms = m.rms_error_rad.iter().copied().fold(0.0, f64::max);
     let torque = m.torque_rms_nm.iter().map(|t| t * t).sum::<f64>().sqrt();
     let chatter: f64 = m.chattering_nm_per_s.iter().sum();
@@ -53,6 +55,7 @@ fn cells(m: &Metrics) -> [String; 12] {
         format!("{torque:.2}"),
         format!("{chatter:.1}"),
         limit_cycle_joints(m),
+        worst_limiter_activity(m),
         format!("{:.2}", m.compute_us.mean),
         format!("{:.2}", m.compute_us.p99),
         match m.reached {
@@ -78,6 +81,16 @@ fn limit_cycle_joints(m: &Metrics) -> String {
     } else {
         joints.join(" ")
     }
+}
+
+/// The largest per-joint limiter activity as `percent (jN)`, or `—` if not recorded.
+fn worst_limiter_activity(m: &Metrics) -> String {
+    m.limiter_active_fraction
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(j, f)| format!("{:.1} (j{})", f * 100.0, j + 1))
+        .unwrap_or_else(|| "—".into())
 }
 
 /// The table as GitHub markdown, one row per run.
@@ -199,7 +212,7 @@ mod tests {
         assert_eq!(lines.len(), 4);
         assert_eq!(
             lines[2],
-            "| rbf | 2 | 0.1000 | 0.094 | 1.200 | 0.700 | 5.00 | 12.5 | — | 1.50 | 4.00 | yes |"
+            "| rbf | 2 | 0.1000 | 0.094 | 1.200 | 0.700 | 5.00 | 12.5 | — | — | 1.50 | 4.00 | yes |"
         );
         assert!(lines[3].contains("| never |"));
         // A limit cycle on joint 2 shows in its column and turns "yes" into "unhealthy".
@@ -216,9 +229,11 @@ mod tests {
             1,
             &sick.torque_oscillation[1],
         )];
+        // The worst joint's limiter activity, in percent.
+        sick.limiter_active_fraction = vec![0.002, 0.3];
         let md = markdown_table(&[sick]);
         assert!(
-            md.contains("| 12.5 | 2 | 1.50 | 4.00 | unhealthy |"),
+            md.contains("| 12.5 | 2 | 30.0 (j2) | 1.50 | 4.00 | unhealthy |"),
             "{md}"
         );
         let csv = csv_table(&rows);

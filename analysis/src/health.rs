@@ -20,8 +20,14 @@
 //! emulated cabinet's slew limiter (`launch/cabinets/emulated.toml`) makes about 29 reversals and
 //! 44–51 limits per second on joints 1 and 2.
 //!
-//! A run that reaches its goal with a limit cycle on any joint is **reached, unhealthy**: the
-//! summary names the joint and the figures, and `arm launch` exits 4.
+//! Limiter activity: `limiter_active_fraction`, per joint, is the fraction of the cycles after
+//! the approach in which any limiter changed the joint's torque — the controller's saturation
+//! or slew (the command's `limited` bits) or the loop's clamp, soft limit or slew (the state's).
+//! A controller that fits its actuator keeps it near 0; above [`MAX_LIMITER_ACTIVE_FRACTION`]
+//! (5 %) the torque is shaped by limiters rather than by the law.
+//!
+//! A run that reaches its goal with a limit cycle, or limiter activity over 5 %, on any joint is
+//! **reached, unhealthy**: the summary names the joint and the figures, and `arm launch` exits 4.
 
 use serde::{Deserialize, Serialize};
 
@@ -93,6 +99,34 @@ pub fn torque_oscillation(
     }
 }
 
+/// Limiter activity after the approach above which a run is unhealthy (fraction of cycles).
+pub const MAX_LIMITER_ACTIVE_FRACTION: f64 = 0.05;
+
+/// Per joint (`n`), the fraction of `limited` masks (bit j: joint j) with the joint's bit set.
+pub fn limiter_active_fraction(limited: &[u32], n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|j| {
+            let active = limited.iter().filter(|m| *m >> j & 1 == 1).count();
+            if limited.is_empty() {
+                0.0
+            } else {
+                active as f64 / limited.len() as f64
+            }
+        })
+        .collect()
+}
+
+/// The reason a run is unhealthy because limiters acted on joint `joint` (0-based) in
+/// `fraction` of the cycles.
+pub fn limiter_reason(joint: usize, fraction: f64) -> String {
+    format!(
+        "joint {}: limiters changed the torque in {:.1} % of the cycles after the approach (more than {:.0} %)",
+        joint + 1,
+        fraction * 100.0,
+        MAX_LIMITER_ACTIVE_FRACTION * 100.0
+    )
+}
+
 /// The reason a run is unhealthy because of joint `joint` (0-based), for the summary.
 pub fn limit_cycle_reason(joint: usize, o: &JointOscillation) -> String {
     format!(
@@ -106,6 +140,17 @@ pub fn limit_cycle_reason(joint: usize, o: &JointOscillation) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn limiter_activity_is_counted_per_joint_bit() {
+        // joint 1 limited in 2 of 4 cycles, joint 3 in 1, joint 2 never.
+        let masks = [0b001, 0b101, 0, 0];
+        assert_eq!(limiter_active_fraction(&masks, 3), vec![0.5, 0.0, 0.25]);
+        assert_eq!(limiter_active_fraction(&[], 2), vec![0.0, 0.0]);
+        assert!(
+            limiter_reason(0, 0.5).starts_with("joint 1: limiters changed the torque in 50.0 %")
+        );
+    }
 
     const DT: f64 = 1e-3;
 

@@ -12,8 +12,9 @@
 //! - `torque_rms_nm`: RMS of each joint's commanded torque over the log;
 //! - `chattering_nm_per_s`: total variation of each joint's torque, `Σ_k |τ_{k+1} − τ_k|`,
 //!   divided by the logged duration;
-//! - `torque_oscillation`, `unhealthy`: the limit-cycle check of [`crate::health`] per joint,
-//!   after the approach, and the reasons (if any) that make a reached goal "reached, unhealthy";
+//! - `torque_oscillation`, `limiter_active_fraction`, `unhealthy`: the limit-cycle check and the
+//!   limiter activity of [`crate::health`] per joint, after the approach, and the reasons (if
+//!   any) that make a reached goal "reached, unhealthy";
 //! - `compute_us`: mean and p99 of the controller's compute time per cycle;
 //! - `loop_latency_us`: p50, p99 and max of the state-publish → answering-command latency.
 //!
@@ -32,7 +33,8 @@
 //! ```
 
 use crate::health::{
-    limit_cycle_reason, torque_oscillation, JointOscillation, OscillationCriteria,
+    limit_cycle_reason, limiter_active_fraction, limiter_reason, torque_oscillation,
+    JointOscillation, OscillationCriteria, MAX_LIMITER_ACTIVE_FRACTION,
 };
 use arm_model::{JointVector, Robot};
 use serde::{Deserialize, Serialize};
@@ -60,6 +62,11 @@ pub struct TrackingLog {
     pub qd_des: Vec<[f64; MAX_JOINTS]>,
     /// Commanded joint torques τ (the command answering the state), N·m.
     pub tau: Vec<[f64; MAX_JOINTS]>,
+    /// Per sample, the joints (bit j) whose torque a limiter changed: the answering command's
+    /// `limited` bits or'd with the state's. Empty for logs that do not have them (then no
+    /// limiter activity is reported).
+    #[serde(default)]
+    pub limited: Vec<u32>,
     /// Controller compute time of that command, s.
     pub compute_s: Vec<f64>,
     /// State publish → answering command publish, s.
@@ -197,6 +204,10 @@ pub struct Metrics {
     /// The torque limit-cycle figures per joint, after the approach ([`crate::health`]).
     #[serde(default)]
     pub torque_oscillation: Vec<JointOscillation>,
+    /// Per joint, the fraction of the cycles after the approach in which a limiter changed its
+    /// torque ([`crate::health`]).
+    #[serde(default)]
+    pub limiter_active_fraction: Vec<f64>,
     /// Why the run is unhealthy (one line per joint and reason); empty when healthy.
     #[serde(default)]
     pub unhealthy: Vec<String>,
@@ -249,6 +260,16 @@ fn health(m: &mut Metrics, log: &TrackingLog, robot: &Robot) {
         .filter(|(_, o)| o.limit_cycle)
         .map(|(i, o)| limit_cycle_reason(i, o))
         .collect();
+    if log.limited.len() >= len {
+        m.limiter_active_fraction = limiter_active_fraction(&log.limited[start..len], n);
+        let over = m
+            .limiter_active_fraction
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| **f > MAX_LIMITER_ACTIVE_FRACTION)
+            .map(|(i, f)| limiter_reason(i, *f));
+        m.unhealthy.extend(over);
+    }
 }
 
 /// Every metric except the robot's name and the end-effector error.

@@ -92,7 +92,8 @@ pub struct Tracking {
 
 /// Rebuilds the [`TrackingLog`] of a recording: every state stamped on or after the last
 /// trajectory's start, with q_d and q̇_d sampled from it at the state's stamp, τ from the
-/// command answering the state (the previous command's τ if none did: the plant holds it) and
+/// command answering the state (the previous command's τ if none did: the plant holds it), the
+/// limiter bits of that command and of the state, and
 /// compute time and latency (state publish → command publish) from that command. States
 /// published before the trajectory was recorded (the lockstep start waits for the plan) add no
 /// latency sample.
@@ -117,6 +118,7 @@ pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
         .unwrap_or(trajectory.n());
     let mut log = TrackingLog::new(n);
     let mut tau = [0.0; MAX_JOINTS];
+    let mut cmd_limited = 0u32;
     for s in &run.states {
         let state = &s.msg;
         if state.stamp_ns < trajectory.start_ns {
@@ -125,6 +127,7 @@ pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
         let sp = trajectory.sample(state.stamp_ns);
         if let Some(cmd) = answers.get(&state.seq) {
             tau = cmd.tau;
+            cmd_limited = cmd.limited;
             log.compute_s.push(clock::ns_to_s(cmd.compute_ns));
             if state.publish_mono_ns >= plan_received_ns {
                 log.loop_latency_s.push(clock::ns_to_s(
@@ -139,6 +142,7 @@ pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
         log.q_des.push(sp.q);
         log.qd_des.push(sp.qd);
         log.tau.push(tau);
+        log.limited.push(cmd_limited | state.limited);
     }
     if log.is_empty() {
         return Err(ReportError::NoStates(origin.to_path_buf()));
@@ -379,7 +383,12 @@ pub fn format_metrics(m: &Metrics) -> String {
     for why in &m.unhealthy {
         reached.push_str(&format!("\n{:<24} {why}", ""));
     }
-    let rows: [(&str, String); 13] = [
+    let limiters = if m.limiter_active_fraction.is_empty() {
+        "not recorded".to_string()
+    } else {
+        per_joint(&m.limiter_active_fraction, 100.0, 1)
+    };
+    let rows: [(&str, String); 14] = [
         ("law", m.law.clone()),
         ("robot", format!("{} ({} joints)", m.robot, m.joints)),
         ("samples", format!("{} over {:.3} s", m.samples, m.duration_s)),
@@ -401,6 +410,7 @@ pub fn format_metrics(m: &Metrics) -> String {
         ("end-effector max error", format!("{:.3} mm", m.ee_max_error_mm)),
         ("torque RMS (N·m)", per_joint(&m.torque_rms_nm, 1.0, 2)),
         ("chattering (N·m/s)", per_joint(&m.chattering_nm_per_s, 1.0, 1)),
+        ("limiters active (%)", limiters),
         (
             "compute / latency",
             format!(

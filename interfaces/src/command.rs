@@ -6,7 +6,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// A joint torque command. It echoes the `seq` and stamps of the state it answers, so the plant or
 /// bridge can reject stale commands and every cycle's loop latency is known.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rbf_arm::JointCommand/v1")]
+#[type_name("rbf_arm::JointCommand/v2")]
 #[repr(C)]
 pub struct JointCommand {
     /// Command number, +1 per command sent by this controller.
@@ -28,6 +28,10 @@ pub struct JointCommand {
     pub n_joints: u32,
     /// [`ControlLaw`] that produced it, as `u32`.
     pub law: u32,
+    /// Bit j set: the controller's own limiters (saturation at the torque limit or the slew
+    /// limit of its actuator description) changed joint j's torque in this command. The
+    /// drive-step quantisation is not a limiter and sets no bit.
+    pub limited: u32,
     /// Joint torques to apply, N·m.
     pub tau: JointArray,
 }
@@ -45,6 +49,7 @@ impl JointCommand {
             compute_ns: 0,
             n_joints: n_joints as u32,
             law: law as u32,
+            limited: 0,
             tau: [0.0; MAX_JOINTS],
         }
     }

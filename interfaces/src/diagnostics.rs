@@ -1,6 +1,7 @@
 //! [`Diagnostics`]: what every process reports about itself once a second.
 
 use crate::text::{from_fixed, to_fixed};
+use crate::MAX_JOINTS;
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Which kind of process sent a [`Diagnostics`].
@@ -86,12 +87,31 @@ impl Counter {
     }
 }
 
-/// Number of counter slots in a [`Diagnostics`].
-pub const MAX_COUNTERS: usize = 12;
+/// Number of counter slots in a [`Diagnostics`] (a loop closer fills 8 of its own, 4 of its
+/// hardware and two per joint).
+pub const MAX_COUNTERS: usize = 32;
+
+/// Names of per-joint counters, `{kind}_j{N}` (N from 1), static so that reporting allocates
+/// nothing. `arm top` shows each kind as one list.
+pub mod joint_counters {
+    use crate::MAX_JOINTS;
+    /// Cycles in which the controller's saturation at the torque limit changed joint N.
+    pub const SATURATED: [&str; MAX_JOINTS] = [
+        "sat_j1", "sat_j2", "sat_j3", "sat_j4", "sat_j5", "sat_j6", "sat_j7",
+    ];
+    /// Cycles in which a slew limit (the controller's, or the loop's) changed joint N.
+    pub const SLEWED: [&str; MAX_JOINTS] = [
+        "slew_j1", "slew_j2", "slew_j3", "slew_j4", "slew_j5", "slew_j6", "slew_j7",
+    ];
+    /// Cycles in which the loop's clamp or a soft position limit changed joint N.
+    pub const CLAMPED: [&str; MAX_JOINTS] = [
+        "clamp_j1", "clamp_j2", "clamp_j3", "clamp_j4", "clamp_j5", "clamp_j6", "clamp_j7",
+    ];
+}
 
 /// A process's periodic self-report. Times are in seconds (f64) except stamps.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rbf_arm::Diagnostics/v1")]
+#[type_name("rbf_arm::Diagnostics/v2")]
 #[repr(C)]
 pub struct Diagnostics {
     /// Report number, +1 per report of this process.
@@ -173,6 +193,14 @@ impl Diagnostics {
     pub fn set_counter(&mut self, i: usize, name: &str, value: u64) {
         if let Some(c) = self.counters.get_mut(i) {
             *c = Counter::new(name, value);
+        }
+    }
+
+    /// Sets slots `first … first + values.len() − 1` to `names[j] = values[j]` (one per
+    /// joint, see [`joint_counters`]).
+    pub fn set_joint_counters(&mut self, first: usize, names: &[&str; MAX_JOINTS], values: &[u64]) {
+        for (j, (name, value)) in names.iter().zip(values).enumerate() {
+            self.set_counter(first + j, name, *value);
         }
     }
 

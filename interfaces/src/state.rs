@@ -143,7 +143,7 @@ impl std::fmt::Display for FaultCode {
 /// The measured joint state, published every tick by the plant (simulator) or the bridge
 /// (real cabinet). Its `stamp_ns` is the system's time base.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rbf_arm::JointState/v2")]
+#[type_name("rbf_arm::JointState/v3")]
 #[repr(C)]
 pub struct JointState {
     /// Tick number, starting at 0, +1 per tick (gaps mean lost ticks).
@@ -161,6 +161,10 @@ pub struct JointState {
     pub fault_code: u32,
     /// Index of the faulty axis for drive faults (0-based), `u32::MAX` if none.
     pub fault_axis: u32,
+    /// Bit j set: the loop's safety net (soft position limit, torque clamp or slew limit)
+    /// changed joint j's torque in the cycle that produced this state. In normal operation the
+    /// controller fits its torque to the actuator and this stays 0.
+    pub limited: u32,
     /// Joint positions, rad.
     pub q: JointArray,
     /// Joint velocities, rad/s.
@@ -195,6 +199,7 @@ impl JointState {
             status: 0,
             fault_code: 0,
             fault_axis: u32::MAX,
+            limited: 0,
             q: [0.0; MAX_JOINTS],
             qd: [0.0; MAX_JOINTS],
             tau_measured: [0.0; MAX_JOINTS],

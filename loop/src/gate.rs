@@ -200,18 +200,18 @@ impl CommandGate {
 }
 
 /// Moves `applied` toward `target` by at most `max_step[j]` per joint (N·m per cycle); returns
-/// true if any joint was limited.
-pub fn slew_limit(applied: &mut [f64], target: &[f64], max_step: &[f64]) -> bool {
-    let mut limited = false;
+/// the joints it limited (bit j).
+pub fn slew_limit(applied: &mut [f64], target: &[f64], max_step: &[f64]) -> u32 {
+    let mut limited = 0;
     for j in 0..applied.len() {
         let d = target[j] - applied[j];
         let s = max_step[j];
         if d > s {
             applied[j] += s;
-            limited = true;
+            limited |= 1 << j;
         } else if d < -s {
             applied[j] -= s;
-            limited = true;
+            limited |= 1 << j;
         } else {
             applied[j] = target[j];
         }
@@ -328,12 +328,12 @@ mod tests {
     #[test]
     fn slew_limit_moves_at_most_one_step_per_cycle() {
         let mut applied = [0.0, 0.0];
-        assert!(slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]));
+        assert_eq!(slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]), 0b01);
         assert_eq!(applied, [3.0, -1.0]);
-        assert!(slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]));
-        assert_eq!(applied, [6.0, -1.0]);
-        slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]);
-        assert!(!slew_limit(&mut applied, &[10.0, -1.0], &[3.0, 3.0]));
-        assert_eq!(applied, [10.0, -1.0]);
+        assert_eq!(slew_limit(&mut applied, &[10.0, -10.0], &[3.0, 3.0]), 0b11);
+        assert_eq!(applied, [6.0, -4.0]);
+        slew_limit(&mut applied, &[10.0, -4.0], &[3.0, 3.0]);
+        assert_eq!(slew_limit(&mut applied, &[10.0, -4.0], &[3.0, 3.0]), 0);
+        assert_eq!(applied, [10.0, -4.0]);
     }
 }

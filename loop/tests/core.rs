@@ -95,15 +95,19 @@ fn the_slew_limit_moves_the_applied_torque_one_step_per_cycle_and_counts_it() {
     let (mut core, mut seq) = enabled(|s| s.limits.slew_nm_per_cycle = [4.0; MAX_JOINTS]);
     for k in 1..=3 {
         send(&mut core, &mut seq, [10.0, -1.0]);
-        core.tick();
+        let state = *core.tick();
         let want = (4.0 * k as f64).min(10.0);
         assert_eq!(core.applied_torque(), &[want, -1.0], "cycle {k}");
+        // Only joint 1 was limited, and only while it was.
+        assert_eq!(state.limited, if k < 3 { 0b01 } else { 0 }, "cycle {k}");
     }
     assert_eq!(
         core.counters().slew_limited,
         2,
         "the third cycle reached the target"
     );
+    assert_eq!(core.counters().slewed[..2], [2, 0]);
+    assert_eq!(core.counters().clamped[..2], [0, 0]);
 }
 
 #[test]
@@ -117,6 +121,12 @@ fn outside_a_soft_limit_outward_torque_is_cut_at_once_and_inward_passes() {
     core.tick();
     assert_eq!(core.applied_torque()[0], 0.0, "outward torque cut");
     assert!(core.counters().position_limited >= 1);
+    assert_eq!(
+        core.state().limited,
+        0b01,
+        "the cut is limiter activity on joint 1"
+    );
+    assert!(core.counters().clamped[0] >= 1);
     send(&mut core, &mut seq, [-5.0, 0.0]);
     core.tick();
     assert_eq!(core.applied_torque()[0], -5.0, "inward torque passes");

@@ -184,6 +184,20 @@ impl<'a> CdrReader<'a> {
         Ok(T::from_le(self.take(T::SIZE, T::SIZE, field)?))
     }
 
+    /// A primitive of field `field` appended to a message after recordings existed: `None`
+    /// when the message ends before it (a recording made before it was added).
+    #[inline]
+    pub fn get_appended<T: Primitive>(
+        &mut self,
+        field: &'static str,
+    ) -> Result<Option<T>, DecodeError> {
+        let start = self.pos.next_multiple_of(T::SIZE);
+        if start + T::SIZE > self.data.len() {
+            return Ok(None);
+        }
+        self.get(field).map(Some)
+    }
+
     /// A sequence length of field `field`, at most `capacity`.
     #[inline]
     pub fn get_len(&mut self, field: &'static str, capacity: usize) -> Result<usize, DecodeError> {

@@ -8,6 +8,7 @@
 //! |---|---|---|
 //! | `u32`, `u64`, `f64` | `uint32`, `uint64`, `float64` | the same scalar |
 //! | `u64(optional)` | `uint64` | a scalar some old JSON recordings lack (decoded as the `new` value) |
+//! | `u32(appended)` | `uint32` | a last field added after recordings existed: recordings that lack it (CDR or JSON) decode it as the `new` value |
 //! | `count(MAX)` | `uint32` | a count, clamped to `MAX` when decoded |
 //! | `cut(len)` | `float64[]` | a fixed array, cut to the message's `len` field (e.g. `n_joints`) |
 //! | `text` | `string` | NUL-padded fixed bytes |

@@ -187,7 +187,16 @@ macro_rules! __field {
         $crate::format::json_quintics($v, stringify!($f), &mut $m.$f)?
     };
 
-    // A primitive; `(optional)`: old JSON recordings may lack it.
+    // A primitive; `(optional)`: old JSON recordings may lack it; `(appended)`: the last
+    // fields of a message, added after recordings existed, which those recordings lack.
+    (@take $t:ident (appended) $m:ident, $f:ident, $r:ident) => {
+        if let Some(v) = $r.get_appended::<$t>(stringify!($f))? {
+            $m.$f = v;
+        }
+    };
+    (@json $t:ident (appended) $m:ident, $f:ident, $v:ident) => {
+        $crate::__field!(@json $t (optional) $m, $f, $v)
+    };
     (@ros $t:ident ($($o:ident)?) $n:ident) => {
         <$t as $crate::cdr::Primitive>::ROS.to_string()
     };

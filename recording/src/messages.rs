@@ -50,6 +50,8 @@ crate::record_message! {
         stale_ticks: u64,
         /// state publish to command receipt, ns
         loop_latency_ns: u64(optional),
+        /// joints whose torque the loop's safety net changed (bit j)
+        limited: u32(appended),
     }
 }
 
@@ -86,6 +88,8 @@ crate::record_message! {
         law_name: derived(|m| law_name(m.law)),
         /// commanded joint torque, N·m
         tau: cut(n_joints),
+        /// joints whose torque the controller's limiters changed (bit j)
+        limited: u32(appended),
     }
 }
 

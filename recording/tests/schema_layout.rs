@@ -158,7 +158,7 @@ proptest! {
 }
 
 #[test]
-fn the_schema_names_the_fields_of_the_wire_struct_in_order() {
+fn the_schema_names_the_fields_of_the_wire_struct_in_order_with_appended_fields_last() {
     let s = parse(&JointState::schema_text());
     let names: Vec<&str> = s.main.iter().map(|(_, n)| n.as_str()).collect();
     assert_eq!(
@@ -180,6 +180,8 @@ fn the_schema_names_the_fields_of_the_wire_struct_in_order() {
             "sequence_gaps",
             "stale_ticks",
             "loop_latency_ns",
+            // appended after recordings existed: last in the schema, whatever the struct's order
+            "limited",
         ]
     );
     assert!(JointState::schema_text().contains("float64[] q  # joint positions, rad\n"));
@@ -195,4 +197,27 @@ fn the_schema_names_the_fields_of_the_wire_struct_in_order() {
             ("uint64".to_string(), "value".to_string()),
         ]
     );
+}
+
+/// A recording made before `limited` was appended to JointState and JointCommand (the same
+/// bytes without the last field) still decodes, with no limiter bits; one cut shorter fails.
+#[test]
+fn a_message_recorded_before_an_appended_field_decodes_with_its_default() {
+    let mut state = JointState::zeroed(6);
+    state.seq = 7;
+    state.limited = 0b100;
+    let mut command = arm_interfaces::JointCommand::zeroed(6, ControlLaw::Rbf);
+    command.seq = 9;
+    command.limited = 0b11;
+    let mut bytes = Vec::new();
+    state.encode(&mut bytes);
+    assert_eq!(JointState::decode(&bytes).unwrap(), state);
+    let old = &bytes[..bytes.len() - 4];
+    let back = JointState::decode(old).unwrap();
+    assert_eq!((back.seq, back.limited), (7, 0));
+    assert!(JointState::decode(&old[..old.len() - 8]).is_err());
+    let mut bytes = Vec::new();
+    command.encode(&mut bytes);
+    let back = arm_interfaces::JointCommand::decode(&bytes[..bytes.len() - 4]).unwrap();
+    assert_eq!((back.seq, back.limited, back.tau), (9, 0, command.tau));
 }

@@ -122,6 +122,7 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
     ] {
         buf.reserve(ticks);
     }
+    log.limited.reserve(ticks);
     log.compute_s.reserve(ticks);
     log.loop_latency_s.reserve(ticks);
 
@@ -140,6 +141,7 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
         let result = controller.update(&MeasuredState::from_joint_state(&state), &sp);
         let compute_s = t0.elapsed().as_secs_f64();
         let mut tau = [0.0; MAX_JOINTS];
+        let mut limited = state.limited;
         match result {
             Ok(out) => {
                 let mut cmd = JointCommand::zeroed(n, controller.law());
@@ -148,6 +150,8 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
                 cmd.state_stamp_ns = state.stamp_ns;
                 cmd.compute_ns = (compute_s * 1e9) as u64;
                 cmd.tau[..n].copy_from_slice(&out.tau.as_slice()[..n]);
+                cmd.limited = out.limited_joints(n);
+                limited |= cmd.limited;
                 tau = cmd.tau;
                 seq += 1;
                 let _ = core.offer(&cmd);
@@ -161,6 +165,7 @@ pub fn run_validated(scenario: &Scenario, v: &Validated) -> RunLog {
         log.q_des.push(sp.q);
         log.qd_des.push(sp.qd);
         log.tau.push(tau);
+        log.limited.push(limited);
         log.compute_s.push(compute_s);
         log.loop_latency_s.push(compute_s);
         core.tick();

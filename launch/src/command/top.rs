@@ -128,10 +128,7 @@ impl TopView {
                 Liveness::Silent(age) => format!("silent {age:.1}s"),
                 Liveness::Dead => "dead".to_string(),
             };
-            let counters: Vec<String> = d
-                .counters()
-                .map(|c| format!("{}={}", c.name(), c.value))
-                .collect();
+            let counters = counter_list(d);
             let _ = writeln!(
                 s,
                 "{:<12} {:>7} {:<10} {:>10} {:>23} {:>23} {:>23} {:>8} {:>6}  {:<10} {}",
@@ -255,6 +252,30 @@ pub fn run(a: TopArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The counters of `d` as `name=value`, with the per-joint ones (`kind_jN`) shown as one
+/// `kind=[v1,v2,…]` list per kind.
+fn counter_list(d: &Diagnostics) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    let mut lists: Vec<(String, Vec<u64>)> = Vec::new();
+    for c in d.counters() {
+        let name = c.name();
+        match name.rsplit_once("_j") {
+            Some((kind, j)) if j.parse::<u8>().is_ok() => {
+                match lists.iter_mut().find(|(k, _)| k == kind) {
+                    Some((_, values)) => values.push(c.value),
+                    None => lists.push((kind.to_string(), vec![c.value])),
+                }
+            }
+            _ => out.push(format!("{name}={}", c.value)),
+        }
+    }
+    for (kind, values) in lists {
+        let values: Vec<String> = values.iter().map(u64::to_string).collect();
+        out.push(format!("{kind}=[{}]", values.join(",")));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,6 +308,21 @@ mod tests {
         assert!(text.contains("1.000/"), "{text}");
         assert!(text.contains("rejected=3"), "{text}");
         assert!(text.contains(" ok "), "{text}");
+    }
+
+    #[test]
+    fn per_joint_counters_are_shown_as_one_list_per_kind() {
+        let mut d = report(1);
+        d.set_joint_counters(
+            12,
+            &arm_interfaces::diagnostics::joint_counters::SLEWED,
+            &[0, 4, 1],
+        );
+        d.set_counter(6, "slew_limited", 5);
+        assert_eq!(
+            counter_list(&d),
+            vec!["rejected=3", "slew_limited=5", "slew=[0,4,1]"]
+        );
     }
 
     #[test]

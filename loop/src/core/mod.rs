@@ -139,6 +139,10 @@ pub struct LoopCounters {
     pub slew_limited: u64,
     /// Cycles in which a soft position limit cut the torque.
     pub position_limited: u64,
+    /// Per joint: cycles in which a soft position limit or the clamp changed its torque.
+    pub clamped: [u64; MAX_JOINTS],
+    /// Per joint: cycles in which the slew limit changed its torque.
+    pub slewed: [u64; MAX_JOINTS],
 }
 
 /// The loop core; see the module doc.
@@ -354,8 +358,9 @@ impl<H: Hardware> LoopCore<H> {
             Phase::Stopping { quick: true } => PowerRequest::QuickStop,
             Phase::Stopping { quick: false } => PowerRequest::Disable,
         };
+        self.state.limited = 0;
         if request == PowerRequest::Enable {
-            self.limit(&mut tau);
+            self.state.limited = self.limit(&mut tau);
         } else {
             self.applied = [0.0; MAX_JOINTS];
         }

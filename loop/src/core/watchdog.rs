@@ -70,11 +70,14 @@ impl<H: Hardware> LoopCore<H> {
         }
     }
 
-    /// Soft position limits, the torque clamp, then the slew limit into `self.applied`.
-    pub(super) fn limit(&mut self, tau: &mut [f64; MAX_JOINTS]) {
+    /// Soft position limits, the torque clamp, then the slew limit into `self.applied`;
+    /// returns the joints whose torque they changed (bit j), each counted per joint.
+    pub(super) fn limit(&mut self, tau: &mut [f64; MAX_JOINTS]) -> u32 {
         let l = &self.settings.limits;
         let mut cut = false;
+        let mut clamped = 0u32;
         for j in 0..self.n {
+            let wanted = tau[j];
             let outward = (self.q[j] < l.position_min_rad[j] && tau[j] < 0.0)
                 || (self.q[j] > l.position_max_rad[j] && tau[j] > 0.0);
             if outward {
@@ -82,14 +85,23 @@ impl<H: Hardware> LoopCore<H> {
                 cut = true;
             }
             tau[j] = tau[j].clamp(-l.tau_max_nm[j], l.tau_max_nm[j]);
+            if tau[j] != wanted {
+                clamped |= 1 << j;
+            }
         }
         if cut {
             self.counters.position_limited += 1;
         }
         let n = self.n;
-        if slew_limit(&mut self.applied[..n], &tau[..n], &l.slew_nm_per_cycle[..n]) {
+        let slewed = slew_limit(&mut self.applied[..n], &tau[..n], &l.slew_nm_per_cycle[..n]);
+        if slewed != 0 {
             self.counters.slew_limited += 1;
         }
+        for j in 0..n {
+            self.counters.clamped[j] += u64::from(clamped >> j & 1);
+            self.counters.slewed[j] += u64::from(slewed >> j & 1);
+        }
+        clamped | slewed
     }
 
     pub(super) fn outside_soft_limits(&self) -> bool {

@@ -24,7 +24,8 @@ pub use ports::PortError;
 use crate::core::{Latch, LoopCore, OperatorRequestError, Phase};
 use crate::hardware::Hardware;
 use arm_interfaces::clock::monotonic_ns;
-use arm_interfaces::{services, Domain, JointCommand, OperatorCommand, ProcessRole};
+use arm_interfaces::diagnostics::joint_counters;
+use arm_interfaces::{services, Domain, JointCommand, OperatorCommand, ProcessRole, MAX_JOINTS};
 use arm_runtime::{CycleStats, StopFlag};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::service::port_factory::PortFactory;
@@ -284,6 +285,10 @@ impl<H: Hardware> Shell<H> {
                 r.set_counter(8 + i, name, *value);
             }
         }
+        // The safety net's activity per joint (0 in normal operation).
+        let n = s.n();
+        r.set_joint_counters(12, &joint_counters::CLAMPED, &c.clamped[..n]);
+        r.set_joint_counters(12 + MAX_JOINTS, &joint_counters::SLEWED, &c.slewed[..n]);
         self.ports.diag.publish();
         st.period.reset();
         st.exec.reset();

@@ -325,6 +325,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                         cmd.state_publish_mono_ns = state.publish_mono_ns;
                         cmd.compute_ns = compute_ns;
                         cmd.tau[..n].copy_from_slice(&out.tau.as_slice()[..n]);
+                        cmd.limited = out.limited_joints(n);
                         cmd.publish_mono_ns = monotonic_ns();
                         if cmd_pub.send_copy(cmd).is_ok() {
                             let _ = cmd_notifier.notify();
@@ -392,30 +393,20 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
 /// First counter slot of the per-joint limiter counters.
 pub const LIMITER_COUNTER_SLOT: usize = 4;
 
-/// Publishes the controller's own limiter activity: `lim_j1` … `lim_jn` in slots 4 … 3+n
-/// (cycles in which saturation or slew changed joint i's torque, summed; there are not
-/// enough slots for two counters per joint) and `slew_all` in the last slot (the slew part
-/// of that sum over every joint). `Controller::limiter_counts` has both per joint.
+/// Publishes the controller's own limiter activity per joint: `sat_j1` … in slots 4 … 3+n and
+/// `slew_j1` … in slots 11 … 10+n (cycles in which saturation, or the slew limit, changed
+/// joint i's torque).
 pub fn set_limiter_counters(
     r: &mut Diagnostics,
     counts: &crate::laws::shaping::LimiterCounts,
     n: usize,
 ) {
-    const NAMES: [&str; MAX_JOINTS] = [
-        "lim_j1", "lim_j2", "lim_j3", "lim_j4", "lim_j5", "lim_j6", "lim_j7",
-    ];
-    for (i, name) in NAMES.iter().enumerate().take(n) {
-        r.set_counter(
-            LIMITER_COUNTER_SLOT + i,
-            name,
-            counts.saturation[i] + counts.slew[i],
-        );
-    }
-    let slew: u64 = counts.slew[..n].iter().sum();
-    r.set_counter(
-        arm_interfaces::diagnostics::MAX_COUNTERS - 1,
-        "slew_all",
-        slew,
+    use arm_interfaces::diagnostics::joint_counters::{SATURATED, SLEWED};
+    r.set_joint_counters(LIMITER_COUNTER_SLOT, &SATURATED, &counts.saturation[..n]);
+    r.set_joint_counters(
+        LIMITER_COUNTER_SLOT + MAX_JOINTS,
+        &SLEWED,
+        &counts.slew[..n],
     );
 }
 
@@ -459,7 +450,7 @@ mod tests {
     use crate::laws::shaping::LimiterCounts;
 
     #[test]
-    fn limiter_counters_fill_one_slot_per_joint_and_the_slew_total_in_the_last() {
+    fn limiter_counters_fill_one_slot_per_joint_for_saturation_and_for_slew() {
         let mut r = Diagnostics::new(ProcessRole::Controller, "controller");
         let mut c = LimiterCounts::default();
         c.saturation[0] = 3;
@@ -470,10 +461,14 @@ mod tests {
             .counters()
             .map(|k| (k.name().to_string(), k.value))
             .collect();
-        assert_eq!(named.len(), 7);
-        assert_eq!(named[0], ("lim_j1".to_string(), 5));
-        assert_eq!(named[5], ("lim_j6".to_string(), 7));
-        assert_eq!(named[6], ("slew_all".to_string(), 9));
-        assert_eq!(r.counters[LIMITER_COUNTER_SLOT].name(), "lim_j1");
+        assert_eq!(named.len(), 12);
+        assert_eq!(named[0], ("sat_j1".to_string(), 3));
+        assert_eq!(named[6], ("slew_j1".to_string(), 2));
+        assert_eq!(named[11], ("slew_j6".to_string(), 7));
+        assert_eq!(r.counters[LIMITER_COUNTER_SLOT].name(), "sat_j1");
+        assert_eq!(
+            r.counters[LIMITER_COUNTER_SLOT + MAX_JOINTS].name(),
+            "slew_j1"
+        );
     }
 }

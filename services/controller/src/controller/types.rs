@@ -66,6 +66,16 @@ pub struct ControlOutput {
     pub network: JointVector,
 }
 
+impl ControlOutput {
+    /// The joints of the first `n` that saturation or the slew limit changed, as bits
+    /// (bit j: joint j), for [`arm_interfaces::JointCommand::limited`].
+    pub fn limited_joints(&self, n: usize) -> u32 {
+        (0..n.min(MAX_JOINTS))
+            .filter(|&j| self.saturated[j] || self.slewed[j])
+            .fold(0, |bits, j| bits | 1 << j)
+    }
+}
+
 /// Why a controller could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
