@@ -210,3 +210,24 @@ fn a_urdf_file_loads_through_robot_load_with_options() {
     let rel = Robot::load_relative("arm.urdf#tip=l1", Some(dir.path())).unwrap();
     assert_eq!(rel.n(), 1);
 }
+
+#[test]
+fn mesh_paths_are_kept_for_the_viewer() {
+    let visual = r#"<visual><origin xyz="0.1 0 0"/><geometry><mesh filename="package://arm/meshes/l1.dae" scale="0.001 0.001 0.001"/></geometry></visual>"#;
+    let text = finish(chain(&["revolute", "revolute"])).replacen(
+        &format!("<link name=\"l1\">{INERTIAL}"),
+        &format!("<link name=\"l1\">{INERTIAL}{visual}"),
+        1,
+    );
+    let sut = import(&text, None).unwrap();
+    assert_eq!(sut.meshes.len(), 1);
+    let mesh = &sut.meshes[0];
+    assert_eq!(
+        (mesh.link, mesh.filename.as_str()),
+        (1, "package://arm/meshes/l1.dae")
+    );
+    assert!((mesh.scale.x - 0.001).abs() < 1e-15);
+    // joint 1 turns about y: the link frame is turned onto z, the mesh offset with it
+    let p = mesh.link_from_mesh.translation.vector;
+    assert!((p.norm() - 0.1).abs() < 1e-12, "{p}");
+}
