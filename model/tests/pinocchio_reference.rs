@@ -4,7 +4,8 @@
 //! Armature is set to zero on the Rust side (URDF has none, so Pinocchio's model has none).
 //! The robots: the hand-written UR5 URDF (`model/robots/ur5.urdf`, joint axes along y), the
 //! URDF export of paper6, and that UR5 with a camera and a two-finger gripper hanging off the
-//! chain (Pinocchio's reduced model, fingers locked at 0).
+//! chain (Pinocchio's reduced model, fingers locked at 0). And the URDF UR5 against the
+//! built-in D-H one, payload at the flange included.
 
 use arm_model::rnea::{rnea_with, Terms};
 use arm_model::{crba, dynamics, kinematics, JointVector, Robot};
@@ -119,4 +120,18 @@ fn the_urdf_ur5_is_the_builtin_ur5() {
     );
     assert!((ta - tb).norm() < 1e-11, "{ta} vs {tb}");
     assert!((crba::mass_matrix(&dh, &q) - crba::mass_matrix(&urdf, &q)).norm() < 1e-12);
+    // the last link's frame sits on the tip (tool0, the flange): a payload lands where the
+    // D-H model puts it
+    let tool = urdf.flange_from_tool;
+    assert!(tool.translation.vector.norm() < 1e-15 && tool.rotation.angle() < 1e-15);
+    let payload = arm_model::Vec3::new(0.01, -0.02, 0.05);
+    let (pa, pb) = (
+        dh.with_payload(1.0, payload),
+        urdf.with_payload(1.0, payload),
+    );
+    let (ta, tb) = (
+        rnea_with(&pa, &q, &qd, &qd, Terms::ALL),
+        rnea_with(&pb, &q, &qd, &qd, Terms::ALL),
+    );
+    assert!((ta - tb).norm() < 1e-11, "with payload: {ta} vs {tb}");
 }

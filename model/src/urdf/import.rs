@@ -270,6 +270,9 @@ pub(super) fn import(
         prev_align = align;
     }
 
+    let n = joints.len();
+    let last = joints.last_mut().expect("the chain has a movable joint");
+    let tool = last_frame_onto_tip(last, &body_from_tip.seen_from(&prev_align), &mut meshes, n);
     let name = if urdf.name.trim().is_empty() {
         std::path::Path::new(origin)
             .file_stem()
@@ -290,10 +293,39 @@ pub(super) fn import(
         convention: DhConvention::General,
         joints,
         gravity: extras.gravity.unwrap_or(Vec3::new(0.0, 0.0, -9.81)),
-        flange_from_tool: body_from_tip.seen_from(&prev_align).transform(),
+        flange_from_tool: tool.transform(),
         coulomb_smoothing,
         meshes,
     })
+}
+
+/// Moves the last link's frame along its joint axis, and turns it about that axis, onto the
+/// tip (the flange, where a payload is placed): by the tip's height along the axis, and, when
+/// the tip's z is the axis, by its angle about it (a tip off the axis gets the projection).
+/// The link's inertial and meshes follow; returns `flange_from_tool` in the moved frame.
+fn last_frame_onto_tip(last: &mut Joint, tool: &Pose, meshes: &mut [Mesh], body: usize) -> Pose {
+    let r = &tool.rot;
+    let phi = if (r[(2, 2)] - 1.0).abs() <= 1e-12 {
+        r[(1, 0)].atan2(r[(0, 0)])
+    } else {
+        0.0
+    };
+    let (sp, cp) = crate::kinematics::sin_cos_exact(phi);
+    let rz = Mat3::new(cp, -sp, 0.0, sp, cp, 0.0, 0.0, 0.0, 1.0);
+    let lift = Vec3::new(0.0, 0.0, tool.pos.z);
+    // new frame = old · Tz(s) Rz(φ) (both commute with the joint's own Rz(q))
+    last.origin.xyz += last.origin.rot * lift;
+    last.origin.rot *= rz;
+    last.inertial.com = rz.tr_mul(&(last.inertial.com - lift));
+    last.inertial.inertia = rz.tr_mul(&last.inertial.inertia) * rz;
+    let back = Pose {
+        rot: rz.transpose(),
+        pos: -rz.tr_mul(&lift),
+    };
+    for mesh in meshes.iter_mut().filter(|m| m.link == body) {
+        mesh.link_from_mesh = back.transform() * mesh.link_from_mesh;
+    }
+    back.then(tool)
 }
 
 fn nonnegative(x: f64, element: &str, what: &str, origin: &str) -> Result<f64, RobotLoadError> {

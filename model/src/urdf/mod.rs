@@ -16,7 +16,9 @@
 //! - the robot is in the general joint form ([`crate::DhConvention::General`]): joint i's link
 //!   frame is the URDF frame of the link it moves, turned by a constant rotation that takes the
 //!   URDF axis onto z (the identity for an axis `0 0 1`); inertials are expressed in that frame;
-//!   the tool frame (`flange_from_tool`) is the tip link's frame;
+//!   the last link's frame is then moved along its axis, and turned about it, onto the tip (the
+//!   flange, where the controller's and the plant's payload sits; a tip off the axis gets its
+//!   projection), and the tool frame (`flange_from_tool`) is the tip link's frame;
 //! - limits: `lower`/`upper` (continuous joints: ±2π rad), `velocity` (rad/s), `effort` (N·m);
 //!   the acceleration limit is URDF 1.2's `acceleration` or else 15 rad/s² (ASSUMED: URDF 1.0
 //!   has none); `<dynamics damping friction>` becomes viscous (N·m·s/rad) and Coulomb (N·m)
