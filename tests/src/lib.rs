@@ -146,6 +146,57 @@ impl Drop for World {
     }
 }
 
+impl World {
+    /// Runs `arm launch <profile> --quiet <args>` and checks that it was refused: exit 2, every
+    /// word of `expect` in its output, no node in the domain and no run directory.
+    pub fn assert_refused(&self, profile: &str, args: &[String], expect: &[&str]) {
+        let out = self
+            .arm()
+            .args(["launch", profile, "--quiet"])
+            .args(args)
+            .args(self.launch_args())
+            .output()
+            .unwrap();
+        let msg = text(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
+        for e in expect {
+            assert!(msg.contains(e), "{args:?}: expected '{e}' in: {msg}");
+        }
+        assert!(
+            self.domain.nodes().is_empty(),
+            "{args:?}: a process was started"
+        );
+        assert!(
+            self.run_dirs().is_empty(),
+            "{args:?}: a run directory was created"
+        );
+    }
+}
+
+/// Asserts that two recordings hold the same joint states and commands, message by message
+/// (everything but the wall-clock stamps and the measured latencies and compute times).
+pub fn assert_same_states_and_commands(
+    a: &arm_analysis::mcap_read::Run,
+    b: &arm_analysis::mcap_read::Run,
+) {
+    use arm_interfaces::JointState;
+    assert_eq!(a.states.len(), b.states.len(), "state counts");
+    assert_eq!(a.commands.len(), b.commands.len(), "command counts");
+    for (x, y) in a.states.iter().zip(&b.states) {
+        let strip = |s: &JointState| JointState {
+            publish_mono_ns: 0,
+            loop_latency_ns: 0,
+            ..*s
+        };
+        assert_eq!(strip(&x.msg), strip(&y.msg), "state {}", x.msg.seq);
+    }
+    for (x, y) in a.commands.iter().zip(&b.commands) {
+        let (x, y) = (&x.msg, &y.msg);
+        assert_eq!((x.seq, x.state_seq), (y.seq, y.state_seq));
+        assert_eq!(x.tau, y.tau, "command {}", x.seq);
+    }
+}
+
 /// stdout + stderr of an output as one string, for assertions and failure messages.
 pub fn text(out: &Output) -> String {
     format!(

@@ -14,26 +14,7 @@ fn node(joints: &str, extra: &str) -> String {
 
 /// Runs `arm launch <profile> <args>` and checks exit 2, the expected words, nothing started.
 fn refused(w: &World, profile: &str, args: &[String], expect: &[&str]) {
-    let out = w
-        .arm()
-        .args(["launch", profile, "--quiet"])
-        .args(args)
-        .args(w.launch_args())
-        .output()
-        .unwrap();
-    let msg = text(&out);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
-    for e in expect {
-        assert!(msg.contains(e), "{args:?}: expected '{e}' in: {msg}");
-    }
-    assert!(
-        w.domain.nodes().is_empty(),
-        "{args:?}: a process was started"
-    );
-    assert!(
-        w.run_dirs().is_empty(),
-        "{args:?}: a run directory was created"
-    );
+    w.assert_refused(profile, args, expect);
 }
 
 fn file(w: &World, name: &str, text: &str) -> PathBuf {

@@ -300,21 +300,7 @@ fn two_lockstep_runs_record_the_same_states_and_commands_to_the_last_sample() {
     }
     let (a, b) = (&runs[0], &runs[1]);
     assert!(a.states.len() > 11_000, "{} states", a.states.len());
-    assert_eq!(a.states.len(), b.states.len(), "state counts");
-    assert_eq!(a.commands.len(), b.commands.len(), "command counts");
-    for (x, y) in a.states.iter().zip(&b.states) {
-        let strip = |s: &JointState| JointState {
-            publish_mono_ns: 0,
-            loop_latency_ns: 0,
-            ..*s
-        };
-        assert_eq!(strip(&x.msg), strip(&y.msg), "state {}", x.msg.seq);
-    }
-    for (x, y) in a.commands.iter().zip(&b.commands) {
-        let (x, y) = (&x.msg, &y.msg);
-        assert_eq!((x.seq, x.state_seq), (y.seq, y.state_seq));
-        assert_eq!(x.tau, y.tau, "command {}", x.seq);
-    }
+    assert_same_states_and_commands(a, b);
 }
 
 /// Starts `arm launch <args> --quiet --no-report` and waits until its planner runs; returns the

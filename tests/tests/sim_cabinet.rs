@@ -4,7 +4,7 @@
 //!
 //! Each test has its own domain and temporary directory (`arm_tests::World`).
 
-use arm_interfaces::{JointState, StatusBits};
+use arm_interfaces::StatusBits;
 use arm_tests::*;
 use std::path::PathBuf;
 
@@ -72,8 +72,6 @@ fn the_cabinet_simulator_is_deterministic_whether_named_on_the_command_line_or_i
     let by_key = run_sim(&w, &["--scenario".into(), scenario.display().to_string()]);
     let (a, b) = (&by_flag, &by_key);
     assert!(a.states.len() > 11_000, "{} states", a.states.len());
-    assert_eq!(a.states.len(), b.states.len(), "state counts");
-    assert_eq!(a.commands.len(), b.commands.len(), "command counts");
     // Simulated time from 0, one period per state, as the plant's.
     for (k, s) in a.states.iter().enumerate().take(2000) {
         assert_eq!(s.msg.stamp_ns, k as u64 * 1_000_000, "state {k}");
@@ -86,36 +84,11 @@ fn the_cabinet_simulator_is_deterministic_whether_named_on_the_command_line_or_i
     // The first state after the enable applies torque: the drives' power-up (CiA 402
     // transitions, brake release) ran inside the enabling tick; the torque ramp follows.
     assert!(a.states[1].msg.status_bits().has(StatusBits::ENABLED));
-    for (x, y) in a.states.iter().zip(&b.states) {
-        let strip = |s: &JointState| JointState {
-            publish_mono_ns: 0,
-            loop_latency_ns: 0,
-            ..*s
-        };
-        assert_eq!(strip(&x.msg), strip(&y.msg), "state {}", x.msg.seq);
-    }
-    for (x, y) in a.commands.iter().zip(&b.commands) {
-        let (x, y) = (&x.msg, &y.msg);
-        assert_eq!((x.seq, x.state_seq), (y.seq, y.state_seq));
-        assert_eq!(x.tau, y.tau, "command {}", x.seq);
-    }
+    assert_same_states_and_commands(a, b);
 }
 
 fn refused(w: &World, args: &[String], expect: &[&str]) {
-    let out = w
-        .arm()
-        .args(["launch", "sim", "--quiet"])
-        .args(args)
-        .args(w.launch_args())
-        .output()
-        .unwrap();
-    let msg = text(&out);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
-    for e in expect {
-        assert!(msg.contains(e), "{args:?}: expected '{e}' in: {msg}");
-    }
-    assert!(w.domain.nodes().is_empty(), "{args:?}: a process started");
-    assert!(w.run_dirs().is_empty(), "{args:?}: a run directory");
+    w.assert_refused("sim", args, expect);
 }
 
 /// A cabinet that does not validate, one whose cycle does not match the scenario's rate, one
