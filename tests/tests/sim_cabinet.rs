@@ -133,3 +133,25 @@ fn bad_cabinet_combinations_are_refused_before_anything_starts() {
         &["the scenario's `cabinet`", "no/such/cabinet.toml"],
     );
 }
+
+/// An EtherCAT cabinet file gets a simulator of its drives too: `ethercat-emulated.toml` has
+/// the same six drives as `emulated.toml` behind another transport, and its simulator records
+/// exactly what the emulated cabinet's does.
+#[test]
+fn an_ethercat_cabinet_is_simulated_by_its_drives_whatever_its_transport() {
+    let w = World::new("simcab-ecat");
+    let cabinet = |name: &str| {
+        vec![
+            "--cabinet".to_string(),
+            workspace_root()
+                .join("launch/cabinets")
+                .join(name)
+                .display()
+                .to_string(),
+        ]
+    };
+    let ecat = run_sim(&w, &cabinet("ethercat-emulated.toml"));
+    let emulated = run_sim(&w, &cabinet("emulated.toml"));
+    assert!(ecat.states.len() > 11_000, "{} states", ecat.states.len());
+    assert_same_states_and_commands(&ecat, &emulated);
+}
