@@ -3,7 +3,9 @@
 //! The planner's "reached" says the goal was met, not how. A controller in a torque limit cycle
 //! — bang-bang through a slew limiter, or hunting between a drive's torque steps — can still
 //! bring the error inside the tolerance while the arm vibrates. So, per joint, over the samples
-//! after the approach (`t ≥ approach_time_s`, or `t ≥ steady_state_from_s` if there is none):
+//! after the approach (`t ≥ min(approach_time_s, steady_state_from_s)`; a run that approaches
+//! late, or never, is judged from `steady_state_from_s`, so that a slow approach cannot hide
+//! the limiters that made it slow):
 //!
 //! - `reversals_per_s`: how often the commanded torque's increment Δτ_k = τ_{k+1} − τ_k changes
 //!   sign, counting only increments larger than a dead band (0.5 % of the joint's torque limit,
@@ -120,7 +122,7 @@ pub fn limiter_active_fraction(limited: &[u32], n: usize) -> Vec<f64> {
 /// `fraction` of the cycles.
 pub fn limiter_reason(joint: usize, fraction: f64) -> String {
     format!(
-        "joint {}: limiters changed the torque in {:.1} % of the cycles after the approach (more than {:.0} %)",
+        "joint {}: limiters changed the torque in {:.1} % of the cycles after the approach (over {:.0} %)",
         joint + 1,
         fraction * 100.0,
         MAX_LIMITER_ACTIVE_FRACTION * 100.0

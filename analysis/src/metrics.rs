@@ -234,10 +234,15 @@ pub fn compute(log: &TrackingLog, robot: &Robot, opts: &MetricOptions) -> Metric
     m
 }
 
-/// The limit-cycle check of every joint over the samples after the approach.
+/// The limit-cycle check and the limiter activity of every joint over the samples after the
+/// approach (or after the steady-state start, if that is earlier).
 fn health(m: &mut Metrics, log: &TrackingLog, robot: &Robot) {
     let len = log.tau.len().min(log.len());
-    let from_s = m.approach_time_s.unwrap_or(m.steady_state_from_s);
+    // A late approach must not hide what happened before it: the window starts at the
+    // steady-state start at the latest.
+    let from_s = m
+        .approach_time_s
+        .map_or(m.steady_state_from_s, |t| t.min(m.steady_state_from_s));
     let Some(start) = log.t[..len].iter().position(|&t| t >= from_s) else {
         return;
     };

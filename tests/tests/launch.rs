@@ -33,6 +33,12 @@ fn paper_scenario_in_lockstep_reaches_the_goal_within_the_floors() {
     assert_eq!(m["law"], "rbf");
     assert!(metric(&m, "approach_time_s") <= 0.2, "{m}");
     assert!(metric(&m, "steady_state_max_error_rad") <= 0.002, "{m}");
+    // The simulator's path has no actuator limits the law runs into after the approach.
+    let limiters = m["limiter_active_fraction"]
+        .as_array()
+        .expect("limiter activity");
+    assert_eq!(limiters.len(), 6, "{m}");
+    assert!(limiters.iter().all(|f| f.as_f64() == Some(0.0)), "{m}");
     assert!(run.join("recording.mcap").is_file());
     let pngs = std::fs::read_dir(&run)
         .unwrap()
@@ -282,6 +288,53 @@ fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
         ),
         Some(1) => assert!(msg.contains("NOT reached"), "{msg}"),
         other => panic!("exit {other:?}, expected 4 (reached, unhealthy) or 1:\n{msg}"),
+    }
+}
+
+/// The paper scenario with the controller's torque limit on joint 5 at 1.5 N·m (its peaks need
+/// about 2.5): the law saturates through much of the run and the approach comes late, but the
+/// goal is reached at the end. Saturation in 33 % of the cycles is not "reached": the run is
+/// "reached, unhealthy", names joint 5 and the limiters, and exits 4. Lockstep, so the figures
+/// are exact.
+#[test]
+fn a_run_whose_limiters_act_on_a_joint_is_reached_unhealthy_with_exit_4() {
+    let w = World::new("saturated");
+    let paper =
+        std::fs::read_to_string(workspace_root().join("launch/scenarios/paper.toml")).unwrap();
+    let task = workspace_root().join("launch/tasks/paper-table2.toml");
+    let scenario = paper.replace(
+        "task = \"../tasks/paper-table2.toml\"",
+        &format!("task = {:?}", task.to_str().unwrap()),
+    )
+        + "\n[controller.actuator]\ntorque_limit_nm = [97.6, 186.4, 89.4, 24.2, 1.5, 21.3]\n";
+    assert!(
+        scenario.contains(task.to_str().unwrap()),
+        "the task line was found"
+    );
+    let path = w.dir.path().join("saturated.toml");
+    std::fs::write(&path, scenario).unwrap();
+    let out = w
+        .arm()
+        .args(["launch", "sim", "--quiet", "--scenario"])
+        .arg(&path)
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    let msg = text(&out);
+    assert_eq!(out.status.code(), Some(4), "{msg}");
+    assert!(msg.contains("reached, unhealthy"), "{msg}");
+    assert!(
+        msg.contains("joint 5: limiters changed the torque in 33.1 % of the cycles"),
+        "{msg}"
+    );
+    let run = w.run_dirs().pop().unwrap();
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    let fractions = metrics["limiter_active_fraction"].as_array().unwrap();
+    assert_eq!(fractions.len(), 6);
+    assert!(fractions[4].as_f64().unwrap() > 0.3, "{fractions:?}");
+    for j in [0, 1, 2, 3, 5] {
+        assert_eq!(fractions[j].as_f64(), Some(0.0), "joint {}", j + 1);
     }
 }
 
