@@ -33,6 +33,7 @@ pub struct SimulatedClock<H> {
     max_hidden_cycles: u64,
     hidden_cycles: u64,
     pending: Option<Feedback>,
+    last: Feedback,
 }
 
 impl<H: Hardware> SimulatedClock<H> {
@@ -46,6 +47,7 @@ impl<H: Hardware> SimulatedClock<H> {
             max_hidden_cycles,
             hidden_cycles: 0,
             pending: None,
+            last: Feedback::default(),
         }
     }
 
@@ -62,6 +64,16 @@ impl<H: Hardware> SimulatedClock<H> {
     /// Cycles exchanged inside enabling ticks so far (the power-up before torque).
     pub fn hidden_cycles(&self) -> u64 {
         self.hidden_cycles
+    }
+}
+
+/// `fb` ready for the next read: the last values kept (a stale cycle leaves them), this cycle's
+/// events cleared (as the loop core hands it over).
+fn next_read(fb: &Feedback) -> Feedback {
+    Feedback {
+        fault: None,
+        enable_timed_out: false,
+        ..*fb
     }
 }
 
@@ -91,13 +103,14 @@ impl<H: Hardware> Hardware for SimulatedClock<H> {
             fault_reset: false,
             ..*act
         };
-        let mut fb = Feedback::default();
+        let mut fb = next_read(&self.last);
         self.inner.read(&mut fb);
         let mut fault = fb.fault;
         let mut timed_out = fb.enable_timed_out;
         let mut left = self.max_hidden_cycles;
         while before_torque(fb.power) && fault.is_none() && !timed_out && left > 0 {
             self.inner.write(&again);
+            fb = next_read(&fb);
             self.inner.read(&mut fb);
             fault = fault.or(fb.fault);
             timed_out |= fb.enable_timed_out;
@@ -115,6 +128,7 @@ impl<H: Hardware> Hardware for SimulatedClock<H> {
             None => self.inner.read(fb),
         }
         fb.stamp_ns = self.ticks * self.period_ns;
+        self.last = *fb;
     }
 
     fn counters(&self) -> [Option<Counter>; 4] {
@@ -188,6 +202,27 @@ mod tests {
             core.hardware().hidden_cycles(),
             hidden,
             "only at the enable"
+        );
+    }
+
+    #[test]
+    fn a_lost_frame_keeps_the_last_sample_on_simulated_time() {
+        let mut core = sut();
+        core.operator(OperatorCommand::Enable as u32).unwrap();
+        for k in 0..20 {
+            answer_and_tick(&mut core, k, 2.0);
+        }
+        let before = *core.state();
+        assert!(before.q[0] != 0.0, "the rotor moved");
+        let bus = core.hardware_mut().inner_mut().transport_mut();
+        bus.inject(crate::emulated::InjectedFault::Drop { cycles: 1 });
+        answer_and_tick(&mut core, 20, 2.0);
+        let s = *core.state();
+        assert_eq!(s.q, before.q, "a stale cycle keeps the last sample");
+        assert_eq!(s.stamp_ns, before.stamp_ns + 1_000_000);
+        assert!(
+            s.status_bits().has(StatusBits::ENABLED),
+            "one lost frame is no fault"
         );
     }
 
