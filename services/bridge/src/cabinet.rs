@@ -43,6 +43,7 @@
 //! velocity_limit_rad_s = 3.0   # over-speed → quick stop
 //! position_min_rad = -2.7      # soft limits: outside, only torque back toward the range
 //! position_max_rad = 2.7
+//! # velocity_window_cycles = 2 # emulated drive: 0x606C from the encoder over 2 cycles (0: ideal)
 //! ```
 //!
 //! Every table denies unknown keys, and [`Cabinet::validate`] names the field and value of the
@@ -248,6 +249,10 @@ pub struct AxisConfig {
     pub position_min_rad: f64,
     /// Soft upper position limit, rad.
     pub position_max_rad: f64,
+    /// The emulated drive differentiates its encoder over this many cycles for the velocity it
+    /// reports (0x606C); 0 (default) reports the sensed velocity. At most 64.
+    #[serde(default)]
+    pub velocity_window_cycles: u32,
 }
 
 impl AxisConfig {
@@ -524,6 +529,12 @@ impl Cabinet {
             positive(&f("torque_limit_nm"), a.torque_limit_nm)?;
             positive(&f("torque_slew_nm_per_cycle"), a.torque_slew_nm_per_cycle)?;
             positive(&f("velocity_limit_rad_s"), a.velocity_limit_rad_s)?;
+            if a.velocity_window_cycles > crate::velocity::MAX_VELOCITY_WINDOW {
+                return Err(bad(
+                    f("velocity_window_cycles"),
+                    format!("must be at most 64, got {}", a.velocity_window_cycles),
+                ));
+            }
             let u = a.units();
             let max_permille = u.torque_limit_to_permille(a.torque_limit_nm);
             if max_permille > i16::MAX as u16 {

@@ -44,6 +44,7 @@
 use crate::cia402::{next_state, State};
 use crate::transport::*;
 use crate::units::AxisUnits;
+use crate::velocity::VelocityEstimate;
 
 /// An SDO abort code (CiA 301).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -153,6 +154,9 @@ pub struct DriveParams {
     pub standstill_rad_s: f64,
     /// Longest quick stop before the drive counts it as completed regardless, s.
     pub quick_stop_max_s: f64,
+    /// Cycles the reported velocity 0x606C is differentiated over (0 = the sensed velocity;
+    /// see [`crate::velocity`]).
+    pub velocity_window_cycles: u32,
 }
 
 impl DriveParams {
@@ -168,6 +172,7 @@ impl DriveParams {
             init_cycles: 2,
             standstill_rad_s: 0.02,
             quick_stop_max_s: 1.0,
+            velocity_window_cycles: 0,
         }
     }
 }
@@ -201,6 +206,8 @@ pub struct DriveModel {
     qd: f64,
     torque_actual: i16,
     glitch_counts: i32,
+    velocity: VelocityEstimate,
+    dt: f64,
 }
 
 impl DriveModel {
@@ -234,6 +241,8 @@ impl DriveModel {
             qd: 0.0,
             torque_actual: 0,
             glitch_counts: 0,
+            velocity: VelocityEstimate::new(params.velocity_window_cycles),
+            dt: 0.0,
         }
     }
 
@@ -273,7 +282,9 @@ impl DriveModel {
             statusword: sw,
             mode_display: self.mode_display,
             position_actual: u.rad_to_counts(self.q).wrapping_add(self.glitch_counts),
-            velocity_actual: u.rad_per_s_to_counts_per_s(self.qd),
+            velocity_actual: self
+                .velocity
+                .counts_per_s(u.rad_per_s_to_counts_per_s(self.qd), self.dt),
             torque_actual: self.torque_actual,
             error_code: self.error_code,
         }
@@ -284,6 +295,7 @@ impl DriveModel {
     pub fn sense(&mut self, q: f64, qd: f64) {
         self.q = q;
         self.qd = qd;
+        self.velocity.record(self.params.units.rad_to_counts(q));
     }
 
     /// Injects a drive fault with this error code (0x603F): the drive enters fault reaction
@@ -440,6 +452,7 @@ impl DriveModel {
     pub fn tick(&mut self, dt: f64, q: f64, qd: f64, inertia: f64) -> f64 {
         self.q = q;
         self.qd = qd;
+        self.dt = dt;
         self.age_cycles = self.age_cycles.saturating_add(1);
         self.cycles_without_outputs = self.cycles_without_outputs.saturating_add(1);
         // Connection loss (0x6007) while powered.

@@ -25,8 +25,9 @@
 //!   SDO at start-up); the slew and torque limits of the safety net are the bridge's loop core;
 //! - **encoder resolution**: position actual 0x6064 in counts of the motor encoder through the
 //!   gear (`encoder_counts_per_rev`);
-//! - **velocity**: velocity actual 0x606C is the sensed joint velocity in counts/s (an
-//!   ideal drive-side estimate, rounded to 1 count/s);
+//! - **velocity**: velocity actual 0x606C in counts/s: the sensed joint velocity (an ideal
+//!   estimate, rounded to 1 count/s), or with `velocity_window_cycles = N` the encoder
+//!   differentiated over N cycles, as a drive computes it ([`crate::velocity`]);
 //! - **the drive's watchdog**: connection-loss reaction 0x6007 after `drive_watchdog_cycles`
 //!   without outputs, and the SyncManager watchdog (SubDevices leave OP);
 //! - **the enabling**: the CiA 402 state machine, the holding brake's release time, the
@@ -319,6 +320,7 @@ impl EmulatedBus {
                 // "operation enabled", a cycle before the bridge sees it).
                 p.brake_release_s = cabinet.enable.brake_release_s;
                 p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
+                p.velocity_window_cycles = a.velocity_window_cycles;
                 DriveModel::new(p)
             })
             .collect();

@@ -9,7 +9,8 @@
 //! - [`enable`]: the enabling sequence, all axes in lock-step.
 //! - [`cabinet`]: the cabinet description (TOML) and its validation.
 //! - [`units`]: the one conversion between SI and drive units.
-//! - [`drive`]: [`drive::DriveModel`], an emulated CiA 402 drive.
+//! - [`drive`]: [`drive::DriveModel`], an emulated CiA 402 drive ([`velocity`]: the velocity it
+//!   reports, differentiated from its encoder).
 //! - [`emulated`]: [`emulated::EmulatedBus`], emulated drives with rigid-body dynamics behind
 //!   them and fault injection, behind the same transport trait.
 //! - [`drives`]: [`drives::DriveLine`], the drives over a transport as the
@@ -31,3 +32,4 @@ pub mod service;
 pub mod sim_clock;
 pub mod transport;
 pub mod units;
+pub mod velocity;
