@@ -42,6 +42,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod gains;
+pub mod hedge;
 pub mod predictor;
 mod types;
 
@@ -56,6 +57,7 @@ use crate::network::RbfNetwork;
 use arm_interfaces::{ControlLaw, Setpoint, Trajectory, MAX_JOINTS};
 use arm_model::rnea::Terms;
 use arm_model::{JointVector, Robot};
+use hedge::SlewHedge;
 use predictor::DelayPredictor;
 
 /// A configured control law with its state (the law's own, the estimator, last time).
@@ -71,6 +73,8 @@ pub struct Controller {
     tau_max: JointVector,
     shaper: ActuatorShaper,
     predictor: Option<DelayPredictor>,
+    /// With a slew limit: the law's setpoint hedged by what the slew withheld ([`hedge`]).
+    hedge: Option<SlewHedge>,
     estimator: Option<TauEnvEstimator>,
     last_t: Option<f64>,
     fault: bool,
@@ -170,6 +174,7 @@ impl Controller {
             tau_max,
             shaper: ActuatorShaper::new(&cfg.actuator, n),
             predictor: (delay > 0).then(|| DelayPredictor::new(delay, cfg.delay_correction)),
+            hedge: None,
             estimator,
             last_t: None,
             fault: false,
@@ -183,6 +188,10 @@ impl Controller {
             pending: false,
         };
         sut.set_inertia_estimate(None);
+        let slewed = (0..n).any(|i| cfg.actuator.slew_nm_per_cycle[i].is_finite());
+        if slewed {
+            sut.hedge = Some(SlewHedge::new(n, sut.gains.lambda.as_slice()));
+        }
         Ok(sut)
     }
 
@@ -220,6 +229,9 @@ impl Controller {
             est.set_scale(&scale[..5 * n]);
         }
         self.law.prepare(trajectory, &scale[..5 * n]);
+        if let Some(h) = &mut self.hedge {
+            h.reset();
+        }
     }
 
     /// The law.
@@ -361,6 +373,14 @@ impl Controller {
             }
             None => state,
         };
+        let hedged;
+        let sp = match &self.hedge {
+            Some(h) => {
+                hedged = h.hedged(sp);
+                &hedged
+            }
+            None => sp,
+        };
         let tau_env = self.environment_torque(acting, sp);
         self.step.track = Tracking::new(acting, sp, &self.gains.lambda, n);
         let track = &self.step.track;
@@ -405,6 +425,19 @@ impl Controller {
         }
         if let Some(p) = &mut self.predictor {
             p.push(&sent);
+        }
+        if let Some(h) = &mut self.hedge {
+            // Only what the slew withheld: saturation is the law's own (its anti-windup), and
+            // the drive step's rounding averages out (error feedback).
+            let mut wanted = sent;
+            let mut saturated_tau = tau;
+            shared::saturate(&mut saturated_tau, &self.tau_max, n);
+            for i in 0..n {
+                if slewed[i] {
+                    wanted[i] = saturated_tau[i];
+                }
+            }
+            h.update(&self.nominal, &acting.q, &wanted, &sent, dt);
         }
         let out = ControlOutput {
             tau: sent,
