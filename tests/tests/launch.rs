@@ -250,6 +250,66 @@ fn arm_compare_gives_one_row_per_law() {
     assert!(files.iter().any(|f| f.ends_with(".png")), "{files:?}");
 }
 
+/// `launch/cabinets/emulated.toml` with every axis's `key` multiplied by `factor`.
+fn emulated_cabinet_with(key: &str, factor: f64) -> String {
+    let shipped =
+        std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
+    let prefix = format!("{key} = ");
+    let changed: String = shipped
+        .lines()
+        .map(|l| match l.split_once(&prefix) {
+            Some((head, v)) if head.trim().is_empty() => {
+                let v: f64 = v.split_whitespace().next().unwrap().parse().unwrap();
+                format!("{head}{prefix}{}", v * factor)
+            }
+            _ => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_ne!(changed, shipped.trim_end(), "no {key} found");
+    changed
+}
+
+/// The simulator of the emulated cabinet (lockstep, so the figures are exact) with every slew
+/// limit halved, and with a twice coarser torque step (rated torques doubled): both still reach
+/// the goal healthy, steady-state within 1 mrad, the limiters under 1 % after the approach.
+/// Halved slews limit-cycled for good before the controller hedged its setpoint by what the
+/// slew withheld (`controller::hedge`).
+#[test]
+fn the_cabinet_with_halved_slews_or_a_coarser_torque_step_still_tracks_healthy() {
+    let w = World::new("derated");
+    for (name, key, factor) in [
+        ("half-slew", "torque_slew_nm_per_cycle", 0.5),
+        ("coarse-step", "rated_torque_nm", 2.0),
+    ] {
+        let cabinet = w.dir.path().join(format!("{name}.toml"));
+        std::fs::write(&cabinet, emulated_cabinet_with(key, factor)).unwrap();
+        let out = w
+            .arm()
+            .args(["launch", "sim", "--quiet", "--cabinet"])
+            .arg(&cabinet)
+            .args(w.launch_args())
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{name}: {}", text(&out));
+        let run = w.run_dirs().pop().unwrap();
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap())
+                .unwrap();
+        assert_eq!(m["reached"], serde_json::Value::Bool(true), "{name}: {m}");
+        assert!(m["unhealthy"].as_array().unwrap().is_empty(), "{name}: {m}");
+        assert!(
+            metric(&m, "steady_state_max_error_rad") <= 1e-3,
+            "{name}: {m}"
+        );
+        let limiters = m["limiter_active_fraction"].as_array().unwrap();
+        assert!(
+            limiters.iter().all(|f| f.as_f64().unwrap() <= 0.01),
+            "{name}: {m}"
+        );
+    }
+}
+
 /// A cabinet whose torque slew limits are a fifth of the shipped emulated cabinet's: the
 /// controller fights them in a torque limit cycle. The run may reach its goal, but it never ends
 /// in a plain "reached" with exit 0: "reached, unhealthy" (exit 4, the joint and the reason
@@ -257,20 +317,7 @@ fn arm_compare_gives_one_row_per_law() {
 #[test]
 fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
     let w = World::new("starved");
-    let shipped =
-        std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
-    let starved: String = shipped
-        .lines()
-        .map(|l| match l.split_once("torque_slew_nm_per_cycle = ") {
-            Some((head, v)) => {
-                let v: f64 = v.split_whitespace().next().unwrap().parse().unwrap();
-                format!("{head}torque_slew_nm_per_cycle = {}", v / 5.0)
-            }
-            None => l.to_string(),
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    assert_ne!(starved, shipped.trim_end(), "the slew limits were found");
+    let starved = emulated_cabinet_with("torque_slew_nm_per_cycle", 0.2);
     let cabinet = w.dir.path().join("starved.toml");
     std::fs::write(&cabinet, starved).unwrap();
     let out = w
@@ -283,7 +330,9 @@ fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
     let msg = text(&out);
     match out.status.code() {
         Some(4) => assert!(
-            msg.contains("unhealthy") && msg.contains("joint ") && msg.contains("limit cycle"),
+            msg.contains("unhealthy")
+                && msg.contains("joint ")
+                && (msg.contains("limit cycle") || msg.contains("limiters changed")),
             "{msg}"
         ),
         Some(1) => assert!(msg.contains("NOT reached"), "{msg}"),
