@@ -345,6 +345,9 @@ pub struct ControllerConfig {
     /// Gain g of the delay predictor's model-error correction (0 = off, at most 1): the
     /// acceleration bias integrates g × the velocity innovation per cycle (time constant T/g).
     pub delay_correction: f64,
+    /// Hedge the law's setpoint by what the actuator's slew limit withheld (on paths with a
+    /// slew limit; see `controller::hedge`). `false` only to measure what it does.
+    pub slew_hedge: bool,
 }
 
 impl Default for ControllerConfig {
@@ -365,6 +368,7 @@ impl Default for ControllerConfig {
             actuator: ActuatorLimits::default(),
             delay_cycles: DelaySetting::Actuator(ActuatorWord::Actuator),
             delay_correction: 0.1,
+            slew_hedge: true,
         }
     }
 }

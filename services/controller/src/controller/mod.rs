@@ -189,7 +189,7 @@ impl Controller {
         };
         sut.set_inertia_estimate(None);
         let slewed = (0..n).any(|i| cfg.actuator.slew_nm_per_cycle[i].is_finite());
-        if slewed {
+        if slewed && cfg.slew_hedge {
             sut.hedge = Some(SlewHedge::new(n, sut.gains.lambda.as_slice()));
         }
         Ok(sut)
