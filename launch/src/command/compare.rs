@@ -1,5 +1,7 @@
 //! `arm compare`: run several control laws on the same scenario, as real processes in
-//! lockstep, and compare them in the shape of the paper's Table 1.
+//! lockstep, and compare them in the shape of the paper's Table 1. With `--cabinet FILE` every
+//! law runs through that cabinet's simulator (still lockstep), with `--hardware` too through
+//! the cabinet itself (realtime).
 //!
 //! Stages: (1) parse; (2) resolve the scenario (`--scenario`, else `launch/scenarios/<robot>.toml`
 //! when `--robot` names one, else the paper scenario) and build one [`LaunchPlan`] per law —
@@ -50,6 +52,13 @@ pub struct CompareArgs {
     /// Seconds each process may take to become ready.
     #[arg(long, default_value_t = 15.0)]
     pub ready_timeout_s: f64,
+    /// Run every law through this cabinet's path: its simulator (drives emulated, lockstep, so
+    /// the table is exact), or with `--hardware` the cabinet itself (realtime).
+    #[arg(long)]
+    pub cabinet: Option<PathBuf>,
+    /// With `--cabinet`: run on the cabinet (the bridge, realtime) instead of its simulator.
+    #[arg(long, requires = "cabinet")]
+    pub hardware: bool,
     /// Stream the processes' logs to the terminal (they are always in <run>/logs/).
     #[arg(long)]
     pub verbose: bool,
@@ -104,17 +113,18 @@ pub fn plans(args: &CompareArgs, out: &Path) -> Result<Vec<LaunchPlan>, CliError
         .iter()
         .map(|&law| {
             launch::plan(&LaunchArgs {
-                profile: "sim".into(),
+                profile: if args.hardware { "hardware" } else { "sim" }.into(),
                 scenario: Some(scenario.clone()),
                 task: args.task.clone(),
                 robot: robot.clone(),
                 tip: None,
                 no_friction: false,
                 law: Some(law),
-                mode: Some(Mode::Lockstep),
+                // The cabinet itself runs in real time only.
+                mode: (!args.hardware).then_some(Mode::Lockstep),
                 domain: args.domain.clone(),
                 out: Some(out.to_path_buf()),
-                cabinet: None,
+                cabinet: args.cabinet.clone(),
                 ready_timeout_s: args.ready_timeout_s,
                 quiet: !args.verbose,
                 no_report: true,
@@ -265,6 +275,39 @@ mod tests {
             panic!("not compare")
         };
         assert!(scenario_in(&root(), &a).ends_with("launch/scenarios/paper.toml"));
+    }
+
+    #[test]
+    fn with_a_cabinet_every_law_runs_through_its_simulator_or_with_hardware_on_it() {
+        let cabinet = root()
+            .join("launch/cabinets/emulated.toml")
+            .canonicalize()
+            .unwrap();
+        let cab = cabinet.to_str().unwrap();
+        let paper = root().join("launch/scenarios/paper.toml");
+        let paper = paper.to_str().unwrap();
+        let parse = |extra: &[&str]| {
+            let mut argv = vec!["arm", "compare", "--laws", "rbf,pid", "--cabinet", cab];
+            argv.extend_from_slice(&["--scenario", paper]);
+            argv.extend_from_slice(extra);
+            let Command::Compare(a) = Cli::try_parse_from(argv).unwrap().command else {
+                panic!("not compare")
+            };
+            plans(&a, &std::env::temp_dir()).unwrap()
+        };
+        let sim = parse(&[]);
+        assert_eq!(sim.len(), 2);
+        for p in &sim {
+            assert_eq!(p.cabinet.as_deref(), Some(cabinet.as_path()));
+            assert_eq!(p.mode, Mode::Lockstep);
+        }
+        let hw = parse(&["--hardware"]);
+        assert!(hw
+            .iter()
+            .all(|p| p.mode == Mode::Realtime && p.cabinet.is_some()));
+        assert_ne!(sim[0].profile.name, hw[0].profile.name);
+        let err = Cli::try_parse_from(["arm", "compare", "--hardware"]).unwrap_err();
+        assert!(err.to_string().contains("--cabinet"), "{err}");
     }
 
     /// The table and the overlay from in-process runs of the same libraries (the real-process
