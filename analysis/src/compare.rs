@@ -83,13 +83,20 @@ fn limit_cycle_joints(m: &Metrics) -> String {
     }
 }
 
-/// The largest per-joint limiter activity as `percent (jN)`, or `—` if not recorded.
+/// The largest per-joint limiter activity as `percent (jN)`, `0` if none acted, `—` if not
+/// recorded.
 fn worst_limiter_activity(m: &Metrics) -> String {
     m.limiter_active_fraction
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(j, f)| format!("{:.1} (j{})", f * 100.0, j + 1))
+        .map(|(j, f)| {
+            if *f > 0.0 {
+                format!("{:.1} (j{})", f * 100.0, j + 1)
+            } else {
+                "0".to_string()
+            }
+        })
         .unwrap_or_else(|| "—".into())
 }
 
