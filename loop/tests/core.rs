@@ -209,3 +209,50 @@ fn settings_out_of_bounds_are_refused_with_the_field_named() {
     }
     assert!(settings().validate(2).is_ok());
 }
+
+/// A torque accepted before a stop is gone after a re-enable: without a new command the
+/// re-enabled loop holds (the PD around where it is), it does not apply the old target.
+#[test]
+fn after_a_stop_a_re_enable_never_applies_a_torque_accepted_before_it() {
+    let (mut core, mut seq) = enabled(|_| {});
+    send(&mut core, &mut seq, [10.0, -10.0]);
+    core.tick();
+    assert_eq!(core.applied_torque(), &[10.0, -10.0]);
+    core.operator(OperatorCommand::Disable as u32).unwrap();
+    while core.phase() != Phase::Disabled {
+        core.tick();
+    }
+    core.operator(OperatorCommand::Enable as u32).unwrap();
+    for _ in 0..3 {
+        core.tick();
+        let applied = core.applied_torque();
+        assert!(
+            applied.iter().all(|t| t.abs() < 1.0),
+            "old target applied: {applied:?}"
+        );
+    }
+}
+
+/// Past a soft position limit, outward torque is cut at once, even under a slew limit that
+/// would otherwise let it decay one step per cycle; inward torque still moves at the slew rate.
+#[test]
+fn outward_torque_past_a_soft_limit_is_cut_at_once_not_slewed_down() {
+    let (mut core, mut seq) = enabled(|s| {
+        s.limits.position_max_rad[0] = 0.0005;
+        s.limits.slew_nm_per_cycle = [2.0; MAX_JOINTS];
+    });
+    let mut before = 0.0;
+    while core.state().q[0] <= 0.0005 {
+        send(&mut core, &mut seq, [20.0, 0.0]);
+        core.tick();
+        before = core.applied_torque()[0];
+    }
+    assert!(before > 2.0, "the torque had ramped up: {before}");
+    send(&mut core, &mut seq, [20.0, 0.0]);
+    let state = *core.tick();
+    assert_eq!(core.applied_torque()[0], 0.0, "cut at once");
+    assert_eq!(state.limited & 1, 1);
+    send(&mut core, &mut seq, [-20.0, 0.0]);
+    core.tick();
+    assert_eq!(core.applied_torque()[0], -2.0, "inward, one slew step");
+}

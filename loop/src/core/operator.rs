@@ -85,6 +85,11 @@ impl<H: Hardware> LoopCore<H> {
     }
 
     pub(super) fn begin_stop(&mut self, quick: bool) {
+        // A torque accepted before the stop never reaches the joints after a re-enable: only
+        // commands accepted from now on can.
+        self.target = [0.0; MAX_JOINTS];
+        self.target_zero = true;
+        self.have_target = false;
         match self.phase {
             Phase::Enabling | Phase::Running => self.phase = Phase::Stopping { quick },
             Phase::Stopping { quick: q } => self.phase = Phase::Stopping { quick: q || quick },

@@ -1,5 +1,6 @@
 //! The watchdog and the limits of a [`LoopCore`] cycle: which torque (fresh, reused, the
-//! position hold) and the safety net on it (soft position limits, the clamp, the slew limit).
+//! position hold) and the safety net on it (the clamp, the slew limit, then the soft position
+//! limits, which cut outward torque at once).
 
 // Joint-indexed loops over several parallel fixed-size arrays read best with an index.
 #![allow(clippy::needless_range_loop)]
@@ -70,32 +71,36 @@ impl<H: Hardware> LoopCore<H> {
         }
     }
 
-    /// Soft position limits, the torque clamp, then the slew limit into `self.applied`;
-    /// returns the joints whose torque they changed (bit j), each counted per joint.
+    /// The torque clamp and the slew limit into `self.applied`, then the soft position limits
+    /// (outward torque cut at once, not slewed down); returns the joints whose torque they
+    /// changed (bit j), each counted per joint.
     pub(super) fn limit(&mut self, tau: &mut [f64; MAX_JOINTS]) -> u32 {
         let l = &self.settings.limits;
-        let mut cut = false;
         let mut clamped = 0u32;
         for j in 0..self.n {
             let wanted = tau[j];
-            let outward = (self.q[j] < l.position_min_rad[j] && tau[j] < 0.0)
-                || (self.q[j] > l.position_max_rad[j] && tau[j] > 0.0);
-            if outward {
-                tau[j] = 0.0;
-                cut = true;
-            }
             tau[j] = tau[j].clamp(-l.tau_max_nm[j], l.tau_max_nm[j]);
             if tau[j] != wanted {
                 clamped |= 1 << j;
             }
         }
-        if cut {
-            self.counters.position_limited += 1;
-        }
         let n = self.n;
         let slewed = slew_limit(&mut self.applied[..n], &tau[..n], &l.slew_nm_per_cycle[..n]);
         if slewed != 0 {
             self.counters.slew_limited += 1;
+        }
+        let mut cut = false;
+        for j in 0..n {
+            let outward = (self.q[j] < l.position_min_rad[j] && self.applied[j] < 0.0)
+                || (self.q[j] > l.position_max_rad[j] && self.applied[j] > 0.0);
+            if outward {
+                self.applied[j] = 0.0;
+                clamped |= 1 << j;
+                cut = true;
+            }
+        }
+        if cut {
+            self.counters.position_limited += 1;
         }
         for j in 0..n {
             self.counters.clamped[j] += u64::from(clamped >> j & 1);
