@@ -64,6 +64,10 @@ use arm_model::{FileKind, FileLoadError};
 use serde::Deserialize;
 use std::path::Path;
 
+/// The longest quick stop a cabinet may ask for before the drives are disabled regardless, s
+/// (the supervisor's Ctrl-C grace is twice it).
+pub const MAX_QUICK_STOP_TIMEOUT_S: f64 = 10.0;
+
 /// Why a cabinet description was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -481,6 +485,41 @@ impl Cabinet {
                 "must be ≥ 1, got 0".into(),
             ));
         }
+        // Upper bounds: a watchdog that waits seconds is no watchdog (and the loop core's
+        // counters are bounded by MAX_WATCHDOG_CYCLES).
+        let max_cycles = arm_loop::settings::MAX_WATCHDOG_CYCLES;
+        for (field, v) in [
+            ("watchdog.reuse_cycles", w.reuse_cycles),
+            ("watchdog.command_max_age_cycles", w.command_max_age_cycles),
+            ("watchdog.bus_loss_cycles", w.bus_loss_cycles),
+            ("watchdog.drive_watchdog_cycles", w.drive_watchdog_cycles),
+        ] {
+            if v > max_cycles {
+                return Err(bad(
+                    field.into(),
+                    format!("must be ≤ {max_cycles} cycles, got {v}"),
+                ));
+            }
+        }
+        let max_hold_s = f64::from(max_cycles) * self.cycle_time_s;
+        if w.hold_s > max_hold_s {
+            return Err(bad(
+                "watchdog.hold_s".into(),
+                format!(
+                    "must be ≤ {max_cycles} cycles = {max_hold_s} s, got {} s",
+                    w.hold_s
+                ),
+            ));
+        }
+        if w.quick_stop_timeout_s > MAX_QUICK_STOP_TIMEOUT_S {
+            return Err(bad(
+                "watchdog.quick_stop_timeout_s".into(),
+                format!(
+                    "must be ≤ {MAX_QUICK_STOP_TIMEOUT_S} s, got {} s",
+                    w.quick_stop_timeout_s
+                ),
+            ));
+        }
         let reuse_s = w.reuse_cycles as f64 * self.cycle_time_s;
         if w.hold_s < reuse_s {
             return Err(bad(
@@ -653,6 +692,26 @@ position_max_rad = 2.0
             .unwrap_err()
             .to_string();
         assert!(msg.contains("cab.toml") && msg.contains("-80"), "{msg}");
+    }
+
+    #[test]
+    fn watchdog_parameters_past_their_bounds_are_refused_with_the_field_named() {
+        let with = |block: &str| TWO_AXES.replacen("[[axis]]", &format!("{block}\n[[axis]]"), 1);
+        for (block, field) in [
+            ("[watchdog]\nreuse_cycles = 5000", "watchdog.reuse_cycles"),
+            (
+                "[watchdog]\nbus_loss_cycles = 100000",
+                "watchdog.bus_loss_cycles",
+            ),
+            ("[watchdog]\nhold_s = 5.0", "watchdog.hold_s"),
+            (
+                "[watchdog]\nquick_stop_timeout_s = 3600.0",
+                "watchdog.quick_stop_timeout_s",
+            ),
+        ] {
+            assert_eq!(err_field(&with(block)), field, "{block}");
+        }
+        assert!(Cabinet::from_toml(&with("[watchdog]\nhold_s = 0.5"), "t").is_ok());
     }
 
     #[test]
