@@ -16,7 +16,7 @@ use crate::supervisor::{describe_status, indent, Supervisor};
 use crate::{paths, CliError};
 use arm_interfaces::{
     services, ControlLaw, Domain, JointState, OperatorCommand, OperatorRequest, PlannerPhase,
-    PlannerStatus,
+    PlannerStatus, StatusBits,
 };
 use arm_runtime::scenario_file::{RobotSpec, ScenarioFile};
 use arm_runtime::{exit, StopFlag};
@@ -391,6 +391,11 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     }
 
     let result = supervise(plan, &mut sup, stop, &node);
+    if result.is_ok() && plan.mode != Mode::Lockstep {
+        // The job is done: power the loop down while the controller still answers, so that
+        // stopping the controller is not a command timeout (a latched fault at every end).
+        disable_loop(&node, Duration::from_secs(1));
+    }
     let order: Vec<String> = plan.profile.stop_order.clone();
     // On Ctrl-C the others stop at once, but the loop closer gets the whole stop sequence of
     // its hardware (quick stop, then disable) before anything is forced.
@@ -514,6 +519,28 @@ fn send_operator(
         std::thread::sleep(Duration::from_millis(5));
     }
     Ok(())
+}
+
+/// Asks the loop closer to disable and waits (at most `bound`) until its state says it left
+/// the running phase: from then on its watchdog is disarmed.
+fn disable_loop(node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>, bound: Duration) {
+    let sub = services::joint_state(node)
+        .ok()
+        .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
+    if send_operator(node, OperatorCommand::Disable).is_err() {
+        return;
+    }
+    let Some(sub) = sub else { return };
+    let until = Instant::now() + bound;
+    while Instant::now() < until {
+        while let Ok(Some(s)) = sub.receive() {
+            if !s.status_bits().has(StatusBits::ENABLED) {
+                return;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    tracing::warn!("the loop did not leave the running phase within {bound:?} of the disable");
 }
 
 /// Watches the run until the job ends, a child dies, or a stop is requested.
