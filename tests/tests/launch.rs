@@ -387,6 +387,62 @@ fn a_run_whose_limiters_act_on_a_joint_is_reached_unhealthy_with_exit_4() {
     }
 }
 
+/// The paper scenario on a URDF export of paper6 (`arm model export-urdf`, then `--robot
+/// FILE.urdf`) gives the built-in's metrics: the same approach, errors and torques to 1e-9.
+#[test]
+fn the_paper_scenario_on_a_urdf_export_of_paper6_gives_the_built_ins_metrics() {
+    let w = World::new("urdf");
+    let urdf = w.dir.path().join("paper6.urdf");
+    let out = w
+        .arm()
+        .args(["model", "export-urdf", "--robot", "paper6", "--out"])
+        .arg(&urdf)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let mut metrics = Vec::new();
+    for robot in [None, Some(&urdf)] {
+        let mut cmd = w.arm();
+        cmd.args(["launch", "sim", "--quiet"]).args(w.launch_args());
+        if let Some(r) = robot {
+            cmd.arg("--robot").arg(r);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        let run = w.run_dirs().pop().unwrap();
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap())
+                .unwrap();
+        metrics.push(m);
+    }
+    for key in [
+        "approach_time_s",
+        "max_error_rad",
+        "steady_state_max_error_rad",
+        "ee_max_error_mm",
+    ] {
+        let (a, b) = (metric(&metrics[0], key), metric(&metrics[1], key));
+        assert!(
+            (a - b).abs() <= 1e-9 * a.abs().max(1.0),
+            "{key}: {a} vs {b}"
+        );
+    }
+    let rms = |m: &serde_json::Value| -> Vec<f64> {
+        m["torque_rms_nm"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    for (a, b) in rms(&metrics[0]).iter().zip(rms(&metrics[1])) {
+        assert!(
+            (a - b).abs() <= 1e-9 * a.abs().max(1.0),
+            "torque RMS {a} vs {b}"
+        );
+    }
+}
+
 /// Two lockstep runs of the paper scenario end at the same simulated time and record the same
 /// joint states and commands, message by message (everything but the wall-clock stamps and the
 /// measured latencies and compute times).
