@@ -37,6 +37,17 @@ pub enum DomainError {
         /// iceoryx2's reason.
         reason: String,
     },
+    /// The domain's root directory (or the base above it) could be tampered with by another
+    /// user: owned by someone else, or writable by group or others.
+    #[error("unsafe shared-memory root '{path}': {reason}; fix: {fix}")]
+    UnsafeRoot {
+        /// The directory.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+        /// The command that fixes it.
+        fix: String,
+    },
 }
 
 /// A live or dead iceoryx2 node of a domain, as listed by [`Domain::nodes`].
@@ -129,12 +140,65 @@ impl Domain {
             reason,
         };
         let name = NodeName::new(node).map_err(|e| err(format!("{e:?}")))?;
+        self.ensure_private_root()?;
         NodeBuilder::new()
             .name(&name)
             .config(&self.config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<S>()
             .map_err(|e| err(format!("{e:?}")))
+    }
+
+    /// Creates the base directory and the domain's root owner-only (0700) if they are missing,
+    /// and refuses either if it belongs to another user or is writable by group or others:
+    /// whoever can write there can replace the domain's service files.
+    pub fn ensure_private_root(&self) -> Result<(), DomainError> {
+        use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+        for dir in [base_dir(), self.root_dir()] {
+            let created = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+            if let Err(e) = created {
+                if e.kind() != std::io::ErrorKind::AlreadyExists {
+                    return Err(DomainError::UnsafeRoot {
+                        reason: format!("cannot create it: {e}"),
+                        fix: format!("mkdir -m 700 -p {}", dir.display()),
+                        path: dir,
+                    });
+                }
+            }
+            let meta = std::fs::symlink_metadata(&dir).map_err(|e| DomainError::UnsafeRoot {
+                reason: format!("cannot read it: {e}"),
+                fix: format!("mkdir -m 700 -p {}", dir.display()),
+                path: dir.clone(),
+            })?;
+            // SAFETY: geteuid has no preconditions and cannot fail.
+            let me = unsafe { libc::geteuid() };
+            let problem = if !meta.is_dir() {
+                Some("not a directory (a symlink or a file)".to_string())
+            } else if meta.uid() != me {
+                Some(format!(
+                    "owned by uid {}, not by this user ({me})",
+                    meta.uid()
+                ))
+            } else if meta.mode() & 0o022 != 0 {
+                Some(format!(
+                    "mode {:o} lets group or others write",
+                    meta.mode() & 0o777
+                ))
+            } else {
+                None
+            };
+            if let Some(reason) = problem {
+                return Err(DomainError::UnsafeRoot {
+                    fix: format!(
+                        "remove it (nothing of rbf-arm may run) or `chmod 700 {}` as its owner",
+                        dir.display()
+                    ),
+                    reason,
+                    path: dir,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Lists the domain's nodes, alive and dead.

@@ -242,3 +242,46 @@ fn absurd_durations_are_refused_by_every_command_without_a_panic() {
         assert!(msg.contains(args[args.len() - 2]), "{args:?}: {msg}");
     }
 }
+
+/// A shared-memory base directory that group or others may write (anyone could replace the
+/// domain's service files), or that another user owns, is refused before anything starts:
+/// exit 5, the path and the fix named, no run directory; one created by rbf-arm is 0700.
+#[test]
+fn an_unsafe_shared_memory_root_is_refused_before_anything_starts() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let w = World::new("shmroot");
+    let open = w.dir.path().join("open");
+    std::fs::create_dir(&open).unwrap();
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let launch = |root: &std::path::Path| {
+        w.arm()
+            .env("RBF_ARM_SHM_DIR", root)
+            .args(["launch", "sim", "--quiet"])
+            .args(w.launch_args())
+            .output()
+            .unwrap()
+    };
+    let out = launch(&open);
+    let msg = text(&out);
+    assert_eq!(out.status.code(), Some(5), "{msg}");
+    assert!(
+        msg.contains(open.to_str().unwrap()) && msg.contains("lets group or others write"),
+        "{msg}"
+    );
+    assert!(msg.contains("chmod 700"), "{msg}");
+    assert!(w.run_dirs().is_empty(), "a run directory was made");
+    // Running as root, a directory handed to another user is refused too.
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 {
+        let theirs = w.dir.path().join("theirs");
+        std::fs::create_dir(&theirs).unwrap();
+        std::os::unix::fs::chown(&theirs, Some(65534), None).unwrap();
+        let msg = text(&launch(&theirs));
+        assert!(msg.contains("owned by uid 65534"), "{msg}");
+    }
+    // A fresh base is made owner-only.
+    let fresh = w.dir.path().join("fresh");
+    let out = launch(&fresh);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(std::fs::metadata(&fresh).unwrap().mode() & 0o777, 0o700);
+}

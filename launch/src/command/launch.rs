@@ -256,6 +256,10 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
     };
     let draft = crate::scenario_file::load_with_overrides(&scenario_src, &overrides)?;
     let cabinet = cabinet.map(|(c, _)| c);
+    // Before anything is made: a shared-memory root others could write is refused (exit 5).
+    domain
+        .ensure_private_root()
+        .map_err(|e| CliError::ipc("the shared-memory root", e))?;
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
     let tag = format!("{}-{}-{}", draft.name, draft.law.name(), profile.name);
     let run_dir = paths::new_run_dir(&base, &tag)
