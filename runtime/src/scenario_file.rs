@@ -158,19 +158,6 @@ pub struct ScenarioValueError {
     pub reason: &'static str,
 }
 
-/// `robot` with a URDF `tip` appended as an option (`arm.urdf#tip=tool0`), if one is written.
-fn with_tip(robot: &str, tip: Option<&str>) -> String {
-    match tip {
-        None => robot.to_string(),
-        Some(tip) => {
-            let (path, mut options) = arm_model::urdf::split_spec(robot)
-                .unwrap_or((robot, arm_model::urdf::UrdfOptions::default()));
-            options.tip = Some(tip.to_string());
-            arm_model::urdf::spec_with_options(path, &options)
-        }
-    }
-}
-
 /// The top-level keys, typed (tables are read on demand).
 #[derive(Deserialize)]
 struct TopLevel {
@@ -280,7 +267,9 @@ impl ScenarioFile {
             robot: top
                 .robot
                 .as_deref()
-                .map(|r| RobotSpec::resolve(&with_tip(r, top.tip.as_deref()), base_dir))
+                .map(|r| {
+                    RobotSpec::resolve(&arm_model::urdf::with_tip(r, top.tip.as_deref()), base_dir)
+                })
                 .unwrap_or_default(),
             task: top.task.as_deref().map(resolve),
             cabinet: top.cabinet.as_deref().map(resolve),

@@ -125,6 +125,19 @@ pub fn split_spec(spec: &str) -> Result<(&str, UrdfOptions), String> {
     Ok((path, options))
 }
 
+/// `spec` with a URDF `tip` written beside it in a file (`tip = "LINK"`) appended as an
+/// option (`arm.urdf#tip=tool0`); `spec` unchanged without one.
+pub fn with_tip(spec: &str, tip: Option<&str>) -> String {
+    match tip {
+        None => spec.to_string(),
+        Some(tip) => {
+            let (path, mut options) = split_spec(spec).unwrap_or((spec, UrdfOptions::default()));
+            options.tip = Some(tip.to_string());
+            spec_with_options(path, &options)
+        }
+    }
+}
+
 /// `path` with `options` appended after `#` (just `path` for the defaults): the inverse of
 /// [`split_spec`].
 pub fn spec_with_options(path: &str, options: &UrdfOptions) -> String {

@@ -245,3 +245,34 @@ fn shipped_bad_files_are_all_refused() {
     }
     assert!(count >= 3, "only {count} bad files found");
 }
+
+/// A task file's `tip = "LINK"` names the end of a URDF robot's chain (as `--tip` does); a
+/// link that is not in the URDF is refused by name.
+#[test]
+fn a_task_names_the_tip_of_a_urdf_robot_and_an_unknown_tip_is_refused() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../model/robots/ur5.urdf");
+    let task = |tip: &str| {
+        format!(
+            "robot = {urdf:?}\ntip = {tip:?}\n[[node]]\n{J}[[node]]\n{J}",
+            J = "joints = [0, 0, 0, 0, 0, 0]\njoints_unit = \"rad\"\n"
+        )
+    };
+    // Ending at wrist_2_link leaves 5 joints, so the task's 6 values no longer fit.
+    let short = Task::from_toml(&task("wrist_2_link"), "t.toml", Path::new("."));
+    assert!(
+        matches!(
+            short,
+            Err(TaskLoadError::JointCount {
+                expected: 5,
+                found: 6,
+                ..
+            })
+        ),
+        "{short:?}"
+    );
+    let full = Task::from_toml(&task("tool0"), "t.toml", Path::new(".")).unwrap();
+    assert_eq!(full.robot.n(), 6);
+    let e = Task::from_toml(&task("no_such_link"), "bad.toml", Path::new("."))
+        .expect_err("an unknown tip");
+    assert_mentions(&e, &["no_such_link"]);
+}

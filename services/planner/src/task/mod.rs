@@ -3,8 +3,8 @@
 //! (Over 600 lines: the file format's serde layout and its validation, which names every bad
 //! field, belong together; the unit conversions would otherwise be written twice.)
 //!
-//! A task file names its robot (a built-in such as `paper6`, or a robot file, relative to the
-//! task file), optionally scales the robot's velocity and acceleration limits, and lists at
+//! A task file names its robot (a built-in such as `paper6`, or a robot TOML or URDF file,
+//! relative to the task file; `tip = "LINK"` ends a URDF robot's chain there), optionally scales the robot's velocity and acceleration limits, and lists at
 //! least two nodes. Each node is either in joint space (`joints`, with `joints_unit` `"deg"` or
 //! `"rad"`) or Cartesian (`position` with `position_unit` `"mm"` or `"m"`, and either `rpy`
 //! with `rpy_unit` or a unit `quaternion` `[w, x, y, z]`): the tool pose `base_from_tool`,
@@ -67,6 +67,8 @@ pub const IK_ORIENTATION_RESIDUAL_RAD: f64 = 1e-6;
 struct TaskFile {
     name: Option<String>,
     robot: String,
+    /// The end of a URDF robot's chain (as `--tip`).
+    tip: Option<String>,
     velocity_scale: Option<f64>,
     acceleration_scale: Option<f64>,
     interior: Option<InteriorRule>,
@@ -280,12 +282,12 @@ impl Task {
             origin: origin.into(),
             source: Box::new(e),
         })?;
-        let robot = Robot::load_relative(&file.robot, Some(base_dir)).map_err(|source| {
-            TaskLoadError::Robot {
+        let spec = arm_model::urdf::with_tip(&file.robot, file.tip.as_deref());
+        let robot =
+            Robot::load_relative(&spec, Some(base_dir)).map_err(|source| TaskLoadError::Robot {
                 origin: origin.into(),
                 source: Box::new(source),
-            }
-        })?;
+            })?;
         let velocity_scale = check_scale(origin, "velocity_scale", file.velocity_scale)?;
         let acceleration_scale =
             check_scale(origin, "acceleration_scale", file.acceleration_scale)?;
