@@ -310,6 +310,51 @@ fn the_cabinet_with_halved_slews_or_a_coarser_torque_step_still_tracks_healthy()
     }
 }
 
+/// A deliberately weak cabinet: the emulated one with joint 5's torque limit at 1.5 N·m (its
+/// peaks need about 2.5). Through the cabinet's simulator (lockstep, exact) the controller takes
+/// that limit from the cabinet and saturates on joint 5 in a third of the cycles: the goal is
+/// reached late, and the run is "reached, unhealthy", joint 5 named, exit 4.
+#[test]
+fn a_weak_cabinet_is_reached_unhealthy_with_its_joint_named_and_exit_4() {
+    let w = World::new("weakcab");
+    let shipped =
+        std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
+    let mut axis = 0;
+    let weak: Vec<String> = shipped
+        .lines()
+        .map(|l| {
+            if l.starts_with("torque_limit_nm = ") {
+                axis += 1;
+                if axis == 5 {
+                    return "torque_limit_nm = 1.5".to_string();
+                }
+            }
+            l.to_string()
+        })
+        .collect();
+    assert_eq!(axis, 6, "six axes found");
+    let cabinet = w.dir.path().join("weak.toml");
+    std::fs::write(&cabinet, weak.join("\n")).unwrap();
+    let out = w
+        .arm()
+        .args(["launch", "sim", "--quiet", "--cabinet"])
+        .arg(&cabinet)
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    let msg = text(&out);
+    assert_eq!(out.status.code(), Some(4), "{msg}");
+    assert!(msg.contains("reached, unhealthy"), "{msg}");
+    assert!(
+        msg.contains("joint 5: limiters changed the torque in"),
+        "{msg}"
+    );
+    assert!(
+        !msg.contains("joint 4:") && !msg.contains("joint 6:"),
+        "{msg}"
+    );
+}
+
 /// A cabinet whose torque slew limits are a fifth of the shipped emulated cabinet's: the
 /// controller fights them in a torque limit cycle. The run may reach its goal, but it never ends
 /// in a plain "reached" with exit 0: "reached, unhealthy" (exit 4, the joint and the reason
