@@ -348,6 +348,10 @@ pub struct ControllerConfig {
     /// Hedge the law's setpoint by what the actuator's slew limit withheld (on paths with a
     /// slew limit; see `controller::hedge`). `false` only to measure what it does.
     pub slew_hedge: bool,
+    /// The hedge's return rate as a multiple of Λ (ω_i = rate · Λ_i; 0 < rate ≤ 10). 0.7 was
+    /// measured best on the emulated cabinet's simulator: faster returns re-excite the
+    /// saturation, slower ones lengthen the approach (docs/architecture.md).
+    pub slew_hedge_rate: f64,
 }
 
 impl Default for ControllerConfig {
@@ -369,6 +373,7 @@ impl Default for ControllerConfig {
             delay_cycles: DelaySetting::Actuator(ActuatorWord::Actuator),
             delay_correction: 0.1,
             slew_hedge: true,
+            slew_hedge_rate: 0.7,
         }
     }
 }
@@ -495,6 +500,14 @@ impl ControllerConfig {
             ControllerConfigError::invalid(&format!("actuator.{}", e.field), e.value, e.reason)
         })?;
         check_value("delay_correction", self.delay_correction, false)?;
+        check_value("slew_hedge_rate", self.slew_hedge_rate, true)?;
+        if self.slew_hedge_rate > 10.0 {
+            return Err(ControllerConfigError::invalid(
+                "slew_hedge_rate",
+                self.slew_hedge_rate,
+                "must be in (0, 10]",
+            ));
+        }
         if self.delay_correction > 1.0 {
             return Err(ControllerConfigError::invalid(
                 "delay_correction",

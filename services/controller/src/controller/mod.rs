@@ -190,7 +190,11 @@ impl Controller {
         sut.set_inertia_estimate(None);
         let slewed = (0..n).any(|i| cfg.actuator.slew_nm_per_cycle[i].is_finite());
         if slewed && cfg.slew_hedge {
-            sut.hedge = Some(SlewHedge::new(n, sut.gains.lambda.as_slice()));
+            let mut omega = [0.0; MAX_JOINTS];
+            for i in 0..n {
+                omega[i] = cfg.slew_hedge_rate * sut.gains.lambda[i];
+            }
+            sut.hedge = Some(SlewHedge::new(n, &omega));
         }
         Ok(sut)
     }
