@@ -23,7 +23,7 @@ pub use ports::PortError;
 
 use crate::core::{Latch, LoopCore, OperatorRequestError, Phase};
 use crate::hardware::Hardware;
-use arm_interfaces::clock::monotonic_ns;
+use arm_interfaces::clock::{monotonic_ns, sleep_until};
 use arm_interfaces::diagnostics::joint_counters;
 use arm_interfaces::{services, Domain, JointCommand, OperatorCommand, ProcessRole, MAX_JOINTS};
 use arm_runtime::{CycleStats, StopFlag};
@@ -478,22 +478,4 @@ impl<H: Hardware> Shell<H> {
             );
         }
     }
-}
-
-/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute; immune to drift).
-pub fn sleep_until(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: a valid timespec; a null remainder is allowed with TIMER_ABSTIME.
-    while unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        )
-    } == libc::EINTR
-    {}
 }

@@ -8,13 +8,7 @@ use std::time::Duration;
 
 /// `CLOCK_MONOTONIC`'s resolution, ns.
 pub fn clock_resolution_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_getres writes one timespec.
-    unsafe { libc::clock_getres(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    arm_interfaces::clock::resolution_ns()
 }
 
 /// Resolution ≤ 1 µs (high-resolution timers) passes, up to a tenth of the cycle warns, more
@@ -81,19 +75,8 @@ pub fn measure(needs: &Needs, cycle_s: f64, duration: Duration) -> Jitter {
             let mut lat = Vec::with_capacity(n);
             let mut deadline = now_ns() + period;
             for _ in 0..n {
-                let ts = libc::timespec {
-                    tv_sec: (deadline / 1_000_000_000) as libc::time_t,
-                    tv_nsec: (deadline % 1_000_000_000) as libc::c_long,
-                };
-                // SAFETY: clock_nanosleep reads one timespec; no remainder with TIMER_ABSTIME.
-                unsafe {
-                    libc::clock_nanosleep(
-                        libc::CLOCK_MONOTONIC,
-                        libc::TIMER_ABSTIME,
-                        &ts,
-                        std::ptr::null_mut(),
-                    )
-                };
+                // The loop's own sleep, so the figure is the loop's wake-up latency.
+                arm_interfaces::clock::sleep_until(deadline);
                 let woke = now_ns();
                 lat.push(woke.saturating_sub(deadline));
                 deadline += period;
