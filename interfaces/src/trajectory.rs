@@ -27,6 +27,21 @@ pub struct Setpoint {
     pub progress: f64,
 }
 
+impl Setpoint {
+    /// Standing still at `q` (rad, the first `q.len()` joints; the rest 0), segment 0.
+    pub fn at_rest(q: &[f64]) -> Self {
+        let mut sp = Setpoint {
+            q: [0.0; MAX_JOINTS],
+            qd: [0.0; MAX_JOINTS],
+            qdd: [0.0; MAX_JOINTS],
+            segment: 0,
+            progress: 0.0,
+        };
+        sp.q[..q.len()].copy_from_slice(q);
+        sp
+    }
+}
+
 /// Why a received [`Trajectory`] is unusable.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum TrajectoryError {
@@ -148,13 +163,7 @@ impl Trajectory {
 
     /// Samples at `t` seconds from the trajectory's start (negative: before it).
     pub fn sample_at(&self, t: f64) -> Setpoint {
-        let mut sp = Setpoint {
-            q: [0.0; MAX_JOINTS],
-            qd: [0.0; MAX_JOINTS],
-            qdd: [0.0; MAX_JOINTS],
-            segment: 0,
-            progress: 0.0,
-        };
+        let mut sp = Setpoint::at_rest(&[]);
         let ns = self.segments();
         if ns == 0 {
             return sp;

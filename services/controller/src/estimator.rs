@@ -93,13 +93,7 @@ mod tests {
         let cfg = TauEnvConfig::default();
         let mut sut = TauEnvEstimator::new(2, &cfg);
         let q = JointVector::from_column_slice(&[0.3, -0.2, 0., 0., 0., 0., 0.]);
-        let sp = Setpoint {
-            q: [0.0; MAX_JOINTS],
-            qd: [0.0; MAX_JOINTS],
-            qdd: [0.0; MAX_JOINTS],
-            segment: 0,
-            progress: 0.0,
-        };
+        let sp = Setpoint::at_rest(&[]);
         let mut tau_e = JointVector::zeros();
         tau_e[0] = 2.0;
         tau_e[1] = -1.0;

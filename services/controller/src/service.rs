@@ -303,13 +303,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                     // With delay compensation the law acts on the state d cycles ahead,
                     // so the setpoint is sampled there too.
                     Some(t) => t.sample(controller.setpoint_stamp_ns(state.stamp_ns)),
-                    None => Setpoint {
-                        q: hold,
-                        qd: [0.0; MAX_JOINTS],
-                        qdd: [0.0; MAX_JOINTS],
-                        segment: 0,
-                        progress: 0.0,
-                    },
+                    None => Setpoint::at_rest(&hold),
                 };
                 controller
                     .set_fault(state.is_holding() || state.status_bits().has(StatusBits::FAULT));

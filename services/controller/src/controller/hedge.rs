@@ -119,14 +119,7 @@ mod tests {
         let mut sut = SlewHedge::new(2, &[40.0, 40.0]);
         let tau = JointVector::from_element(5.0);
         sut.update(&robot, &q, &tau, &tau, 1e-3);
-        let mut sp = Setpoint {
-            q: [0.0; MAX_JOINTS],
-            qd: [0.0; MAX_JOINTS],
-            qdd: [0.0; MAX_JOINTS],
-            segment: 0,
-            progress: 0.0,
-        };
-        sp.q[..2].copy_from_slice(&[0.3, -0.2]);
+        let sp = Setpoint::at_rest(&[0.3, -0.2]);
         assert_eq!(sut.hedged(&sp), sp);
         // The actuator delivers 4 N·m less than wanted on joint 1: the reference accelerates
         // less (negative offset acceleration), by M⁻¹ of the gap in the first cycle.

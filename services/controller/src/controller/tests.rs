@@ -12,9 +12,7 @@ fn robot() -> Robot {
 }
 
 fn hold(q: &[f64]) -> Setpoint {
-    let mut sp = Trajectory::empty(q.len()).sample_at(0.0);
-    sp.q[..q.len()].copy_from_slice(q);
-    sp
+    Setpoint::at_rest(q)
 }
 
 fn fixed(law: ControlLaw) -> ControllerConfig {
