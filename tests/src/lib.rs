@@ -197,6 +197,23 @@ pub fn assert_same_states_and_commands(
     }
 }
 
+/// The paper scenario written into `w`'s directory as `name`, its task path made absolute, with
+/// `top_level` lines added among its top-level keys and `tables` appended at the end.
+pub fn paper_scenario(w: &World, name: &str, top_level: &str, tables: &str) -> PathBuf {
+    let root = workspace_root();
+    let paper = std::fs::read_to_string(root.join("launch/scenarios/paper.toml")).unwrap();
+    let task = root.join("launch/tasks/paper-table2.toml");
+    let text = paper.replacen(
+        "task = \"../tasks/paper-table2.toml\"",
+        &format!("task = \"{}\"\n{top_level}", task.display()),
+        1,
+    );
+    assert_ne!(text, paper, "the task line was found");
+    let path = w.dir.path().join(name);
+    std::fs::write(&path, text + "\n" + tables).unwrap();
+    path
+}
+
 /// stdout + stderr of an output as one string, for assertions and failure messages.
 pub fn text(out: &Output) -> String {
     format!(

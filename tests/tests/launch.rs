@@ -2,6 +2,7 @@
 
 use arm_interfaces::{services, FaultCode, JointState, StatusBits};
 use arm_tests::*;
+use std::process::Output;
 use std::time::Duration;
 
 fn metric(m: &serde_json::Value, key: &str) -> f64 {
@@ -250,17 +251,20 @@ fn arm_compare_gives_one_row_per_law() {
     assert!(files.iter().any(|f| f.ends_with(".png")), "{files:?}");
 }
 
-/// `launch/cabinets/emulated.toml` with every axis's `key` multiplied by `factor`.
-fn emulated_cabinet_with(key: &str, factor: f64) -> String {
+/// `launch/cabinets/emulated.toml` with each axis's `key` (axis 0, 1, … in file order) set to
+/// `edit(axis, value)`.
+fn emulated_cabinet_edited(key: &str, edit: impl Fn(usize, f64) -> f64) -> String {
     let shipped =
         std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
     let prefix = format!("{key} = ");
+    let mut axis = 0;
     let changed: String = shipped
         .lines()
         .map(|l| match l.split_once(&prefix) {
             Some((head, v)) if head.trim().is_empty() => {
                 let v: f64 = v.split_whitespace().next().unwrap().parse().unwrap();
-                format!("{head}{prefix}{}", v * factor)
+                axis += 1;
+                format!("{head}{prefix}{}", edit(axis - 1, v))
             }
             _ => l.to_string(),
         })
@@ -268,6 +272,30 @@ fn emulated_cabinet_with(key: &str, factor: f64) -> String {
         .join("\n");
     assert_ne!(changed, shipped.trim_end(), "no {key} found");
     changed
+}
+
+/// `launch/cabinets/emulated.toml` with every axis's `key` multiplied by `factor`.
+fn emulated_cabinet_with(key: &str, factor: f64) -> String {
+    emulated_cabinet_edited(key, |_, v| v * factor)
+}
+
+/// Writes `cabinet` as `<name>.toml` in `w`'s directory and runs
+/// `arm launch <profile> --quiet --cabinet <it>` in `w`'s domain.
+fn launch_with_cabinet(w: &World, profile: &str, name: &str, cabinet: &str) -> Output {
+    let path = w.dir.path().join(format!("{name}.toml"));
+    std::fs::write(&path, cabinet).unwrap();
+    w.arm()
+        .args(["launch", profile, "--quiet", "--cabinet"])
+        .arg(&path)
+        .args(w.launch_args())
+        .output()
+        .unwrap()
+}
+
+/// The `metrics.json` of `w`'s newest run.
+fn newest_metrics(w: &World) -> serde_json::Value {
+    let run = w.run_dirs().pop().expect("a run directory");
+    serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap()
 }
 
 /// The simulator of the emulated cabinet (lockstep, so the figures are exact) with every slew
@@ -282,20 +310,9 @@ fn the_cabinet_with_halved_slews_or_a_coarser_torque_step_still_tracks_healthy()
         ("half-slew", "torque_slew_nm_per_cycle", 0.5),
         ("coarse-step", "rated_torque_nm", 2.0),
     ] {
-        let cabinet = w.dir.path().join(format!("{name}.toml"));
-        std::fs::write(&cabinet, emulated_cabinet_with(key, factor)).unwrap();
-        let out = w
-            .arm()
-            .args(["launch", "sim", "--quiet", "--cabinet"])
-            .arg(&cabinet)
-            .args(w.launch_args())
-            .output()
-            .unwrap();
+        let out = launch_with_cabinet(&w, "sim", name, &emulated_cabinet_with(key, factor));
         assert!(out.status.success(), "{name}: {}", text(&out));
-        let run = w.run_dirs().pop().unwrap();
-        let m: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap())
-                .unwrap();
+        let m = newest_metrics(&w);
         assert_eq!(m["reached"], serde_json::Value::Bool(true), "{name}: {m}");
         assert!(m["unhealthy"].as_array().unwrap().is_empty(), "{name}: {m}");
         assert!(
@@ -317,31 +334,15 @@ fn the_cabinet_with_halved_slews_or_a_coarser_torque_step_still_tracks_healthy()
 #[test]
 fn a_weak_cabinet_is_reached_unhealthy_with_its_joint_named_and_exit_4() {
     let w = World::new("weakcab");
-    let shipped =
-        std::fs::read_to_string(workspace_root().join("launch/cabinets/emulated.toml")).unwrap();
-    let mut axis = 0;
-    let weak: Vec<String> = shipped
-        .lines()
-        .map(|l| {
-            if l.starts_with("torque_limit_nm = ") {
-                axis += 1;
-                if axis == 5 {
-                    return "torque_limit_nm = 1.5".to_string();
-                }
-            }
-            l.to_string()
-        })
-        .collect();
-    assert_eq!(axis, 6, "six axes found");
-    let cabinet = w.dir.path().join("weak.toml");
-    std::fs::write(&cabinet, weak.join("\n")).unwrap();
-    let out = w
-        .arm()
-        .args(["launch", "sim", "--quiet", "--cabinet"])
-        .arg(&cabinet)
-        .args(w.launch_args())
-        .output()
-        .unwrap();
+    let weak =
+        emulated_cabinet_edited("torque_limit_nm", |axis, v| if axis == 4 { 1.5 } else { v });
+    assert_eq!(
+        weak.matches("\ntorque_limit_nm = ").count(),
+        6,
+        "six axes found"
+    );
+    assert!(weak.contains("\ntorque_limit_nm = 1.5\n"));
+    let out = launch_with_cabinet(&w, "sim", "weak", &weak);
     let msg = text(&out);
     assert_eq!(out.status.code(), Some(4), "{msg}");
     assert!(msg.contains("reached, unhealthy"), "{msg}");
@@ -363,15 +364,7 @@ fn a_weak_cabinet_is_reached_unhealthy_with_its_joint_named_and_exit_4() {
 fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
     let w = World::new("starved");
     let starved = emulated_cabinet_with("torque_slew_nm_per_cycle", 0.2);
-    let cabinet = w.dir.path().join("starved.toml");
-    std::fs::write(&cabinet, starved).unwrap();
-    let out = w
-        .arm()
-        .args(["launch", "hardware", "--quiet", "--cabinet"])
-        .arg(&cabinet)
-        .args(w.launch_args())
-        .output()
-        .unwrap();
+    let out = launch_with_cabinet(&w, "hardware", "starved", &starved);
     let msg = text(&out);
     match out.status.code() {
         Some(4) => assert!(
@@ -393,20 +386,12 @@ fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
 #[test]
 fn a_run_whose_limiters_act_on_a_joint_is_reached_unhealthy_with_exit_4() {
     let w = World::new("saturated");
-    let paper =
-        std::fs::read_to_string(workspace_root().join("launch/scenarios/paper.toml")).unwrap();
-    let task = workspace_root().join("launch/tasks/paper-table2.toml");
-    let scenario = paper.replace(
-        "task = \"../tasks/paper-table2.toml\"",
-        &format!("task = {:?}", task.to_str().unwrap()),
-    )
-        + "\n[controller.actuator]\ntorque_limit_nm = [97.6, 186.4, 89.4, 24.2, 1.5, 21.3]\n";
-    assert!(
-        scenario.contains(task.to_str().unwrap()),
-        "the task line was found"
+    let path = paper_scenario(
+        &w,
+        "saturated.toml",
+        "",
+        "[controller.actuator]\ntorque_limit_nm = [97.6, 186.4, 89.4, 24.2, 1.5, 21.3]\n",
     );
-    let path = w.dir.path().join("saturated.toml");
-    std::fs::write(&path, scenario).unwrap();
     let out = w
         .arm()
         .args(["launch", "sim", "--quiet", "--scenario"])
@@ -421,9 +406,7 @@ fn a_run_whose_limiters_act_on_a_joint_is_reached_unhealthy_with_exit_4() {
         msg.contains("joint 5: limiters changed the torque in 33.1 % of the cycles"),
         "{msg}"
     );
-    let run = w.run_dirs().pop().unwrap();
-    let metrics: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    let metrics = newest_metrics(&w);
     let fractions = metrics["limiter_active_fraction"].as_array().unwrap();
     assert_eq!(fractions.len(), 6);
     assert!(fractions[4].as_f64().unwrap() > 0.3, "{fractions:?}");
@@ -454,11 +437,7 @@ fn the_paper_scenario_on_a_urdf_export_of_paper6_gives_the_built_ins_metrics() {
         }
         let out = cmd.output().unwrap();
         assert!(out.status.success(), "{}", text(&out));
-        let run = w.run_dirs().pop().unwrap();
-        let m: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap())
-                .unwrap();
-        metrics.push(m);
+        metrics.push(newest_metrics(&w));
     }
     for key in [
         "approach_time_s",

@@ -12,23 +12,6 @@ fn emulated_cabinet() -> PathBuf {
     workspace_root().join("launch/cabinets/emulated.toml")
 }
 
-/// The paper scenario written into the test's directory with `extra` lines appended at the top
-/// level (its task path made absolute).
-fn paper_with(w: &World, name: &str, extra: &str) -> PathBuf {
-    let root = workspace_root();
-    let paper = std::fs::read_to_string(root.join("launch/scenarios/paper.toml")).unwrap();
-    let task = root.join("launch/tasks/paper-table2.toml");
-    let text = paper.replacen(
-        "task = \"../tasks/paper-table2.toml\"",
-        &format!("task = \"{}\"\n{extra}", task.display()),
-        1,
-    );
-    assert_ne!(text, paper, "the task line was found");
-    let path = w.dir.path().join(name);
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
 /// `arm launch sim --quiet --no-report <args>` in `w`; asserts success, returns the run's
 /// recording.
 fn run_sim(w: &World, args: &[String]) -> arm_analysis::mcap_read::Run {
@@ -64,10 +47,11 @@ fn the_cabinet_simulator_is_deterministic_whether_named_on_the_command_line_or_i
         &w,
         &["--cabinet".into(), emulated_cabinet().display().to_string()],
     );
-    let scenario = paper_with(
+    let scenario = paper_scenario(
         &w,
         "cab.toml",
         "cabinet = \"launch/cabinets/emulated.toml\"",
+        "",
     );
     let by_key = run_sim(&w, &["--scenario".into(), scenario.display().to_string()]);
     let (a, b) = (&by_flag, &by_key);
@@ -126,7 +110,7 @@ fn bad_cabinet_combinations_are_refused_before_anything_starts() {
         ],
         &["6 axes", "2 joints"],
     );
-    let scenario = paper_with(&w, "missing.toml", "cabinet = \"no/such/cabinet.toml\"");
+    let scenario = paper_scenario(&w, "missing.toml", "cabinet = \"no/such/cabinet.toml\"", "");
     refused(
         &w,
         &["--scenario".into(), scenario.display().to_string()],
