@@ -93,6 +93,8 @@ pub enum FaultCode {
     PeerLost = 9,
     /// The feedback jumped impossibly (encoder glitch) or went stale.
     FeedbackFault = 10,
+    /// A joint went past its soft position limit by more than the hard margin.
+    PositionLimit = 11,
 }
 
 impl FaultCode {
@@ -111,6 +113,7 @@ impl FaultCode {
             8 => NumericalFault,
             9 => PeerLost,
             10 => FeedbackFault,
+            11 => PositionLimit,
             _ => return Option::None,
         })
     }
@@ -130,6 +133,7 @@ impl FaultCode {
             NumericalFault => "numerical-fault",
             PeerLost => "peer-lost",
             FeedbackFault => "feedback-fault",
+            PositionLimit => "position-limit",
         }
     }
 }

@@ -37,6 +37,9 @@ pub struct JointLimits {
     pub position_min_rad: [f64; MAX_JOINTS],
     /// See `position_min_rad`.
     pub position_max_rad: [f64; MAX_JOINTS],
+    /// Hard margin past the soft position limits, rad (`f64::INFINITY` = none): a joint
+    /// further than this outside its soft limits while powered latches `PositionLimit`.
+    pub position_margin_rad: f64,
     /// A position step larger than this factor × `velocity_max_rad_s` × the time since the last
     /// fresh sample is an impossible jump (an encoder glitch): latched `FeedbackFault`.
     pub feedback_jump_factor: f64,
@@ -53,6 +56,7 @@ impl JointLimits {
             velocity_max_rad_s: [f64::INFINITY; MAX_JOINTS],
             position_min_rad: [f64::NEG_INFINITY; MAX_JOINTS],
             position_max_rad: [f64::INFINITY; MAX_JOINTS],
+            position_margin_rad: f64::INFINITY,
             feedback_jump_factor: f64::INFINITY,
         }
     }
@@ -169,6 +173,13 @@ impl LoopSettings {
                     "min < max, in rad",
                 );
             }
+        }
+        if l.position_margin_rad.is_nan() || l.position_margin_rad <= 0.0 {
+            return bad(
+                "position_margin_rad".into(),
+                l.position_margin_rad.to_string(),
+                "> 0 rad (inf: none)",
+            );
         }
         if l.feedback_jump_factor.is_nan() || l.feedback_jump_factor < 1.0 {
             return bad(

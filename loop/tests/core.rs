@@ -256,3 +256,47 @@ fn outward_torque_past_a_soft_limit_is_cut_at_once_not_slewed_down() {
     core.tick();
     assert_eq!(core.applied_torque()[0], -2.0, "inward, one slew step");
 }
+
+/// Past a soft position limit by more than the hard margin (here the joint coasts on: outward
+/// torque is cut, but nothing brakes it), the loop latches `PositionLimit` on that joint and
+/// stops; within the margin it only cuts the torque.
+#[test]
+fn past_the_hard_margin_beyond_a_soft_limit_the_loop_latches_a_position_limit_fault() {
+    let (mut core, mut seq) = enabled(|s| {
+        s.limits.position_max_rad[0] = 0.001;
+        s.limits.position_margin_rad = 0.01;
+    });
+    let mut within_margin_seen = false;
+    for _ in 0..10_000 {
+        send(&mut core, &mut seq, [20.0, 0.0]);
+        core.tick();
+        let q = core.state().q[0];
+        if q > 0.001 && q <= 0.011 {
+            within_margin_seen = true;
+            assert!(core.latched().is_none(), "within the margin at {q} rad");
+        }
+        if core.latched().is_some() {
+            break;
+        }
+    }
+    assert!(within_margin_seen, "the joint crossed the soft limit first");
+    let l = core.latched().expect("latched past the margin");
+    assert_eq!((l.code, l.joint), (FaultCode::PositionLimit, Some(0)));
+    assert!(core.state().q[0] > 0.011);
+    assert_eq!(core.state().fault(), Some(FaultCode::PositionLimit));
+    assert_eq!(core.state().fault_axis, 0);
+    assert!(matches!(core.phase(), Phase::Stopping { quick: true }));
+    assert!(
+        core.operator(OperatorCommand::Enable as u32).is_err(),
+        "enable refused while latched"
+    );
+}
+
+#[test]
+fn a_hard_margin_that_is_not_positive_is_refused() {
+    for m in [0.0, -1.0, f64::NAN] {
+        let mut s = settings();
+        s.limits.position_margin_rad = m;
+        assert_eq!(s.validate(2).unwrap_err().field, "position_margin_rad");
+    }
+}

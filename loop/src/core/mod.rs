@@ -8,8 +8,10 @@
 //!    again for up to `reuse_cycles` missed cycles (*reuse*), then a position hold with gravity
 //!    compensation (*hold*, not latched: commands resume control), and past `timeout_cycles` a
 //!    latched `CommandTimeout` (*timed out*);
-//! 3. the limits: outside a soft position limit no torque pushes further out, |τ| is clamped,
-//!    and the applied torque moves by at most the slew limit per cycle;
+//! 3. the limits: |τ| is clamped, the applied torque moves by at most the slew limit per
+//!    cycle, and outside a soft position limit no torque pushes further out (cut at once);
+//!    further out than the hard margin (`position_margin_rad`) while powered, the loop latches
+//!    `PositionLimit` on that joint;
 //! 4. [`Hardware::write`] then [`Hardware::read`];
 //! 5. the checks on the feedback (impossible position jumps, over-speed, the hardware's own
 //!    faults) and the power transitions; then the state to publish ([`LoopCore::state`]).
@@ -376,6 +378,7 @@ impl<H: Hardware> LoopCore<H> {
         self.hw.read(&mut fb);
         self.fb = fb;
         self.check_feedback();
+        self.check_position_margin();
         self.power_transitions();
         self.at_limit = self.outside_soft_limits() || self.fb.at_limit;
         self.state.seq += 1;
@@ -420,6 +423,22 @@ impl<H: Hardware> LoopCore<H> {
             {
                 self.latch(FaultCode::OverSpeed, Some(j));
             }
+        }
+    }
+
+    /// Past a soft position limit by more than the hard margin while powered toward the
+    /// joints: latched `PositionLimit` on the first such joint (cutting outward torque was not
+    /// enough, or the arm was pushed there).
+    fn check_position_margin(&mut self) {
+        if self.latched.is_some() || !self.is_active() {
+            return;
+        }
+        let l = &self.settings.limits;
+        let m = l.position_margin_rad;
+        if let Some(j) = (0..self.n).find(|&j| {
+            self.q[j] < l.position_min_rad[j] - m || self.q[j] > l.position_max_rad[j] + m
+        }) {
+            self.latch(FaultCode::PositionLimit, Some(j));
         }
     }
 
