@@ -24,7 +24,7 @@
 use crate::app::Application;
 use crate::segment::EmulatedSegment;
 use ethercrab::{PduRx, PduTx};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::task::{Wake, Waker};
 use std::thread::{self, JoinHandle, Thread};
@@ -37,10 +37,24 @@ struct Shared<A> {
     segment: Mutex<EmulatedSegment<A>>,
     stop: AtomicBool,
     link_up: AtomicBool,
+    /// Frames still to swallow (an injected loss of that many frames).
+    drop_frames: AtomicU32,
     epoch: Instant,
 }
 
 impl<A> Shared<A> {
+    /// True if this frame is to be answered: the cable is in and no injected loss is pending
+    /// (a pending one is used up by this frame).
+    fn answers(&self) -> bool {
+        if !self.link_up.load(Ordering::Acquire) {
+            return false;
+        }
+        let dropped = self
+            .drop_frames
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| n.checked_sub(1));
+        dropped.is_err()
+    }
+
     fn now_ns(&self) -> u64 {
         // Offset so that the emulated clocks never start at zero.
         1_000_000_000 + self.epoch.elapsed().as_nanos() as u64
@@ -66,6 +80,17 @@ impl<A> EmulatorHandle<A> {
     /// answer, as on a broken line.
     pub fn set_link(&self, up: bool) {
         self.shared.link_up.store(up, Ordering::Release);
+    }
+
+    /// Swallows the next `n` frames without an answer (lost frames: the MainDevice times out on
+    /// each), then answers again.
+    pub fn drop_frames(&self, n: u32) {
+        self.shared.drop_frames.store(n, Ordering::Release);
+    }
+
+    /// Frames still to be swallowed by [`Self::drop_frames`].
+    pub fn frames_to_drop(&self) -> u32 {
+        self.shared.drop_frames.load(Ordering::Acquire)
     }
 
     /// Stops the thread and waits for it.
@@ -113,6 +138,7 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
         segment: Mutex::new(segment),
         stop: AtomicBool::new(false),
         link_up: AtomicBool::new(true),
+        drop_frames: AtomicU32::new(0),
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);
@@ -132,7 +158,7 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
                         Ok(data.len())
                     });
                     worked = true;
-                    if sent.is_err() || !s.link_up.load(Ordering::Acquire) {
+                    if sent.is_err() || !s.answers() {
                         continue;
                     }
                     let now = s.now_ns();
@@ -326,6 +352,7 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
         segment: Mutex::new(segment),
         stop: AtomicBool::new(false),
         link_up: AtomicBool::new(true),
+        drop_frames: AtomicU32::new(0),
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);
@@ -336,7 +363,7 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
             while !s.stop.load(Ordering::Acquire) {
                 match socket.recv(&mut buf) {
                     Ok(Some(n)) if n > 14 && buf[6] & 0x02 == 0 => {
-                        if s.link_up.load(Ordering::Acquire) {
+                        if s.answers() {
                             let now = s.now_ns();
                             let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
                             if ok {
