@@ -21,6 +21,7 @@
 //! drive_watchdog_cycles = 4    # the drives' own communication watchdog
 //! quick_stop_timeout_s = 0.5   # longest quick stop before disabling regardless
 //! max_feedback_step_factor = 4.0  # |Δq| per cycle above factor × velocity limit × cycle = glitch
+//! position_hard_margin_rad = 0.1  # this far past a soft position limit = latched fault
 //!
 //! [enable]
 //! brake_release_s = 0.1        # wait after "operation enabled" before any torque
@@ -41,9 +42,12 @@
 //! torque_limit_nm = 97.6       # joint side, |τ| ≤ this (and 0x6072 in the drive)
 //! torque_slew_nm_per_cycle = 5.0
 //! velocity_limit_rad_s = 3.0   # over-speed → quick stop
-//! position_min_rad = -2.7      # soft limits: outside, only torque back toward the range
+//! position_min_rad = -2.7      # soft limits: outside, only torque back toward the range;
+//!                              # past them by position_hard_margin_rad: latched fault
 //! position_max_rad = 2.7
 //! # velocity_window_cycles = 2 # emulated drive: 0x606C from the encoder over 2 cycles (0: ideal)
+//! # emulated_rated_torque_nm = 2.0   # emulated drive: its own 0x6076 (a mismatching drive)
+//! # emulated_max_torque_permille = 1000  # emulated drive: its ceiling on 0x6072
 //! ```
 //!
 //! Every table denies unknown keys, and [`Cabinet::validate`] names the field and value of the
@@ -67,6 +71,19 @@ use std::path::Path;
 /// The longest quick stop a cabinet may ask for before the drives are disabled regardless, s
 /// (the supervisor's Ctrl-C grace is twice it).
 pub const MAX_QUICK_STOP_TIMEOUT_S: f64 = 10.0;
+
+/// The largest `max_feedback_step_factor`: a bound past 100 × the speed limit per cycle no
+/// longer tells a glitch from motion.
+pub const MAX_FEEDBACK_STEP_FACTOR: f64 = 100.0;
+
+/// The smallest `position_hard_margin_rad`, rad (a few encoder counts of a geared axis).
+pub const MIN_POSITION_MARGIN_RAD: f64 = 0.001;
+
+/// The largest `position_hard_margin_rad`, rad (≈ 29°: further is no hard limit).
+pub const MAX_POSITION_MARGIN_RAD: f64 = 0.5;
+
+/// The longest brake release, torque ramp or whole enabling sequence, s.
+pub const MAX_ENABLE_S: f64 = 60.0;
 
 /// Why a cabinet description was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -167,8 +184,12 @@ pub struct WatchdogConfig {
     /// Longest quick stop before the drives are disabled regardless, s (default 0.5).
     pub quick_stop_timeout_s: f64,
     /// A position step per cycle above `factor × velocity_limit × cycle_time` is an impossible
-    /// feedback jump (encoder glitch) → quick stop, latched (default 4).
+    /// feedback jump (encoder glitch) → quick stop, latched (default 4, within 1..=100).
     pub max_feedback_step_factor: f64,
+    /// Hard margin past the soft position limits, rad: a joint further out than this while the
+    /// drives are powered latches a `position-limit` fault on it (default 0.1, within
+    /// 0.001..=0.5). Within the margin only outward torque is cut.
+    pub position_hard_margin_rad: f64,
 }
 
 impl Default for WatchdogConfig {
@@ -181,6 +202,7 @@ impl Default for WatchdogConfig {
             drive_watchdog_cycles: 4,
             quick_stop_timeout_s: 0.5,
             max_feedback_step_factor: 4.0,
+            position_hard_margin_rad: 0.1,
         }
     }
 }
@@ -257,9 +279,32 @@ pub struct AxisConfig {
     /// reports (0x606C); 0 (default) reports the sensed velocity. At most 64.
     #[serde(default)]
     pub velocity_window_cycles: u32,
+    /// Emulated drive only: the rated torque (0x6076) the emulated drive really has, N·m, motor
+    /// side — it reports it and scales its torque by it (default: `rated_torque_nm`). A value
+    /// that differs from `rated_torque_nm` is a cabinet file that does not match its drive: the
+    /// bridge reads 0x6076 back and refuses to enable.
+    #[serde(default)]
+    pub emulated_rated_torque_nm: Option<f64>,
+    /// Emulated drive only: the largest max torque (0x6072) the emulated drive accepts, per
+    /// mille; a larger write is clamped to it, as drives clamp to their motor's peak (default:
+    /// no ceiling). Below the cabinet's limit the 0x6072 read-back differs and the bridge
+    /// refuses to enable.
+    #[serde(default)]
+    pub emulated_max_torque_permille: Option<u16>,
 }
 
 impl AxisConfig {
+    /// The unit conversion of the emulated drive of this axis: the cabinet's, with
+    /// `emulated_rated_torque_nm` as its rated torque when given.
+    pub fn emulated_units(&self) -> AxisUnits {
+        AxisUnits {
+            rated_torque_nm: self
+                .emulated_rated_torque_nm
+                .unwrap_or(self.rated_torque_nm),
+            ..self.units()
+        }
+    }
+
     /// The axis's unit conversion.
     pub fn units(&self) -> AxisUnits {
         AxisUnits {
@@ -511,6 +556,26 @@ impl Cabinet {
                 ),
             ));
         }
+        if !(1.0..=MAX_FEEDBACK_STEP_FACTOR).contains(&w.max_feedback_step_factor) {
+            return Err(bad(
+                "watchdog.max_feedback_step_factor".into(),
+                format!(
+                    "must be within 1..={MAX_FEEDBACK_STEP_FACTOR}, got {}",
+                    w.max_feedback_step_factor
+                ),
+            ));
+        }
+        if !(MIN_POSITION_MARGIN_RAD..=MAX_POSITION_MARGIN_RAD)
+            .contains(&w.position_hard_margin_rad)
+        {
+            return Err(bad(
+                "watchdog.position_hard_margin_rad".into(),
+                format!(
+                    "must be within {MIN_POSITION_MARGIN_RAD}..={MAX_POSITION_MARGIN_RAD} rad, got {}",
+                    w.position_hard_margin_rad
+                ),
+            ));
+        }
         if w.quick_stop_timeout_s > MAX_QUICK_STOP_TIMEOUT_S {
             return Err(bad(
                 "watchdog.quick_stop_timeout_s".into(),
@@ -534,6 +599,18 @@ impl Cabinet {
         non_negative("enable.brake_release_s", e.brake_release_s)?;
         non_negative("enable.torque_ramp_s", e.torque_ramp_s)?;
         positive("enable.timeout_s", e.timeout_s)?;
+        for (field, v) in [
+            ("enable.brake_release_s", e.brake_release_s),
+            ("enable.torque_ramp_s", e.torque_ramp_s),
+            ("enable.timeout_s", e.timeout_s),
+        ] {
+            if v > MAX_ENABLE_S {
+                return Err(bad(
+                    field.into(),
+                    format!("must be ≤ {MAX_ENABLE_S} s, got {v} s"),
+                ));
+            }
+        }
         if e.timeout_s <= e.brake_release_s + e.torque_ramp_s {
             return Err(bad(
                 "enable.timeout_s".into(),
@@ -573,6 +650,9 @@ impl Cabinet {
                     f("velocity_window_cycles"),
                     format!("must be at most 64, got {}", a.velocity_window_cycles),
                 ));
+            }
+            if let Some(r) = a.emulated_rated_torque_nm {
+                positive(&f("emulated_rated_torque_nm"), r)?;
             }
             let u = a.units();
             let max_permille = u.torque_limit_to_permille(a.torque_limit_nm);
@@ -708,10 +788,61 @@ position_max_rad = 2.0
                 "[watchdog]\nquick_stop_timeout_s = 3600.0",
                 "watchdog.quick_stop_timeout_s",
             ),
+            (
+                "[watchdog]\ncommand_max_age_cycles = 1001",
+                "watchdog.command_max_age_cycles",
+            ),
+            (
+                "[watchdog]\ndrive_watchdog_cycles = 1001",
+                "watchdog.drive_watchdog_cycles",
+            ),
+            (
+                "[watchdog]\nmax_feedback_step_factor = 1000.0",
+                "watchdog.max_feedback_step_factor",
+            ),
+            (
+                "[watchdog]\nmax_feedback_step_factor = 0.5",
+                "watchdog.max_feedback_step_factor",
+            ),
+            (
+                "[watchdog]\nposition_hard_margin_rad = 2.0",
+                "watchdog.position_hard_margin_rad",
+            ),
+            (
+                "[watchdog]\nposition_hard_margin_rad = 0.0",
+                "watchdog.position_hard_margin_rad",
+            ),
+            (
+                "[watchdog]\nposition_hard_margin_rad = nan",
+                "watchdog.position_hard_margin_rad",
+            ),
         ] {
             assert_eq!(err_field(&with(block)), field, "{block}");
         }
         assert!(Cabinet::from_toml(&with("[watchdog]\nhold_s = 0.5"), "t").is_ok());
+    }
+
+    #[test]
+    fn enabling_times_past_their_bounds_are_refused_with_the_field_named() {
+        for (from, to, field) in [
+            ("timeout_s = 0.5", "timeout_s = 1e6", "enable.timeout_s"),
+            (
+                "brake_release_s = 0.01",
+                "brake_release_s = 100.0",
+                "enable.brake_release_s",
+            ),
+        ] {
+            assert_eq!(err_field(&TWO_AXES.replace(from, to)), field, "{to}");
+        }
+    }
+
+    #[test]
+    fn an_emulated_rated_torque_must_be_positive() {
+        let text = TWO_AXES.replace(
+            "rated_torque_nm = 0.5",
+            "rated_torque_nm = 0.5\nemulated_rated_torque_nm = -1.0",
+        );
+        assert_eq!(err_field(&text), "axis[1].emulated_rated_torque_nm");
     }
 
     #[test]

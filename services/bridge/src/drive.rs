@@ -157,6 +157,9 @@ pub struct DriveParams {
     /// Cycles the reported velocity 0x606C is differentiated over (0 = the sensed velocity;
     /// see [`crate::velocity`]).
     pub velocity_window_cycles: u32,
+    /// The largest max torque 0x6072 the drive takes, per mille of its rated torque: a larger
+    /// write is clamped to it (its motor's peak).
+    pub max_torque_ceiling_permille: u16,
 }
 
 impl DriveParams {
@@ -173,6 +176,7 @@ impl DriveParams {
             standstill_rad_s: 0.02,
             quick_stop_max_s: 1.0,
             velocity_window_cycles: 0,
+            max_torque_ceiling_permille: u16::MAX,
         }
     }
 }
@@ -398,7 +402,7 @@ impl DriveModel {
             }
             OBJ_MAX_TORQUE => {
                 range(0, u16::MAX as i64)?;
-                self.max_torque_permille = v as u16;
+                self.max_torque_permille = (v as u16).min(self.params.max_torque_ceiling_permille);
             }
             OBJ_ABORT_CONNECTION_OPTION => {
                 range(0, 3)?;

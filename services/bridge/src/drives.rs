@@ -57,6 +57,70 @@ pub fn bus_setup(cabinet: &Cabinet) -> BusSetup {
     }
 }
 
+/// Checks what the drives read back while the bus came up against the cabinet file: each
+/// axis's rated torque 0x6076 (mN·m, the cabinet's `rated_torque_nm` to the mN·m), its max
+/// torque 0x6072 (‰, as written from `torque_limit_nm`) and its mode 0x6060 (CST). The first
+/// difference is the error, naming the axis, the object, the expected and the read value.
+pub fn verify_readback(
+    cabinet: &Cabinet,
+    setup: &BusSetup,
+    info: &BusInfo,
+) -> Result<(), TransportOpenError> {
+    if info.axes.len() != cabinet.n() {
+        return Err(TransportOpenError::AxisCount {
+            expected: cabinet.n(),
+            found: info.axes.len(),
+        });
+    }
+    for (k, ((a, s), r)) in cabinet
+        .axes
+        .iter()
+        .zip(&setup.axes)
+        .zip(&info.axes)
+        .enumerate()
+    {
+        let mismatch = |index, object, expected: i64, read: i64, unit| {
+            (expected != read).then(|| TransportOpenError::Mismatch {
+                axis: k,
+                name: a.name.clone(),
+                index,
+                object,
+                expected,
+                read,
+                unit,
+            })
+        };
+        let rated_mnm = (a.rated_torque_nm * 1000.0).round() as i64;
+        let checks = [
+            mismatch(
+                OBJ_RATED_TORQUE,
+                "rated torque",
+                rated_mnm,
+                i64::from(r.rated_torque_mnm),
+                "mN·m",
+            ),
+            mismatch(
+                OBJ_MAX_TORQUE,
+                "max torque",
+                i64::from(s.max_torque_permille),
+                i64::from(r.max_torque_permille),
+                "‰ of the rated torque",
+            ),
+            mismatch(
+                OBJ_MODE_OF_OPERATION,
+                "mode of operation",
+                i64::from(s.mode_of_operation),
+                i64::from(r.mode_of_operation),
+                "(10 = CST)",
+            ),
+        ];
+        if let Some(e) = checks.into_iter().flatten().next() {
+            return Err(e);
+        }
+    }
+    Ok(())
+}
+
 /// The loop settings a cabinet implies: its axes' torque, slew, speed and position limits, its
 /// `[watchdog]` and `[hold]` (with gravity compensation from `robot` if asked for).
 pub fn loop_settings(cabinet: &Cabinet, robot: Option<&Robot>) -> LoopSettings {
@@ -70,6 +134,7 @@ pub fn loop_settings(cabinet: &Cabinet, robot: Option<&Robot>) -> LoopSettings {
     }
     let w = &cabinet.watchdog;
     limits.feedback_jump_factor = w.max_feedback_step_factor;
+    limits.position_margin_rad = w.position_hard_margin_rad;
     let dt = cabinet.cycle_time_s;
     LoopSettings {
         period_ns: cabinet.cycle_ns(),
@@ -166,8 +231,20 @@ impl<T: Transport> DriveLine<T> {
     /// Brings `bus` to OP with the cabinet's [`bus_setup`], and exchanges one cycle with every
     /// axis disabled so that the first state holds real positions. Returns the line and what
     /// the drives reported while the bus came up.
+    ///
+    /// What the drives read back must agree with the cabinet file ([`verify_readback`]: rated
+    /// torque 0x6076, max torque 0x6072, mode 0x6060); if not, the bus is shut down and the
+    /// error names the axis, the object, the expected and the read value — the line never
+    /// enables.
     pub fn open(mut bus: T, cabinet: &Cabinet) -> Result<(Self, BusInfo), TransportOpenError> {
-        let info = bus.open(&bus_setup(cabinet))?;
+        let setup = bus_setup(cabinet);
+        let info = bus.open(&setup)?;
+        if let Err(e) = verify_readback(cabinet, &setup, &info) {
+            if let Err(s) = bus.shutdown() {
+                tracing::warn!("{s}");
+            }
+            return Err(e);
+        }
         let n = cabinet.n();
         let mut units = [AxisUnits {
             rated_torque_nm: 1.0,

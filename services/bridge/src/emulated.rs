@@ -314,7 +314,10 @@ impl EmulatedBus {
             .axes
             .iter()
             .map(|a| {
-                let mut p = DriveParams::new(a.units(), a.torque_limit_nm);
+                let mut p = DriveParams::new(a.emulated_units(), a.torque_limit_nm);
+                if let Some(ceiling) = a.emulated_max_torque_permille {
+                    p.max_torque_ceiling_permille = ceiling;
+                }
                 // The cabinet's brake-release delay is the brakes' opening time: the drive's
                 // brake opens as the bridge's wait ends (the drive counts from its own
                 // "operation enabled", a cycle before the bridge sees it).

@@ -261,17 +261,10 @@ pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
     if setup.emulate {
         line.set_simulated(true);
     }
-    for (k, (a, c)) in info.axes.iter().zip(&setup.cabinet.axes).enumerate() {
-        let expected = (c.rated_torque_nm * 1000.0).round() as u32;
-        if a.rated_torque_mnm != expected {
-            tracing::warn!(
-                axis = k,
-                drive_mnm = a.rated_torque_mnm,
-                cabinet_mnm = expected,
-                "rated torque (0x6076) differs from the cabinet file"
-            );
-        }
-    }
+    tracing::info!(
+        axes = info.n_axes,
+        "every drive's rated torque (0x6076), max torque (0x6072) and mode (0x6060) read back as the cabinet file says"
+    );
     tracing::info!(
         domain = setup.domain.name(),
         cabinet = %setup.cabinet.name,

@@ -464,9 +464,20 @@ struct Stuck;
 
 impl Transport for Stuck {
     fn open(&mut self, setup: &BusSetup) -> Result<BusInfo, TransportOpenError> {
+        // Read back as TWO_AXES says: rated torques 1.0 and 0.5 N·m.
+        let axes = setup
+            .axes
+            .iter()
+            .zip([1000, 500])
+            .map(|(s, rated_torque_mnm)| AxisReadback {
+                rated_torque_mnm,
+                max_torque_permille: s.max_torque_permille,
+                mode_of_operation: s.mode_of_operation,
+            })
+            .collect();
         Ok(BusInfo {
             n_axes: setup.axes.len(),
-            axes: vec![],
+            axes,
             drive_watchdog_ns: 0,
         })
     }
@@ -489,4 +500,105 @@ impl Transport for Stuck {
     fn shutdown(&mut self) -> Result<(), TransportShutdownError> {
         Ok(())
     }
+}
+
+fn open_error(text: &str) -> TransportOpenError {
+    let cabinet = Cabinet::from_toml(text, "test").unwrap();
+    let rotors = RigidRotors::new(&[1.0, 0.5], &[1.0, 1.0], &[0.0, 0.0]);
+    let bus = EmulatedBus::from_cabinet(&cabinet, Box::new(rotors));
+    match DriveLine::open(bus, &cabinet) {
+        Ok(_) => panic!("a drive that does not match the cabinet file was opened"),
+        Err(e) => e,
+    }
+}
+
+/// The emulated drive of axis 1 has a rated torque (0x6076) of 0.6 N·m, the cabinet file says
+/// 0.5: the line never opens, and the error names the axis, the object, both values.
+#[test]
+fn a_drive_whose_rated_torque_differs_from_the_cabinet_file_is_refused_naming_both_values() {
+    let text = TWO_AXES.replace(
+        "rated_torque_nm = 0.5",
+        "rated_torque_nm = 0.5\nemulated_rated_torque_nm = 0.6",
+    );
+    let e = open_error(&text);
+    assert_eq!(
+        e,
+        TransportOpenError::Mismatch {
+            axis: 1,
+            name: "j2".into(),
+            index: OBJ_RATED_TORQUE,
+            object: "rated torque",
+            expected: 500,
+            read: 600,
+            unit: "mN·m",
+        }
+    );
+    let msg = e.to_string();
+    for part in [
+        "axis 1 (j2)",
+        "0x6076",
+        "500 mN·m",
+        "600 mN·m",
+        "refuses to enable",
+    ] {
+        assert!(msg.contains(part), "{part:?} missing from: {msg}");
+    }
+}
+
+/// The emulated drive of axis 0 clamps its max torque (0x6072) at 500 ‰; the cabinet's limit
+/// of 80 N·m is 800 ‰ of 1 N·m × 100: the read-back differs and the line never opens.
+#[test]
+fn a_drive_that_clamps_its_max_torque_below_the_cabinet_limit_is_refused() {
+    let text = TWO_AXES.replacen(
+        "rated_torque_nm = 1.0",
+        "rated_torque_nm = 1.0\nemulated_max_torque_permille = 500",
+        1,
+    );
+    match open_error(&text) {
+        TransportOpenError::Mismatch {
+            axis,
+            index,
+            expected,
+            read,
+            ..
+        } => assert_eq!((axis, index, expected, read), (0, OBJ_MAX_TORQUE, 800, 500)),
+        other => panic!("expected a 0x6072 mismatch, got {other}"),
+    }
+}
+
+#[test]
+fn a_drive_that_matches_the_cabinet_file_opens() {
+    let text = TWO_AXES.replace(
+        "rated_torque_nm = 0.5",
+        "rated_torque_nm = 0.5\nemulated_rated_torque_nm = 0.5\nemulated_max_torque_permille = 3000",
+    );
+    let cabinet = Cabinet::from_toml(&text, "test").unwrap();
+    let rotors = RigidRotors::new(&[1.0, 0.5], &[1.0, 1.0], &[0.0, 0.0]);
+    let bus = EmulatedBus::from_cabinet(&cabinet, Box::new(rotors));
+    assert!(DriveLine::open(bus, &cabinet).is_ok());
+}
+
+/// Past the hard margin beyond a soft limit the bridge latches `PositionLimit` on the joint
+/// and stops every axis (within the margin only outward torque is cut).
+#[test]
+fn past_the_hard_margin_the_bridge_latches_a_position_limit_fault() {
+    let text = TWO_AXES
+        .replace("position_max_rad = 2.5", "position_max_rad = 0.01")
+        .replacen(
+            "[[axis]]",
+            "[watchdog]\nposition_hard_margin_rad = 0.02\n[[axis]]",
+            1,
+        );
+    let mut rig = Rig::with(&text);
+    rig.enable();
+    for _ in 0..5000 {
+        rig.cycle(Some([3.0, 0.0]));
+        if rig.latched().is_some() {
+            break;
+        }
+    }
+    assert_eq!(rig.latched(), Some((FaultCode::PositionLimit, Some(0))));
+    assert!(rig.sut.state().q[0] > 0.03);
+    rig.run(5, Some([3.0, 0.0]));
+    assert!(rig.out().iter().all(|o| o.target_torque == 0));
 }

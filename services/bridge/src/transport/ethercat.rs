@@ -24,8 +24,10 @@
 //!
 //! [`Transport::exchange`] sends one LRW (plus the DC time FRMW and AL status reads) and checks
 //! the working counter every cycle: each SubDevice must add 3 (inputs read + outputs written);
-//! a different count, or no answer within `pdu_timeout_s`, is a lost cycle and the inputs keep
-//! their previous values. It does not allocate, lock (beyond `ethercrab`'s own PDI spin lock)
+//! a different count, or no answer within `pdu_timeout_s` (≤ the cycle), is a lost cycle and
+//! the inputs keep their previous values (the frame is released: a late answer is ignored); the
+//! drive line counts `bus_loss_cycles` lost cycles in a row as a bus loss. Configuration frames
+//! wait [`CONFIG_PDU_TIMEOUT_S`]. It does not allocate, lock (beyond `ethercrab`'s own PDI spin lock)
 //! or log.
 //!
 //! # Examples
@@ -50,7 +52,7 @@ mod tests;
 
 pub use config::{
     default_rx, default_tx, EmulatorAttachment, EthercatConfig, EthercatConfigError, PdoEntry,
-    RxOffsets, TxOffsets,
+    RxOffsets, TxOffsets, CONFIG_PDU_TIMEOUT_S,
 };
 pub use drive_app::{EmulatedArm, EmulatedDrive, SharedArm};
 
@@ -101,15 +103,21 @@ impl Wake for Unparker {
     }
 }
 
-/// Polls `future` to completion on this thread with a prepared waker (no allocation).
-fn run_with<F: Future>(waker: &Waker, future: F) -> F::Output {
+/// Polls `future` on this thread with a prepared waker (no allocation) until it completes or
+/// `deadline` passes; then it is dropped (ethercrab releases an in-flight frame on drop) and
+/// `None` returned.
+fn run_until<F: Future>(waker: &Waker, future: F, deadline: Instant) -> Option<F::Output> {
     let mut cx = Context::from_waker(waker);
     let mut future = pin!(future);
     loop {
         if let Poll::Ready(v) = future.as_mut().poll(&mut cx) {
-            return v;
+            return Some(v);
         }
-        thread::park();
+        let now = Instant::now();
+        if now >= deadline {
+            return None;
+        }
+        thread::park_timeout(deadline - now);
     }
 }
 
@@ -119,6 +127,8 @@ struct Link {
     emulator: Option<EmulatorHandle<EmulatedDrive>>,
     expected_wkc: u16,
     waker: Option<(ThreadId, Waker)>,
+    /// Every SubDevice was in OP at the last answered cycle.
+    all_op: bool,
 }
 
 /// The EtherCAT transport; see the module doc.
@@ -209,7 +219,10 @@ impl EthercatBus {
             .axes
             .iter()
             .map(|a| {
-                let mut p = DriveParams::new(a.units(), a.torque_limit_nm);
+                let mut p = DriveParams::new(a.emulated_units(), a.torque_limit_nm);
+                if let Some(ceiling) = a.emulated_max_torque_permille {
+                    p.max_torque_ceiling_permille = ceiling;
+                }
                 p.brake_release_s = (cabinet.enable.brake_release_s * 0.5).min(0.05);
                 p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
                 DriveModel::new(p)
@@ -264,6 +277,14 @@ impl EthercatBus {
     pub fn set_emulated_link(&self, up: bool) {
         if let Some(e) = self.link.as_ref().and_then(|l| l.emulator.as_ref()) {
             e.set_link(up);
+        }
+    }
+
+    /// Emulator only: the emulator swallows the next `n` frames unanswered (a lost frame each:
+    /// the cycle times out after `pdu_timeout_s`).
+    pub fn drop_emulated_frames(&self, n: u32) {
+        if let Some(e) = self.link.as_ref().and_then(|l| l.emulator.as_ref()) {
+            e.drop_frames(n);
         }
     }
 
@@ -357,7 +378,9 @@ impl EthercatBus {
                 None
             }
         };
-        let pdu = Duration::from_secs_f64(c.pdu_timeout_s);
+        // Configuration frames wait CONFIG_PDU_TIMEOUT_S; the cyclic exchange has its own
+        // deadline, `pdu_timeout_s` (≤ the cycle), in `exchange`.
+        let pdu = Duration::from_secs_f64(CONFIG_PDU_TIMEOUT_S.max(c.pdu_timeout_s));
         let md: &'static MainDevice<'static> = Box::leak(Box::new(MainDevice::new(
             pdu_loop,
             Timeouts {
@@ -651,19 +674,28 @@ impl Transport for EthercatBus {
             emulator,
             expected_wkc: wkc,
             waker: None,
+            all_op: true,
         });
         Ok(info)
     }
 
     fn exchange(&mut self, outputs: &[AxisOutputs], inputs: &mut [AxisInputs]) -> BusHealth {
+        let Some(link) = self.link.as_mut() else {
+            return BusHealth {
+                working_counter_ok: false,
+                all_op: false,
+                lost_cycle: true,
+                late: false,
+            };
+        };
+        // A frame that did not come back says nothing about the SubDevices' states: they keep
+        // the last answered one (so one lost frame is a lost cycle, not a bus loss; the drive
+        // line counts `bus_loss_cycles` of them in a row).
         let lost = BusHealth {
             working_counter_ok: false,
-            all_op: false,
+            all_op: link.all_op,
             lost_cycle: true,
             late: false,
-        };
-        let Some(link) = self.link.as_mut() else {
-            return lost;
         };
         let md = link.md;
         let me = thread::current().id();
@@ -677,6 +709,7 @@ impl Transport for EthercatBus {
         let rx = self.config.rx;
         let tx = self.config.tx;
         let start = Instant::now();
+        let deadline = start + Duration::from_nanos(self.config.pdu_timeout_ns());
         macro_rules! cycle {
             ($g:expr, $txrx:ident) => {{
                 let g = $g;
@@ -686,8 +719,8 @@ impl Transport for EthercatBus {
                         rx.encode(&outputs[k], &mut img);
                     }
                 }
-                match run_with(waker, g.$txrx(md)) {
-                    Ok(r) => {
+                match run_until(waker, g.$txrx(md), deadline) {
+                    Some(Ok(r)) => {
                         let wkc = r.working_counter;
                         let all_op = r.all_op();
                         if wkc == link.expected_wkc {
@@ -700,7 +733,7 @@ impl Transport for EthercatBus {
                         }
                         Some((wkc, all_op))
                     }
-                    Err(_) => None,
+                    Some(Err(_)) | None => None,
                 }
             }};
         }
@@ -714,6 +747,7 @@ impl Transport for EthercatBus {
             return lost;
         };
         self.last_wkc = wkc;
+        link.all_op = all_op;
         let wkc_ok = wkc == link.expected_wkc;
         BusHealth {
             working_counter_ok: wkc_ok,

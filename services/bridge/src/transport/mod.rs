@@ -235,6 +235,30 @@ pub enum TransportOpenError {
         /// What went wrong.
         reason: String,
     },
+    /// A drive reads back a value other than the cabinet file's (its rated torque 0x6076, its
+    /// max torque 0x6072, its mode 0x6060): the torque scale or the drive-side clamp would be
+    /// wrong by that factor, so the bridge refuses to enable and brings the bus down.
+    #[error(
+        "axis {axis} ({name}): {object} 0x{index:04X} reads {read} {unit} from the drive, the \
+         cabinet file expects {expected} {unit}; the bridge refuses to enable: correct the \
+         cabinet file (or the drive's parameters) so that they agree"
+    )]
+    Mismatch {
+        /// 0-based axis.
+        axis: usize,
+        /// The axis's name in the cabinet file.
+        name: String,
+        /// Object index.
+        index: u16,
+        /// The object's name (`rated torque`, …).
+        object: &'static str,
+        /// The value the cabinet file implies, in `unit`.
+        expected: i64,
+        /// The value the drive reported, in `unit`.
+        read: i64,
+        /// The unit (`mN·m`, `‰ of the rated torque`, …).
+        unit: &'static str,
+    },
     /// The bus did not reach the requested state.
     #[error("bus did not reach {state}: {reason}")]
     State {

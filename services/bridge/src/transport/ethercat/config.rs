@@ -10,7 +10,8 @@
 //! [transport.options]
 //! # emulator = "in-process"      # the in-repo SubDevice emulator instead of the NIC
 //! distributed_clocks = true      # SYNC0 at the cycle where every SubDevice supports DC
-//! pdu_timeout_s = 0.02           # a frame not back within this is a lost cycle
+//! pdu_timeout_s = 0.001          # a cyclic frame not back within this is a lost cycle
+//!                                # (≤ cycle_time_s; default: the cycle time)
 //! rxpdo_index = 0x1600           # the RxPDO mapping object written in PRE-OP
 //! txpdo_index = 0x1A00
 //! rxpdo = [ { index = 0x6040, bits = 16 }, { index = 0x6060, bits = 8 }, { index = 0x6071, bits = 16 } ]
@@ -25,6 +26,10 @@
 use crate::cabinet::{Cabinet, TransportKind};
 use crate::transport::*;
 use serde::Deserialize;
+
+/// How long a configuration frame (discovery, SDO, state change, register read) may take, s:
+/// generous, as these run once at start-up and a lost one only fails the start.
+pub const CONFIG_PDU_TIMEOUT_S: f64 = 0.1;
 
 /// Why the EtherCAT settings of a cabinet were refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -73,8 +78,8 @@ struct RawOptions {
     emulator: Option<EmulatorAttachment>,
     #[serde(default = "yes")]
     distributed_clocks: bool,
-    #[serde(default = "default_pdu_timeout")]
-    pdu_timeout_s: f64,
+    #[serde(default)]
+    pdu_timeout_s: Option<f64>,
     #[serde(default = "default_rx_index")]
     rxpdo_index: u16,
     #[serde(default = "default_tx_index")]
@@ -87,9 +92,6 @@ struct RawOptions {
 
 fn yes() -> bool {
     true
-}
-fn default_pdu_timeout() -> f64 {
-    0.02
 }
 fn default_rx_index() -> u16 {
     0x1600
@@ -169,7 +171,8 @@ pub struct EthercatConfig {
     pub emulator: Option<EmulatorAttachment>,
     /// Configure DC SYNC0 at the cycle where every SubDevice supports DC.
     pub distributed_clocks: bool,
-    /// A frame not back within this is a lost cycle, s.
+    /// A cyclic frame not back within this is a lost cycle, s (≤ the cycle time; default the
+    /// cycle time). Configuration frames (SDO, state changes) wait [`CONFIG_PDU_TIMEOUT_S`].
     pub pdu_timeout_s: f64,
     /// RxPDO mapping object (0x1600–0x17FF).
     pub rxpdo_index: u16,
@@ -304,10 +307,16 @@ impl EthercatConfig {
                 .map_err(|e: toml::de::Error| {
                     bad("transport.options".into(), e.message().to_string())
                 })?;
-        if !(raw.pdu_timeout_s.is_finite() && raw.pdu_timeout_s > 0.0 && raw.pdu_timeout_s <= 1.0) {
+        let cycle_s = cabinet.cycle_time_s;
+        let pdu_timeout_s = raw.pdu_timeout_s.unwrap_or(cycle_s);
+        if !(pdu_timeout_s.is_finite() && pdu_timeout_s > 0.0 && pdu_timeout_s <= cycle_s) {
             return Err(bad(
                 "transport.options.pdu_timeout_s".into(),
-                format!("must be within (0, 1] s, got {}", raw.pdu_timeout_s),
+                format!(
+                    "must be within (0, cycle_time_s = {cycle_s}] s (a frame that misses its \
+                     cycle is a lost cycle; bus_loss_cycles of them in a row are a bus loss), \
+                     got {pdu_timeout_s} s"
+                ),
             ));
         }
         if !(0x1600..=0x17ff).contains(&raw.rxpdo_index) {
@@ -344,7 +353,7 @@ impl EthercatConfig {
             cycle_ns: cabinet.cycle_ns(),
             emulator: raw.emulator,
             distributed_clocks: raw.distributed_clocks,
-            pdu_timeout_s: raw.pdu_timeout_s,
+            pdu_timeout_s,
             rxpdo_index: raw.rxpdo_index,
             txpdo_index: raw.txpdo_index,
             rxpdo: raw.rxpdo,
@@ -365,6 +374,13 @@ impl EthercatConfig {
                 len: tlen,
             },
         })
+    }
+}
+
+impl EthercatConfig {
+    /// The cyclic frame's deadline, ns.
+    pub fn pdu_timeout_ns(&self) -> u64 {
+        arm_interfaces::clock::s_to_ns(self.pdu_timeout_s)
     }
 }
 

@@ -479,3 +479,110 @@ fn a_wrong_working_counter_is_a_lost_cycle_and_three_in_a_row_latch_a_bus_loss()
         rig.out()
     );
 }
+
+/// The emulator swallows frames (an injected loss): each lost frame times out within
+/// `pdu_timeout_s` (≤ the cycle) and is a lost cycle with the inputs kept, SubDevices still
+/// counted in OP; `bus_loss_cycles - 1` of them in a row are not a bus loss, `bus_loss_cycles`
+/// are.
+#[test]
+fn lost_frames_are_lost_cycles_and_only_bus_loss_cycles_in_a_row_latch_a_bus_loss() {
+    let mut rig = Rig::enabled();
+    let limit = cabinet().watchdog.bus_loss_cycles;
+    assert!(limit >= 2, "the shipped cabinet allows a lost frame");
+    let before = rig.inp().to_vec();
+    rig.bus().drop_emulated_frames(limit - 1);
+    for k in 0..limit - 1 {
+        let t0 = Instant::now();
+        let h = rig.cycle(true);
+        let waited = t0.elapsed();
+        assert!(h.lost_cycle && h.all_op, "frame {k}: {h:?}");
+        assert_eq!(rig.inp(), &before[..], "inputs of a lost cycle are kept");
+        // The cycle gave up after pdu_timeout_s (1 ms), not ethercrab's start-up timeout.
+        assert!(waited < Duration::from_millis(50), "waited {waited:?}");
+    }
+    assert_eq!(
+        rig.latched(),
+        None,
+        "{} lost frames are no bus loss",
+        limit - 1
+    );
+    // Frames come back: the line runs on.
+    for _ in 0..20 {
+        assert!(rig.cycle(true).is_ok() || rig.bus().last_working_counter() == 18);
+    }
+    assert_eq!(rig.latched(), None);
+    assert_eq!(rig.sup.phase(), Phase::Running);
+    rig.bus().drop_emulated_frames(limit);
+    for _ in 0..limit {
+        rig.cycle(true);
+    }
+    assert_eq!(rig.latched().map(|(c, _)| c), Some(FaultCode::BusLoss));
+}
+
+#[test]
+fn a_pdu_timeout_longer_than_the_cycle_is_refused_naming_the_field() {
+    let e = config_error("emulator = \"in-process\"\npdu_timeout_s = 0.1");
+    assert_eq!(e.field, "transport.options.pdu_timeout_s");
+    assert!(
+        e.reason.contains("0.001") && e.reason.contains("0.1"),
+        "{e}"
+    );
+    let ok = Cabinet::from_toml(&with_options("emulator = \"in-process\""), "t").unwrap();
+    let c = EthercatConfig::from_cabinet(&ok, "t").unwrap();
+    assert_eq!(c.pdu_timeout_s, 0.001, "default: the cycle time");
+}
+
+fn mismatch_of(edit: impl Fn(&mut String)) -> TransportOpenError {
+    let mut text = std::fs::read_to_string(CABINET).expect("cabinet");
+    edit(&mut text);
+    let cab = Cabinet::from_toml(&text, "mismatch.toml").expect("cabinet");
+    let bus = EthercatBus::emulated(&cab, CABINET, rotors(cab.n())).expect("config");
+    match DriveLine::open(bus, &cab) {
+        Ok(_) => panic!("a mismatching drive was opened"),
+        Err(e) => e,
+    }
+}
+
+/// Over CoE SDO: the emulated drive of j3 has a rated torque (0x6076) of 1.0 N·m, the cabinet
+/// file says 0.8323; the bridge reads it back and refuses, naming axis, object and values.
+#[test]
+fn a_rated_torque_read_back_over_sdo_that_differs_from_the_cabinet_is_refused() {
+    let e = mismatch_of(|t| {
+        *t = t.replace(
+            "rated_torque_nm = 0.8323",
+            "rated_torque_nm = 0.8323\nemulated_rated_torque_nm = 1.0",
+        )
+    });
+    match &e {
+        TransportOpenError::Mismatch {
+            axis,
+            index,
+            expected,
+            read,
+            ..
+        } => assert_eq!(
+            (*axis, *index, *expected, *read),
+            (2, OBJ_RATED_TORQUE, 832, 1000)
+        ),
+        other => panic!("expected a 0x6076 mismatch, got {other}"),
+    }
+    assert!(e.to_string().contains("axis 2 (j3)"), "{e}");
+}
+
+/// Over CoE SDO: the emulated drive of j6 clamps 0x6072 at 1000 ‰, below the 2000 ‰ the
+/// cabinet's 21.3 N·m ask for: the read-back differs and the bridge refuses.
+#[test]
+fn a_max_torque_read_back_over_sdo_below_the_cabinet_limit_is_refused() {
+    let e = mismatch_of(|t| {
+        *t = t.replace(
+            "rated_torque_nm = 0.1389",
+            "rated_torque_nm = 0.1389\nemulated_max_torque_permille = 1000",
+        )
+    });
+    match e {
+        TransportOpenError::Mismatch {
+            axis, index, read, ..
+        } => assert_eq!((axis, index, read), (5, OBJ_MAX_TORQUE, 1000)),
+        other => panic!("expected a 0x6072 mismatch, got {other}"),
+    }
+}
