@@ -8,3 +8,4 @@ mod doctor;
 mod faults;
 mod fuzz;
 mod launch;
+mod stop;

@@ -35,7 +35,8 @@ pub mod stats;
 pub mod system;
 pub mod transport;
 
-use arm_interfaces::ControlLaw;
+use arm_interfaces::{ControlLaw, Domain};
+use arm_runtime::StopFlag;
 use stats::{fill_ratios, Latency, PathChange, PathResult};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -66,6 +67,9 @@ pub enum BenchRunError {
     /// A file could not be written.
     #[error("{0}")]
     Io(String),
+    /// SIGINT or SIGTERM arrived: the path was stopped, its processes and domain removed.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// The wait strategy of the real loop (and of its iceoryx2 baseline).
@@ -113,6 +117,9 @@ pub struct BenchOptions {
     pub laws: Vec<ControlLaw>,
     /// The executable whose `bench-peer` subcommand is the ping-pong peer.
     pub peer_exe: PathBuf,
+    /// Set on SIGINT/SIGTERM: the path under way stops (its processes and domain removed)
+    /// and no further path starts.
+    pub stop: StopFlag,
 }
 
 impl Default for BenchOptions {
@@ -125,6 +132,7 @@ impl Default for BenchOptions {
             out: PathBuf::from("bench"),
             laws: ControlLaw::ALL.to_vec(),
             peer_exe: std::env::current_exe().unwrap_or_else(|_| PathBuf::from("arm")),
+            stop: StopFlag::new(),
         }
     }
 }
@@ -152,6 +160,8 @@ pub struct BenchReport {
     pub rows: Vec<PathResult>,
     /// Latency distributions by path (measured paths only).
     pub distributions: Vec<(String, Latency)>,
+    /// True if SIGINT/SIGTERM stopped the run before every path was measured.
+    pub interrupted: bool,
 }
 
 impl BenchReport {
@@ -165,6 +175,81 @@ impl BenchReport {
     }
 }
 
+/// Makes a spawned process stop by itself when this process dies, even by SIGKILL
+/// (`PR_SET_PDEATHSIG = SIGTERM`, checked against a parent that died before the call), and
+/// puts it in its own process group, so a terminal's Ctrl-C reaches only this process, which
+/// then stops it in order.
+pub fn die_with_parent(cmd: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            if libc::getppid() != parent {
+                // The parent died before the death signal was armed.
+                libc::_exit(1);
+            }
+            libc::setpgid(0, 0);
+            Ok(())
+        });
+    }
+}
+
+/// The benchmark's own domains (`bench-…-<pid>-…`) whose process is gone (it was killed
+/// before it could remove them): their files in the shared-memory root and in `/dev/shm` are
+/// removed. Returns the names removed. Domains of a live process are left alone.
+pub fn reclaim_stale_domains() -> Vec<String> {
+    let mut names = std::collections::BTreeSet::new();
+    let base = Domain::new(arm_interfaces::domain::DEFAULT_DOMAIN)
+        .ok()
+        .and_then(|d| d.root_dir().parent().map(|p| p.to_path_buf()));
+    if let Some(base) = base {
+        if let Ok(entries) = std::fs::read_dir(base) {
+            names.extend(
+                entries
+                    .flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned()),
+            );
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for e in entries.flatten() {
+            let n = e.file_name().to_string_lossy().into_owned();
+            if let Some(rest) = n.strip_prefix("arm_") {
+                if let Some((domain, _)) = rest.split_once('_') {
+                    names.insert(domain.to_string());
+                }
+            }
+        }
+    }
+    let me = std::process::id();
+    let mut removed = Vec::new();
+    for name in names {
+        let Some(pid) = bench_domain_pid(&name) else {
+            continue;
+        };
+        if pid == me || std::path::Path::new(&format!("/proc/{pid}")).exists() {
+            continue;
+        }
+        if let Ok(d) = Domain::new(&name) {
+            d.remove_leftovers();
+            removed.push(name);
+        }
+    }
+    removed
+}
+
+/// The pid in a domain name made by `Domain::unique("bench-…")`: `bench-xx-<pid>-<n>x<r>`.
+fn bench_domain_pid(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix("bench-")?;
+    let mut parts = rest.split('-');
+    let _tag = parts.next()?;
+    let pid = parts.next()?.parse().ok()?;
+    let last = parts.next()?;
+    (parts.next().is_none() && last.contains('x')).then_some(pid)
+}
+
 fn skip_reason(e: &BenchRunError) -> String {
     match e {
         BenchRunError::Skipped(s) => s.clone(),
@@ -175,6 +260,17 @@ fn skip_reason(e: &BenchRunError) -> String {
 /// Measures every path in turn; `progress` gets one line per path as it starts.
 pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport {
     let mut rep = BenchReport::default();
+    // Before each path: SIGINT/SIGTERM ends the run (the path under way already stopped its
+    // processes and removed its domain).
+    macro_rules! stop_here {
+        () => {
+            if opts.stop.is_set() {
+                rep.interrupted = true;
+                fill_ratios(&mut rep.rows);
+                return rep;
+            }
+        };
+    }
     let warmup = opts.warmup();
     let logs = opts.out.join("logs");
     let pin_pair = opts
@@ -198,6 +294,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             );
             continue;
         }
+        stop_here!();
         progress(&format!(
             "measuring {} ({} round trips)",
             t.path(),
@@ -208,6 +305,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             warmup,
             peer_exe: opts.peer_exe.clone(),
             pin: pin_pair,
+            stop: opts.stop.clone(),
         };
         match transport::ping_pong(t, &o) {
             Ok(l) => rep.push(PathResult::from_latency(t.path(), t.wait(), &l), Some(l)),
@@ -233,12 +331,14 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             pin: opts.pin.clone(),
             log_dir: logs.clone(),
             tag,
+            stop: opts.stop.clone(),
         };
 
     // 2. The real loop, each law, lockstep.
     for &law in &opts.laws {
         let path = format!("loop/lockstep/{}", law.name());
         let cpath = format!("compute/{}", law.name());
+        stop_here!();
         progress(&format!("measuring {path}"));
         match system::run_loop(&spec(law, system::LoopMode::Lockstep, false, path.clone())) {
             Ok(m) => {
@@ -276,6 +376,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
     // Realtime ticks.
     for &hz in &opts.rates_hz {
         let path = format!("loop/realtime-{hz:.0}hz/rbf");
+        stop_here!();
         progress(&format!("measuring {path}"));
         let mut s = spec(
             ControlLaw::Rbf,
@@ -316,6 +417,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
 
     // 3. Fan-out.
     let path = "fanout/lockstep/rbf".to_string();
+    stop_here!();
     progress(&format!("measuring {path}"));
     match system::run_loop(&spec(
         ControlLaw::Rbf,
@@ -345,6 +447,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
 
     // 4. Full stack.
     let path = "stack/lockstep".to_string();
+    stop_here!();
     progress(&format!(
         "measuring {path} (the paper task until the planner's verdict)"
     ));
@@ -355,6 +458,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         spin,
         &opts.pin,
         Duration::from_secs(180),
+        &opts.stop,
     ) {
         Ok(m) => {
             let mut row = PathResult::from_latency(&path, wait, &m.period).with_note(format!(
@@ -370,6 +474,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)), None),
     }
 
+    stop_here!();
     fill_ratios(&mut rep.rows);
     rep
 }
@@ -553,6 +658,31 @@ mod tests {
         assert!(sut.contains("1.50x MISSED"), "{sut}");
         assert!(sut.contains("3.00 µs ok"), "{sut}");
         assert!(sut.contains("45.0x ok"), "{sut}");
+    }
+
+    #[test]
+    fn only_the_benchmarks_own_domain_names_give_a_pid() {
+        assert_eq!(bench_domain_pid("bench-lp-4242-3x17"), Some(4242));
+        assert_eq!(bench_domain_pid("bench-io-7-0x0"), Some(7));
+        assert_eq!(bench_domain_pid("bench"), None);
+        assert_eq!(bench_domain_pid("bench-lp-x-3x17"), None);
+        assert_eq!(bench_domain_pid("compare"), None);
+        assert_eq!(bench_domain_pid("bench-lp-12-3x1-more"), None);
+    }
+
+    #[test]
+    fn a_dead_benchmarks_domain_is_reclaimed_and_a_live_ones_is_kept() {
+        // A pid that is not running: the highest a kernel hands out, plus one.
+        let dead = Domain::new("bench-lp-4194305-0x1").unwrap();
+        let live = Domain::new(&format!("bench-lp-{}-0x2", std::process::id())).unwrap();
+        for d in [&dead, &live] {
+            d.ensure_private_root().unwrap();
+        }
+        let removed = reclaim_stale_domains();
+        assert!(removed.contains(&dead.name().to_string()), "{removed:?}");
+        assert!(!dead.root_dir().exists());
+        assert!(live.root_dir().exists());
+        live.remove_leftovers();
     }
 
     #[test]

@@ -83,6 +83,8 @@ pub struct PingPongOptions {
     pub peer_exe: PathBuf,
     /// CPU for this process and CPU for the peer (no pinning if `None`).
     pub pin: Option<(usize, usize)>,
+    /// Set on SIGINT/SIGTERM: the ping-pong stops with [`BenchRunError::Interrupted`].
+    pub stop: arm_runtime::StopFlag,
 }
 
 /// Plain-old-data messages that can travel as raw bytes over a socket.
@@ -151,6 +153,7 @@ fn spawn_peer(opts: &PingPongOptions, t: Transport, addr: &str) -> Result<Peer, 
         .arg(addr)
         .stdin(Stdio::null())
         .stdout(Stdio::null());
+    super::die_with_parent(&mut cmd);
     if let Some((_, cpu)) = opts.pin {
         cmd.arg("--cpu").arg(cpu.to_string());
     }
@@ -183,6 +186,9 @@ fn drive(
     let mut lat = Latency::new();
     let total = (opts.warmup + opts.samples) as u64;
     for k in 0..total {
+        if opts.stop.is_set() {
+            return Err(BenchRunError::Interrupted);
+        }
         let t0 = monotonic_ns();
         exchange(k)?;
         let t1 = monotonic_ns();
@@ -239,6 +245,9 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
                 if c.payload().state_seq == 0 {
                     break 'hello;
                 }
+            }
+            if opts.stop.is_set() {
+                return Err(BenchRunError::Interrupted);
             }
             if monotonic_ns() > deadline {
                 return Err(BenchRunError::PeerTimeout(format!(

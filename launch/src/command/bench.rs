@@ -2,13 +2,19 @@
 //! (see [`crate::bench`]), and the hidden `arm bench-peer`, the second process of a ping-pong.
 //!
 //! Stages: parse and validate the flags (and read `--compare OLD.json`) before anything runs →
-//! measure every path → print the table and the floors, write `latency.json` and
+//! remove the domains of a benchmark that was killed → measure every path (SIGINT/SIGTERM stop
+//! the path under way, its processes and its domain, and end the run with exit 130) → print the table and the floors, write `latency.json` and
 //! `latency.png` into `--out`, print the change against the old run.
 
 use crate::bench::{self, stats, transport::Transport, BenchOptions, Wait};
 use crate::CliError;
 use arm_interfaces::ControlLaw;
+use arm_runtime::StopFlag;
 use std::path::PathBuf;
+
+/// Most samples per path `--samples` takes (at 1 kHz the realtime paths are capped at 20 s
+/// anyway; ten million round trips of the fastest path take minutes).
+pub const MAX_SAMPLES: usize = 10_000_000;
 
 /// `arm bench …`
 #[derive(Debug, clap::Subcommand)]
@@ -60,10 +66,11 @@ pub struct BenchPeerArgs {
 
 /// Checks the flags; the error names the flag and the value.
 pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
-    if a.samples == 0 {
-        return Err(CliError::BadInput(
-            "--samples 0: expected at least 1".into(),
-        ));
+    if a.samples == 0 || a.samples > MAX_SAMPLES {
+        return Err(CliError::BadInput(format!(
+            "--samples {}: expected 1 to {MAX_SAMPLES}",
+            a.samples
+        )));
     }
     if let Some(r) = a
         .rate
@@ -77,8 +84,7 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
     if a.rate.is_empty() {
         return Err(CliError::BadInput("--rate: give at least one rate".into()));
     }
-    // SAFETY: plain sysconf query.
-    let cpus = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize;
+    let cpus = online_cpus();
     if let Some(c) = a.pin.iter().find(|c| **c >= cpus) {
         return Err(CliError::BadInput(format!(
             "--pin {c}: this machine has CPUs 0..{}",
@@ -110,6 +116,11 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
     Ok(o)
 }
 
+fn online_cpus() -> usize {
+    // SAFETY: plain sysconf query.
+    unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) }.max(1) as usize
+}
+
 /// Runs `arm bench …`.
 pub fn run(c: BenchCommand) -> Result<(), CliError> {
     match c {
@@ -118,7 +129,9 @@ pub fn run(c: BenchCommand) -> Result<(), CliError> {
 }
 
 fn latency(a: &LatencyArgs) -> Result<(), CliError> {
-    let opts = options(a)?;
+    let mut opts = options(a)?;
+    opts.stop = StopFlag::install()
+        .map_err(|e| CliError::Ipc(format!("cannot install the signal handler: {e}")))?;
     let old = match &a.compare {
         Some(p) => {
             Some(stats::read_json(p).map_err(|e| CliError::BadInput(format!("--compare {e}")))?)
@@ -127,7 +140,15 @@ fn latency(a: &LatencyArgs) -> Result<(), CliError> {
     };
     std::fs::create_dir_all(opts.out.join("logs"))
         .map_err(|e| CliError::output("create", &opts.out.join("logs"), e))?;
+    for d in bench::reclaim_stale_domains() {
+        eprintln!("arm bench: removed domain '{d}' left by a benchmark that was killed");
+    }
     let report = bench::run_latency(&opts, &|line| eprintln!("arm bench: {line}"));
+    if report.interrupted {
+        return Err(CliError::Interrupted(
+            "arm bench stopped before every path ran; its processes and domains are removed".into(),
+        ));
+    }
     println!("{}", bench::render_table(&report.rows));
     print!("{}", bench::render_floors(&report.rows, opts.wait));
     let json = opts.out.join("latency.json");
@@ -159,6 +180,13 @@ fn latency(a: &LatencyArgs) -> Result<(), CliError> {
 
 /// Runs `arm bench-peer`.
 pub fn run_peer(a: BenchPeerArgs) -> Result<(), CliError> {
+    let cpus = online_cpus();
+    if let Some(c) = a.cpu.filter(|c| *c >= cpus) {
+        return Err(CliError::BadInput(format!(
+            "--cpu {c}: this machine has CPUs 0..{}",
+            cpus - 1
+        )));
+    }
     bench::transport::run_peer(a.transport, &a.addr, a.cpu)
         .map_err(|e| CliError::Ipc(e.to_string()))
 }
@@ -206,6 +234,15 @@ mod tests {
     fn bad_bench_flags_are_refused_naming_the_flag() {
         let e = options(&parse(&["arm", "bench", "latency", "--samples", "0"])).unwrap_err();
         assert!(e.to_string().contains("--samples 0"), "{e}");
+        let e = options(&parse(&[
+            "arm",
+            "bench",
+            "latency",
+            "--samples",
+            "1000000000000",
+        ]))
+        .unwrap_err();
+        assert!(e.to_string().contains("--samples 1000000000000"), "{e}");
         let e = options(&parse(&["arm", "bench", "latency", "--rate", "0"])).unwrap_err();
         assert!(e.to_string().contains("--rate 0"), "{e}");
         let e = options(&parse(&[

@@ -37,6 +37,8 @@ pub struct LoopSpec {
     pub log_dir: PathBuf,
     /// Name of the run, used in log file names.
     pub tag: String,
+    /// Set on SIGINT/SIGTERM: the run stops with [`BenchRunError::Interrupted`].
+    pub stop: arm_runtime::StopFlag,
 }
 
 /// What one loop run measured.
@@ -251,6 +253,9 @@ fn run_loop_in(
             break *s.payload();
         }
         check(&mut procs)?;
+        if spec.stop.is_set() {
+            return Err(BenchRunError::Interrupted);
+        }
         if monotonic_ns() > start_deadline {
             return Err(BenchRunError::PeerTimeout(format!(
                 "no joint state within {} s",
@@ -358,6 +363,9 @@ fn run_loop_in(
         polls = polls.wrapping_add(1);
         if fresh == 0 || polls % 1024 == 0 {
             check(&mut procs)?;
+            if spec.stop.is_set() {
+                return Err(BenchRunError::Interrupted);
+            }
             if commands == 0 && monotonic_ns() > answer_deadline {
                 return Err(BenchRunError::NoAnswer(format!(
                     "the controller answered no state within {} s",

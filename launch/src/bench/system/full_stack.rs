@@ -25,13 +25,14 @@ pub struct StackMeasurement {
 /// controller busy-poll for each other's messages (the others poll on timers). `pin`: the plant
 /// on the first CPU, the controller on the second (or the first); the others are not pinned.
 /// This process only polls the state channel every 20 ms (no event wake-ups), so it adds no
-/// work to the loop.
+/// work to the loop. `stop` (SIGINT/SIGTERM) ends it with [`BenchRunError::Interrupted`].
 pub fn run_full_stack(
     log_dir: &Path,
     rate_hz: f64,
     spin: bool,
     pin: &[usize],
     timeout: Duration,
+    stop: &arm_runtime::StopFlag,
 ) -> Result<StackMeasurement, BenchRunError> {
     let plant_exe = find_binary("arm-plant").map_err(BenchRunError::Skipped)?;
     let controller_exe = find_binary("arm-controller").map_err(BenchRunError::Skipped)?;
@@ -134,6 +135,9 @@ pub fn run_full_stack(
                 if let Some(why) = p.exited() {
                     return Err(BenchRunError::Peer(why));
                 }
+            }
+            if stop.is_set() {
+                return Err(BenchRunError::Interrupted);
             }
             if monotonic_ns() > deadline {
                 return Err(BenchRunError::PeerTimeout(format!(

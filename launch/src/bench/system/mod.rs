@@ -85,7 +85,8 @@ pub fn find_binary(name: &str) -> Result<PathBuf, String> {
     ))
 }
 
-/// A spawned service process, stopped (SIGTERM, then SIGKILL after 3 s) on drop.
+/// A spawned service process, stopped (SIGTERM, then SIGKILL after 3 s) on drop; it stops by
+/// itself if this process dies ([`crate::bench::die_with_parent`]).
 pub struct Proc {
     name: String,
     child: Child,
@@ -117,11 +118,13 @@ impl Proc {
         let log = log_dir.join(format!("{slug}-{name}.log"));
         let file = std::fs::File::create(&log)
             .map_err(|e| BenchRunError::Io(format!("{}: {e}", log.display())))?;
-        let child = Command::new(exe)
-            .args(args)
+        let mut cmd = Command::new(exe);
+        cmd.args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(file)
+            .stderr(file);
+        crate::bench::die_with_parent(&mut cmd);
+        let child = cmd
             .spawn()
             .map_err(|e| BenchRunError::Spawn(format!("{}: {e}", exe.display())))?;
         Ok(Proc { name, child, log })
