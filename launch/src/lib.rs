@@ -8,6 +8,7 @@
 pub mod bench;
 pub mod cli;
 pub mod command;
+pub mod domain_lock;
 pub mod error;
 pub mod paths;
 pub mod profile;

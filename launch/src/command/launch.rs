@@ -330,6 +330,8 @@ fn check_cabinet_rate(
 /// Stage 3 and 4: start, supervise, stop, report.
 pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliError> {
     let domain = &plan.domain;
+    // One supervisor per domain, even when two start at once (held for the whole run).
+    let _lock = crate::domain_lock::DomainLock::acquire(domain)?;
     let cleaned = domain.cleanup_dead_nodes();
     if cleaned > 0 {
         eprintln!(
