@@ -14,5 +14,6 @@ pub mod paths;
 pub mod profile;
 pub mod scenario_file;
 pub mod supervisor;
+pub mod viewer;
 
 pub use error::CliError;

@@ -128,6 +128,7 @@ pub fn plans(args: &CompareArgs, out: &Path) -> Result<Vec<LaunchPlan>, CliError
                 ready_timeout_s: args.ready_timeout_s,
                 quiet: !args.verbose,
                 no_report: true,
+                view: Default::default(),
             })
         })
         .collect()

@@ -13,6 +13,7 @@
 
 use crate::profile::{expand, Profile};
 use crate::supervisor::{describe_status, indent, Supervisor};
+use crate::viewer::{add_viewer, is_viewer, ViewArgs, ViewOptions};
 use crate::{paths, CliError};
 use arm_interfaces::{
     services, ControlLaw, Domain, JointState, OperatorCommand, OperatorRequest, PlannerPhase,
@@ -73,6 +74,9 @@ pub struct LaunchArgs {
     /// Skip the report (metrics and plots) at the end.
     #[arg(long)]
     pub no_report: bool,
+    /// The live view (`--view`, `--view-port`, `--view-bind`, `--view-decimate`).
+    #[command(flatten)]
+    pub view: ViewArgs,
 }
 
 /// A validated launch: everything checked, nothing started yet.
@@ -186,6 +190,9 @@ pub fn plan(args: &LaunchArgs) -> Result<LaunchPlan, CliError> {
         if let Some(alt) = profile.with_cabinet.clone() {
             profile = load_profile(&alt)?;
         }
+    }
+    if let Some(view) = ViewOptions::from_args(&args.view)? {
+        add_viewer(&mut profile, &view);
     }
     let hardware = !profile.can_lockstep();
     if hardware && args.mode == Some(Mode::Lockstep) {
@@ -567,6 +574,8 @@ fn supervise(
     let mut enable_pending = plan.profile.enable_after.is_some() && plan.mode != Mode::Lockstep;
     let mut last_print = Instant::now();
     let job = plan.profile.job.clone();
+    // Processes whose exit the run survives (the viewer).
+    let mut survived: Vec<String> = Vec::new();
     loop {
         if stop.is_set() {
             if plan.progress {
@@ -577,9 +586,18 @@ fn supervise(
                     .into(),
             ));
         }
-        if let Some((name, status, tail)) = sup.next_exit(&[]) {
+        if let Some((name, status, tail)) = sup.next_exit(&survived) {
             if plan.progress {
                 eprintln!();
+            }
+            if is_viewer(&name) {
+                eprintln!(
+                    "arm: warning: the viewer exited ({}); the run goes on without the live view; last lines of its log:\n{}",
+                    describe_status(&status),
+                    indent(&tail)
+                );
+                survived.push(name);
+                continue;
             }
             if name == job {
                 return match status.code() {
