@@ -285,3 +285,195 @@ fn an_unsafe_shared_memory_root_is_refused_before_anything_starts() {
     assert!(out.status.success(), "{}", text(&out));
     assert_eq!(std::fs::metadata(&fresh).unwrap().mode() & 0o777, 0o700);
 }
+
+/// One binary run that must be refused: exit 2, `flag` (or one of `a|b`) in its message, no
+/// panic. A service
+/// binary that accepted the value would start running: it is given ample time to refuse, then
+/// killed, and the row fails.
+fn refused_numeric(w: &World, binary: &str, args: &[&str], flag: &str) {
+    let mut cmd = std::process::Command::new(bin(binary));
+    cmd.args(args)
+        .env("RBF_ARM_HOME", workspace_root())
+        .current_dir(w.dir.path())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let mut child = cmd.spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > std::time::Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!(
+                "{binary} {args:?} was accepted (still running):\n{}",
+                text(&wait_output(&mut child))
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = wait_output(&mut child);
+    let msg = text(&out);
+    assert!(!msg.contains("panicked"), "{binary} {args:?}: {msg}");
+    assert_eq!(out.status.code(), Some(2), "{binary} {args:?}: {msg}");
+    // `a|b`: either names it (an initial position names its joint, not the flag).
+    assert!(
+        flag.split('|').any(|f| msg.contains(f)),
+        "{binary} {args:?}: expected '{flag}' in: {msg}"
+    );
+}
+
+/// Every numeric argument of every binary, fed NaN, infinities, negative and absurdly large
+/// values: a clear error naming the flag, exit 2, never a panic, nothing started.
+#[test]
+fn every_numeric_argument_of_every_binary_is_range_checked() {
+    let w = World::new("numargs");
+    let d = w.domain.name();
+    let out = w.dir.path().join("out").display().to_string();
+    let cabinet = workspace_root().join("launch/cabinets/emulated.toml");
+    let cabinet = cabinet.to_str().unwrap();
+    let bad_f64 = ["nan", "inf", "-inf", "-1", "1e300"];
+    // (binary, arguments before the value, flag, values, arguments after)
+    let mut rows: Vec<(&str, Vec<&str>, &str, Vec<&str>)> = vec![
+        (
+            "arm",
+            vec!["launch", "sim", "--domain", d],
+            "--ready-timeout-s",
+            bad_f64.to_vec(),
+        ),
+        (
+            "arm",
+            vec!["compare", "--laws", "pd", "--domain", d],
+            "--ready-timeout-s",
+            bad_f64.to_vec(),
+        ),
+        (
+            "arm",
+            vec!["top", "--once", "--domain", d],
+            "--interval-s",
+            bad_f64.to_vec(),
+        ),
+        ("arm", vec!["doctor"], "--jitter-s", bad_f64.to_vec()),
+        (
+            "arm",
+            vec!["bench", "latency", "--out", &out],
+            "--rate",
+            bad_f64.to_vec(),
+        ),
+        (
+            "arm",
+            vec!["bench", "latency", "--out", &out],
+            "--samples",
+            vec![
+                "nan",
+                "-1",
+                "0",
+                "1e300",
+                "99999999999999999999999",
+                "1000000000000",
+            ],
+        ),
+        (
+            "arm",
+            vec!["bench", "latency", "--out", &out],
+            "--pin",
+            vec!["-1", "nan", "4096", "1e300"],
+        ),
+        (
+            "arm",
+            vec!["model", "fk", "--robot", "paper6"],
+            "--q",
+            vec!["nan,0,0,0,0,0", "0,inf,0,0,0,0", "1e300,0,0,0,0,0"],
+        ),
+        (
+            "arm",
+            vec!["model", "id", "--robot", "paper6", "--q", "0,0,0,0,0,0"],
+            "--qd",
+            vec!["nan,0,0,0,0,0", "0,0,0,0,0,-1e300"],
+        ),
+        (
+            "arm",
+            vec!["model", "id", "--robot", "paper6", "--q", "0,0,0,0,0,0"],
+            "--qdd",
+            vec!["0,0,nan,0,0,0", "0,0,1e300,0,0,0"],
+        ),
+        (
+            "arm",
+            vec!["model", "fd", "--robot", "paper6", "--q", "0,0,0,0,0,0"],
+            "--tau",
+            vec!["0,0,0,-inf,0,0", "0,0,0,1e300,0,0"],
+        ),
+        (
+            "arm-plant",
+            vec!["--domain", d],
+            "--rate-hz",
+            bad_f64.to_vec(),
+        ),
+        (
+            "arm-plant",
+            vec!["--domain", d],
+            "--end-s",
+            vec!["nan", "-1", "-inf"],
+        ),
+        (
+            "arm-plant",
+            vec!["--domain", d],
+            "--q0|initial position",
+            vec!["nan,0,0,0,0,0", "0,0,inf,0,0,0", "0,0,0,0,0,1e300"],
+        ),
+        (
+            "arm-plant",
+            vec!["--domain", d],
+            "--spin-us",
+            vec!["-1", "nan", "18446744073709551615", "1000000000"],
+        ),
+        (
+            "arm-bridge",
+            vec!["--domain", d, "--cabinet", cabinet],
+            "--end-s",
+            vec!["nan", "-1", "-inf"],
+        ),
+        (
+            "arm-bridge",
+            vec!["--domain", d, "--cabinet", cabinet],
+            "--q0|initial position",
+            vec!["nan,0,0,0,0,0", "0,0,-inf,0,0,0", "1e300,0,0,0,0,0"],
+        ),
+        (
+            "arm-recorder",
+            vec!["--domain", d, "--out", &out],
+            "--flush-ms",
+            vec!["0", "-1", "nan", "18446744073709551615"],
+        ),
+        (
+            "arm-recorder",
+            vec!["--domain", d, "--out", &out],
+            "--sync-ms",
+            vec!["0", "-1", "nan", "18446744073709551615"],
+        ),
+    ];
+    // The controller's numeric settings come as `--set KEY=VALUE` into its scenario.
+    rows.push((
+        "arm-controller",
+        vec!["--domain", d],
+        "mass_scale",
+        vec![
+            "nominal.mass_scale=nan",
+            "nominal.mass_scale=-1",
+            "nominal.mass_scale=1e300",
+        ],
+    ));
+    for (binary, before, flag, values) in rows {
+        for v in values {
+            let mut args = before.clone();
+            let (f, value);
+            if flag.starts_with("--") {
+                f = format!("{flag}={v}");
+                args.push(&f);
+            } else {
+                value = v.to_string();
+                args.extend(["--set", &value]);
+            }
+            refused_numeric(&w, binary, &args, flag);
+        }
+    }
+    assert!(w.domain.nodes().is_empty(), "a process was started");
+}

@@ -208,6 +208,14 @@ impl PlantSetup {
                 reason: "expected a rate in (0, 1e6] Hz",
             });
         }
+        // A spin window past the tick period would busy-poll the whole time.
+        if args.spin_us as f64 > 1e6 / rate_hz {
+            return Err(PlantRunError::Argument {
+                flag: "spin-us",
+                value: args.spin_us.to_string(),
+                reason: "expected at most one tick period (1e6 / rate-hz µs)",
+            });
+        }
         // Without a scenario the plant alone defaults to realtime, its hardware-like clock.
         let written = arm.file.as_ref().and_then(|f| f.mode_written);
         let mode = args.mode.or(written).unwrap_or(Mode::Realtime);

@@ -114,8 +114,17 @@ impl Needs {
     }
 }
 
+/// Longest wake-up jitter measurement `--jitter-s` takes, s.
+pub const MAX_JITTER_S: f64 = 60.0;
+
 /// Runs every check that applies and returns them in order.
 pub fn run_checks(a: &DoctorArgs) -> Result<Vec<Check>, CliError> {
+    if !(a.jitter_s.is_finite() && (0.0..=MAX_JITTER_S).contains(&a.jitter_s)) {
+        return Err(CliError::BadInput(format!(
+            "--jitter-s {}: expected 0 (skip) to {MAX_JITTER_S} s",
+            a.jitter_s
+        )));
+    }
     let m = Machine::new(&a.root);
     let unit_text = a
         .unit
@@ -157,7 +166,7 @@ pub fn run_checks(a: &DoctorArgs) -> Result<Vec<Check>, CliError> {
         timing::judge_resolution(timing::clock_resolution_ns(), needs.cycle_s),
     ];
     if a.jitter_s > 0.0 {
-        let d = Duration::from_secs_f64(a.jitter_s.min(60.0));
+        let d = Duration::from_secs_f64(a.jitter_s);
         let j = timing::measure(&needs, needs.cycle_s, d);
         checks.push(timing::judge_jitter(&j, needs.cycle_s, d));
     }

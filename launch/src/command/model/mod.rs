@@ -210,7 +210,12 @@ pub(super) fn optional_vector(
         None => Ok(JointVector::zeros()),
     }
 }
-/// Parses `text` as comma-separated finite numbers (spaces allowed around commas).
+/// Largest magnitude [`parse_numbers`] accepts (rad, rad/s, rad/s², N·m, m, deg alike): past it
+/// a value is a typo, and the dynamics would only print infinities.
+pub const MAX_MAGNITUDE: f64 = 1e9;
+
+/// Parses `text` as comma-separated finite numbers of magnitude at most [`MAX_MAGNITUDE`]
+/// (spaces allowed around commas).
 pub fn parse_numbers(flag: &str, text: &str) -> Result<Vec<f64>, CliError> {
     if text.trim().is_empty() {
         return Err(CliError::BadInput(format!(
@@ -221,7 +226,10 @@ pub fn parse_numbers(flag: &str, text: &str) -> Result<Vec<f64>, CliError> {
         .map(|item| {
             let item = item.trim();
             match item.parse::<f64>() {
-                Ok(x) if x.is_finite() => Ok(x),
+                Ok(x) if x.is_finite() && x.abs() <= MAX_MAGNITUDE => Ok(x),
+                Ok(x) if x.is_finite() => Err(CliError::BadInput(format!(
+                    "{flag}: '{item}' in '{text}' is out of range: expected |value| <= {MAX_MAGNITUDE:e}"
+                ))),
                 _ => Err(CliError::BadInput(format!(
                     "{flag}: '{item}' in '{text}' is not a finite number"
                 ))),

@@ -417,12 +417,23 @@ impl ControllerConfigError {
     }
 }
 
+/// Largest magnitude of any `[controller]` number: past it a value is a typo (no gain, bound
+/// or limit of an arm comes near).
+const MAX_VALUE: f64 = 1e12;
+
 fn check_value(field: &str, v: f64, positive: bool) -> Result<(), ControllerConfigError> {
     if !v.is_finite() {
         return Err(ControllerConfigError::invalid(
             field,
             v,
             "must be a finite number",
+        ));
+    }
+    if v.abs() > MAX_VALUE {
+        return Err(ControllerConfigError::invalid(
+            field,
+            v,
+            "is absurdly large: must be at most 1e12",
         ));
     }
     if positive && v <= 0.0 {
