@@ -7,5 +7,6 @@ mod bad_input;
 mod doctor;
 mod faults;
 mod fuzz;
+mod fuzz_args;
 mod launch;
 mod stop;
