@@ -94,6 +94,15 @@ pub enum RunReadError {
         /// Its message encoding.
         encoding: String,
     },
+    /// The file is damaged inside (it ends as a finished recording does, so it was not cut
+    /// short: its bytes were changed).
+    #[error("'{path}' is corrupted: {reason}")]
+    Corrupted {
+        /// The path.
+        path: PathBuf,
+        /// Where the parser stopped.
+        reason: String,
+    },
     /// A message could not be decoded.
     #[error("'{path}': message {index} on '{topic}' cannot be decoded: {source}")]
     Decode {
@@ -143,6 +152,34 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Run, RunReadError> {
     if bytes.len() < mcap::MAGIC.len() || &bytes[..mcap::MAGIC.len()] != mcap::MAGIC {
         return Err(not_mcap("missing MCAP magic".into()));
     }
+    // The MCAP parser can panic on damaged lengths (an arithmetic overflow): that is a
+    // corrupted file, never a crash of the reader. Its panic message is kept off the terminal.
+    let previous_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let parsed = std::panic::catch_unwind(|| read_stream(path, bytes));
+    std::panic::set_hook(previous_hook);
+    let run = parsed.unwrap_or_else(|_| {
+        Err(RunReadError::Corrupted {
+            path: path.to_path_buf(),
+            reason: "the MCAP parser failed on a damaged record length".into(),
+        })
+    })?;
+    // A file that ends with a footer was finished: if reading stopped early, it was damaged,
+    // not cut short by a crash.
+    if let (Some(why), true) = (&run.stopped_by, has_footer(bytes)) {
+        return Err(RunReadError::Corrupted {
+            path: path.to_path_buf(),
+            reason: format!("reading stopped after {} messages: {why}", run.messages),
+        });
+    }
+    Ok(run)
+}
+
+fn read_stream(path: &Path, bytes: &[u8]) -> Result<Run, RunReadError> {
+    let not_mcap = |reason: String| RunReadError::NotMcap {
+        path: path.to_path_buf(),
+        reason,
+    };
     let stream =
         mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
             .map_err(|e| not_mcap(e.to_string()))?;

@@ -5,6 +5,7 @@
 
 mod bad_input;
 mod doctor;
+mod fault_rows;
 mod faults;
 mod fuzz;
 mod fuzz_args;
