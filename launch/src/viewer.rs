@@ -1,12 +1,16 @@
 //! `arm launch … --view`: the live viewer (`arm-viewer`) as one more process of the run.
 //!
-//! [`add_viewer`] puts it into the profile: started first (it listens before anything moves, so a
-//! client that connects at once sees the whole run) and stopped first; ready once it has written
-//! `{run_dir}/viewer.json` (its URL and port); normal scheduler, no real-time settings.
+//! [`add_viewer`] puts it into the profile: started last and stopped first; ready once it has
+//! written `{run_dir}/viewer.json` (its URL and port); normal scheduler, no real-time settings.
+//! Last, because opening a channel creates it, and the supervisor takes a channel's existence as
+//! the readiness of the process that publishes it: a viewer started first would make the plant
+//! look ready before it runs. The state and trajectory channels keep their newest sample
+//! (history 1), so the viewer starts with the current plan and state.
 //!
-//! The viewer is optional to the run: if it cannot start (the port is taken), nothing else is
-//! started and `arm launch` stops with its log; once the run is going, a viewer that dies is a
-//! warning ([`is_viewer`] tells `supervise` to go on), never a reason to stop the arm.
+//! The viewer is optional to the run: if it cannot start (the port is taken), `arm launch` stops
+//! every process in order, with the viewer's log, before the supervise stage (on hardware the
+//! drives are enabled only then, so the arm has not moved); once the run is going, a viewer that
+//! dies is a warning ([`is_viewer`] tells `supervise` to go on), never a reason to stop the arm.
 
 use crate::profile::{ProcessSpec, Profile, RtSpec};
 use crate::CliError;
@@ -86,7 +90,7 @@ impl ViewOptions {
     }
 }
 
-/// Adds the viewer to `profile`: first to start, first to stop (see the module doc).
+/// Adds the viewer to `profile`: last to start, first to stop (see the module doc).
 pub fn add_viewer(profile: &mut Profile, opts: &ViewOptions) {
     let ready = "{run_dir}/viewer.json".to_string();
     let args = [
@@ -103,17 +107,14 @@ pub fn add_viewer(profile: &mut Profile, opts: &ViewOptions) {
         "--ready-file",
         &ready,
     ];
-    profile.processes.insert(
-        0,
-        ProcessSpec {
-            name: VIEWER.to_string(),
-            binary: "arm-viewer".to_string(),
-            args: args.iter().map(|a| a.to_string()).collect(),
-            ready_service: None,
-            ready_file: Some(ready),
-            rt: RtSpec::default(),
-        },
-    );
+    profile.processes.push(ProcessSpec {
+        name: VIEWER.to_string(),
+        binary: "arm-viewer".to_string(),
+        args: args.iter().map(|a| a.to_string()).collect(),
+        ready_service: None,
+        ready_file: Some(ready),
+        rt: RtSpec::default(),
+    });
     profile.stop_order.insert(0, VIEWER.to_string());
 }
 
@@ -127,15 +128,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_viewer_starts_first_stops_first_and_keeps_the_loop_closer_last() {
+    fn the_viewer_starts_last_stops_first_and_keeps_the_loop_closer_last() {
         let mut sut = Profile::load("sim").unwrap();
         let opts = ViewOptions::parse("127.0.0.1", 0, 1).unwrap();
         add_viewer(&mut sut, &opts);
-        assert_eq!(sut.processes[0].name, VIEWER);
+        let viewer = sut.processes.last().unwrap();
+        assert_eq!(viewer.name, VIEWER);
         assert_eq!(sut.stop_order[0], VIEWER);
         assert_eq!(sut.loop_closer(), "plant");
-        assert!(sut.processes[0].rt.fifo_priority.is_none());
-        let text = sut.processes[0].args.join(" ");
+        assert!(viewer.rt.fifo_priority.is_none());
+        let text = viewer.args.join(" ");
         assert!(
             text.contains("--port 0") && text.contains("--bind 127.0.0.1"),
             "{text}"

@@ -1,4 +1,4 @@
-//! A minimal Foxglove WebSocket client (`foxglove.websocket.v1`): connects to a viewer,
+//! A minimal Foxglove WebSocket client (subprotocol `foxglove.sdk.v1`): connects to a viewer,
 //! subscribes to every advertised channel and prints, once the server closes the connection,
 //! how many messages and bytes arrived per topic. For a smoke test without Foxglove and for
 //! measuring the viewer's cost with a client streaming everything.
@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "ws://127.0.0.1:8765".into());
     let mut req = url.as_str().into_client_request()?;
     req.headers_mut()
-        .insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse()?);
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse()?);
     let (mut ws, _) = tungstenite::connect(req)?;
     let mut topics: BTreeMap<u64, String> = BTreeMap::new();
     let mut counts: BTreeMap<String, (u64, u64)> = BTreeMap::new();

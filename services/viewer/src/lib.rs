@@ -2,7 +2,8 @@
 //!
 //! A process (started by `arm launch … --view`, or on its own) that reads every channel of a
 //! domain the way the recorder does — polling, off the control loop — and serves it over the
-//! Foxglove WebSocket protocol (`foxglove.websocket.v1`, the official `foxglove` crate):
+//! Foxglove WebSocket protocol (the official `foxglove` crate; subprotocol `foxglove.sdk.v1`, the
+//! SDK's name for the `foxglove.websocket.v1` messages, which current Foxglove apps speak):
 //!
 //! - every recorded topic (`rbf-arm/joint_state`, `…/joint_command`, `…/trajectory`,
 //!   `…/planner_status`, `…/diagnostics`, `…/operator`) with the recording's `ros2msg` schema and
