@@ -40,6 +40,7 @@
 #![warn(missing_docs)]
 
 pub mod actuator;
+pub mod auth;
 pub mod clock;
 pub mod command;
 pub mod diagnostics;
@@ -54,6 +55,7 @@ pub mod text;
 pub mod trajectory;
 
 pub use actuator::{ActuatorLimits, ActuatorLimitsError};
+pub use auth::{LaunchKey, LaunchKeyError};
 pub use command::JointCommand;
 pub use diagnostics::{Counter, Diagnostics, ProcessRole};
 pub use domain::{Domain, DomainError};

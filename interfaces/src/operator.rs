@@ -38,7 +38,7 @@ impl OperatorCommand {
 
 /// One operator request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("rbf_arm::OperatorRequest/v1")]
+#[type_name("rbf_arm::OperatorRequest/v2")]
 #[repr(C)]
 pub struct OperatorRequest {
     /// Request number, +1 per request from this sender.
@@ -49,6 +49,10 @@ pub struct OperatorRequest {
     pub command: u32,
     /// Reserved, 0.
     pub reserved: u32,
+    /// Tag of every other field under the launch's key ([`crate::auth::LaunchKey`]); 0 from
+    /// a sender without one. Enable, reset and e-stop release are obeyed only with the right
+    /// tag; disable and e-stop engage from anyone (stopping is always allowed).
+    pub mac: u64,
 }
 
 impl OperatorRequest {
@@ -59,6 +63,7 @@ impl OperatorRequest {
             publish_mono_ns: crate::clock::monotonic_ns(),
             command: command as u32,
             reserved: 0,
+            mac: 0,
         }
     }
 }

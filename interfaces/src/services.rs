@@ -18,6 +18,11 @@
 //! publisher never blocks on a slow reader. A single publisher on the state and command
 //! channels means a second (rogue) controller or plant cannot even connect.
 //!
+//! After opening, every process checks the service's static config against this table
+//! ([`ServiceOpenError`] names what differs): iceoryx2 takes `max_publishers` and the other
+//! limits on open as minimums, so a service another process created first with more slots
+//! would otherwise be used as it is — and its extra publisher slot would be a way in.
+//!
 //! Wake-ups go through event services of the same names: the plant notifies
 //! [`JOINT_STATE`] after each state, the controller notifies [`JOINT_COMMAND`] after each command.
 
@@ -26,7 +31,7 @@ use crate::{
     Trajectory,
 };
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2::service::port_factory::{event, publish_subscribe, PortFactory};
 use std::fmt::Debug;
 
 /// Joint state, published by the plant or bridge.
@@ -62,6 +67,12 @@ pub const EVENT_PEER_DEAD: EventId = EventId::new(7);
 
 /// Maximum nodes per service (every process of a system plus tools).
 pub const MAX_NODES: usize = 32;
+/// Maximum subscribers per publish-subscribe service.
+pub const MAX_SUBSCRIBERS: usize = 12;
+/// Maximum notifiers per event service.
+pub const MAX_NOTIFIERS: usize = 4;
+/// Maximum listeners per event service.
+pub const MAX_LISTENERS: usize = 12;
 /// Buffer size for subscribers that must not lose samples (recorder).
 pub const LOSSLESS_BUFFER: usize = 8192;
 
@@ -91,16 +102,55 @@ fn pubsub<S: iceoryx2::service::Service, T: Debug + ZeroCopySend + 'static>(
         reason,
     };
     let sn = ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?;
-    node.service_builder(&sn)
+    let svc = node
+        .service_builder(&sn)
         .publish_subscribe::<T>()
         .max_publishers(publishers)
-        .max_subscribers(12)
+        .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(buffer)
         .history_size(history)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| err(format!("{e:?}")))
+        .map_err(|e| err(format!("{e:?}")))?;
+    let c = svc.static_config();
+    let seen = [
+        ("max_publishers", c.max_publishers(), publishers),
+        ("max_subscribers", c.max_subscribers(), MAX_SUBSCRIBERS),
+        ("max_nodes", c.max_nodes(), MAX_NODES),
+        (
+            "subscriber_max_buffer_size",
+            c.subscriber_max_buffer_size(),
+            buffer,
+        ),
+        ("history_size", c.history_size(), history),
+        ("safe_overflow", c.has_safe_overflow() as usize, 1),
+    ];
+    check_created_as(name, &seen)?;
+    Ok(svc)
+}
+
+/// Refuses a service whose static config differs from what rbf-arm creates.
+fn check_created_as(
+    service: &'static str,
+    seen: &[(&str, usize, usize)],
+) -> Result<(), ServiceOpenError> {
+    let wrong: Vec<String> = seen
+        .iter()
+        .filter(|(_, got, want)| got != want)
+        .map(|(what, got, want)| format!("{what} = {got} (rbf-arm creates {want})"))
+        .collect();
+    if wrong.is_empty() {
+        return Ok(());
+    }
+    Err(ServiceOpenError {
+        service,
+        reason: format!(
+            "it was created by another process with {}: refusing it (stop that process and \
+             remove the domain's files, or use another --domain)",
+            wrong.join(", ")
+        ),
+    })
 }
 
 /// Opens the event service that goes with the pub-sub service `name`.
@@ -113,14 +163,25 @@ pub fn event<S: iceoryx2::service::Service>(
         reason,
     };
     let sn = ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?;
-    node.service_builder(&sn)
+    let svc = node
+        .service_builder(&sn)
         .event()
         .max_nodes(MAX_NODES)
-        .max_notifiers(4)
-        .max_listeners(12)
+        .max_notifiers(MAX_NOTIFIERS)
+        .max_listeners(MAX_LISTENERS)
         .notifier_dead_event(EVENT_PEER_DEAD)
         .open_or_create()
-        .map_err(|e| err(format!("{e:?}")))
+        .map_err(|e| err(format!("{e:?}")))?;
+    let c = svc.static_config();
+    check_created_as(
+        name,
+        &[
+            ("max_nodes", c.max_nodes(), MAX_NODES),
+            ("max_notifiers", c.max_notifiers(), MAX_NOTIFIERS),
+            ("max_listeners", c.max_listeners(), MAX_LISTENERS),
+        ],
+    )?;
+    Ok(svc)
 }
 
 /// The joint-state channel.

@@ -95,6 +95,9 @@ pub enum FaultCode {
     FeedbackFault = 10,
     /// A joint went past its soft position limit by more than the hard margin.
     PositionLimit = 11,
+    /// Commands not signed with the launch's key arrived: another process tried to command
+    /// the arm.
+    ForeignCommands = 20,
 }
 
 impl FaultCode {
@@ -114,6 +117,7 @@ impl FaultCode {
             9 => PeerLost,
             10 => FeedbackFault,
             11 => PositionLimit,
+            20 => ForeignCommands,
             _ => return Option::None,
         })
     }
@@ -134,6 +138,7 @@ impl FaultCode {
             PeerLost => "peer-lost",
             FeedbackFault => "feedback-fault",
             PositionLimit => "position-limit",
+            ForeignCommands => "foreign-commands",
         }
     }
 }

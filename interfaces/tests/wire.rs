@@ -68,11 +68,11 @@ fn every_message_has_a_pinned_size_alignment_and_type_name() {
     let expected: [(&str, usize, usize, &str); 8] = [
         ("RecorderProgress", 24, 8, "rbf_arm::RecorderProgress/v1"),
         ("JointState", 312, 8, "rbf_arm::JointState/v3"),
-        ("JointCommand", 120, 8, "rbf_arm::JointCommand/v2"),
+        ("JointCommand", 128, 8, "rbf_arm::JointCommand/v3"),
         ("Trajectory", 22_040, 8, "rbf_arm::Trajectory/v1"),
         ("PlannerStatus", 136, 8, "rbf_arm::PlannerStatus/v1"),
         ("Diagnostics", 928, 8, "rbf_arm::Diagnostics/v2"),
-        ("OperatorRequest", 24, 8, "rbf_arm::OperatorRequest/v1"),
+        ("OperatorRequest", 32, 8, "rbf_arm::OperatorRequest/v2"),
         ("Counter", 24, 8, "rbf_arm::Counter/v1"),
     ];
     assert_eq!(pins, expected);

@@ -4,10 +4,17 @@
 //! (even by `kill -9`) its children are asked to stop and the loop-closing process goes to its
 //! safe state. Each child's stdout and stderr are streamed with its name as a prefix, appended to
 //! `<run_dir>/logs/<name>.log`, and the last lines are kept for error messages.
+//!
+//! Each supervisor makes a fresh [`LaunchKey`] and writes it as the first line of every child's
+//! stdin (a pipe only the child reads), with `RBF_ARM_LAUNCH_KEY=stdin` telling the child to
+//! read it: the key is never on a command line or in an environment, both of which any
+//! process of the user can read in `/proc`. The controller signs its commands with it and the
+//! supervisor its operator requests; the loop closer obeys nothing else.
 
 use crate::profile::ProcessSpec;
 use crate::CliError;
-use arm_interfaces::{services, Domain};
+use arm_interfaces::auth::{KEY_ENV, KEY_FROM_STDIN};
+use arm_interfaces::{services, Domain, LaunchKey};
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -95,6 +102,7 @@ pub struct Supervisor {
     bin_dir: PathBuf,
     log_dir: PathBuf,
     echo: bool,
+    key: LaunchKey,
 }
 
 impl Supervisor {
@@ -103,12 +111,19 @@ impl Supervisor {
     pub fn new(bin_dir: PathBuf, log_dir: PathBuf, echo: bool) -> Result<Self, CliError> {
         std::fs::create_dir_all(&log_dir)
             .map_err(|e| CliError::output("create log directory", &log_dir, e))?;
+        let key = LaunchKey::generate().map_err(|e| CliError::Failed(e.to_string()))?;
         Ok(Supervisor {
             children: Vec::new(),
             bin_dir,
             log_dir,
             echo,
+            key,
         })
+    }
+
+    /// This launch's key (signs the supervisor's operator requests).
+    pub fn key(&self) -> &LaunchKey {
+        &self.key
     }
 
     /// The running (or exited, not yet removed) children.
@@ -133,12 +148,13 @@ impl Supervisor {
         }
         let mut cmd = Command::new(&exe);
         cmd.args(args)
-            .stdin(Stdio::null())
+            .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
         for (k, v) in env {
             cmd.env(k, v);
         }
+        cmd.env(KEY_ENV, KEY_FROM_STDIN);
         // SAFETY: only async-signal-safe calls between fork and exec.
         unsafe {
             cmd.pre_exec(|| {
@@ -156,6 +172,10 @@ impl Supervisor {
             ))
         })?;
         let pid = child.id();
+        if let Some(mut stdin) = child.stdin.take() {
+            // 33 bytes into an empty pipe never block; the pipe closes here (EOF after it).
+            let _ = writeln!(stdin, "{}", self.key.to_hex());
+        }
         let tail = Arc::new(Mutex::new(VecDeque::with_capacity(TAIL_LINES)));
         let log_path = self.log_dir.join(format!("{}.log", spec.name));
         let log = Arc::new(Mutex::new(

@@ -1,6 +1,8 @@
 //! The command gate: which [`JointCommand`]s may reach the drives.
 //!
 //! A command passes if, in this order:
+//! 0. with a launch key ([`CommandGate::with_key`]), it carries the key's tag — anything else is
+//!    foreign (another process of the same user), whatever its `seq`, stamps and torques;
 //! 1. its `n_joints` equals the loop's joint count;
 //! 2. every torque is finite — a NaN or ±inf anywhere rejects the WHOLE command (never
 //!    `as i16`, which turns NaN into 0 silently);
@@ -29,11 +31,17 @@
 //! assert!(matches!(gate.check(&cmd, 11), Err(CommandRejectError::NotFinite { joint: 0 })));
 //! ```
 
-use arm_interfaces::{JointCommand, MAX_JOINTS};
+use arm_interfaces::{JointCommand, LaunchKey, MAX_JOINTS};
 
 /// Why the gate rejected a command.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CommandRejectError {
+    /// Not signed with the launch's key: not from the launched controller.
+    #[error("foreign command seq {seq}: its tag is not the launch's")]
+    Foreign {
+        /// The seq it claims.
+        seq: u64,
+    },
     /// `n_joints` differs from the loop's joint count.
     #[error("command has {got} joints, the loop has {expected}")]
     WrongJointCount {
@@ -97,6 +105,8 @@ pub struct GateCounters {
     pub non_finite: u64,
     /// Of those, over a torque limit.
     pub over_limit: u64,
+    /// Of those, foreign (not signed with the launch's key).
+    pub foreign: u64,
     /// Commands lost between accepted ones (sum of `seq` gaps).
     pub sequence_gaps: u64,
 }
@@ -107,6 +117,7 @@ pub struct CommandGate {
     n: usize,
     tau_max: [f64; MAX_JOINTS],
     max_age: u64,
+    key: Option<LaunchKey>,
     last_seq: Option<u64>,
     /// The counters so far.
     pub counters: GateCounters,
@@ -122,9 +133,17 @@ impl CommandGate {
             n: tau_max.len(),
             tau_max: t,
             max_age: max_age_cycles as u64,
+            key: None,
             last_seq: None,
             counters: GateCounters::default(),
         }
+    }
+
+    /// The gate accepts only commands signed with `key` (none: every command's tag is ignored,
+    /// for a process started without a launch).
+    pub fn with_key(mut self, key: Option<LaunchKey>) -> Self {
+        self.key = key;
+        self
     }
 
     /// The last accepted `seq`, if any.
@@ -155,6 +174,7 @@ impl CommandGate {
                     CommandRejectError::Stale { .. } => self.counters.stale += 1,
                     CommandRejectError::NotFinite { .. } => self.counters.non_finite += 1,
                     CommandRejectError::OverLimit { .. } => self.counters.over_limit += 1,
+                    CommandRejectError::Foreign { .. } => self.counters.foreign += 1,
                     _ => {}
                 }
             }
@@ -163,6 +183,9 @@ impl CommandGate {
     }
 
     fn evaluate(&self, cmd: &JointCommand, current: u64) -> Result<(), CommandRejectError> {
+        if self.key.is_some_and(|k| !k.verify_command(cmd)) {
+            return Err(CommandRejectError::Foreign { seq: cmd.seq });
+        }
         if cmd.n_joints as usize != self.n {
             return Err(CommandRejectError::WrongJointCount {
                 got: cmd.n_joints,
@@ -311,6 +334,36 @@ mod tests {
         sut.check(&cmd(6, 4, [0.0; 2]), 4).unwrap();
         sut.check(&cmd(10, 5, [0.0; 2]), 5).unwrap(); // 7, 8, 9 lost
         assert_eq!(sut.counters.sequence_gaps, 5);
+    }
+
+    #[test]
+    fn with_a_key_only_signed_commands_pass_and_a_foreign_stream_moves_nothing() {
+        let key = LaunchKey::from_bytes([9; 16]);
+        let mut sut = CommandGate::new(&[10.0, 5.0], 2).with_key(Some(key));
+        let mut own = cmd(1, 5, [1.0, 1.0]);
+        key.sign_command(&mut own);
+        assert_eq!(sut.check(&own, 5), Ok(()));
+        // A valid-looking stream that jumps seq ahead, unsigned or under another key: every
+        // one refused, and the launched controller's next command is not "old".
+        let other = LaunchKey::from_bytes([8; 16]);
+        for (i, seq) in [1_000u64, 1_001, 1_002].into_iter().enumerate() {
+            let mut forged = cmd(seq, 5, [2.0, 2.0]);
+            if i == 1 {
+                other.sign_command(&mut forged);
+            }
+            assert_eq!(
+                sut.check(&forged, 5),
+                Err(CommandRejectError::Foreign { seq })
+            );
+        }
+        assert_eq!(sut.counters.foreign, 3);
+        assert_eq!(sut.last_seq(), Some(1));
+        let mut next = cmd(2, 6, [1.0, 1.0]);
+        key.sign_command(&mut next);
+        assert_eq!(sut.check(&next, 6), Ok(()));
+        // Without a key, tags are not looked at.
+        let mut open = CommandGate::new(&[10.0, 5.0], 2);
+        assert_eq!(open.check(&cmd(1, 5, [1.0, 1.0]), 5), Ok(()));
     }
 
     #[test]

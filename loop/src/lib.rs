@@ -65,7 +65,10 @@ pub mod hardware;
 pub mod settings;
 pub mod shell;
 
-pub use crate::core::{Latch, LoopCore, LoopCounters, OperatorRequestError, Phase, WatchdogStage};
+pub use crate::core::{
+    Latch, LoopCore, LoopCounters, OperatorRequestError, Phase, WatchdogStage,
+    FOREIGN_COMMANDS_LATCH,
+};
 pub use gate::{CommandGate, CommandRejectError, GateCounters};
 pub use hardware::{Actuation, Counter, Feedback, Hardware, HardwareFault, Power, PowerRequest};
 pub use settings::{HoldSettings, JointLimits, LoopSettings, LoopSettingsError, WatchdogSettings};

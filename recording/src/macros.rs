@@ -60,7 +60,7 @@ macro_rules! record_struct {
 /// ```ignore
 /// record_message! {
 ///     OperatorRequest as "rbf_arm/msg/OperatorRequest" on services::OPERATOR,
-///     new OperatorRequest { seq: 0, publish_mono_ns: 0, command: 0, reserved: 0 },
+///     new OperatorRequest { seq: 0, publish_mono_ns: 0, command: 0, reserved: 0, mac: 0 },
 ///     log_time |m| Some(m.publish_mono_ns), sequence |_m| None;
 ///     { seq: u64, publish_mono_ns: u64, command: u32 }
 /// }

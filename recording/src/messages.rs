@@ -209,7 +209,7 @@ crate::record_message! {
 crate::record_message! {
     // Several senders (arm, panels) share the channel and cannot be told apart.
     OperatorRequest as "rbf_arm/msg/OperatorRequest" on services::OPERATOR,
-    new OperatorRequest { seq: 0, publish_mono_ns: 0, command: 0, reserved: 0 },
+    new OperatorRequest { seq: 0, publish_mono_ns: 0, command: 0, reserved: 0, mac: 0 },
     log_time |m| Some(m.publish_mono_ns), sequence |_m| None;
     {
         /// request number of its sender

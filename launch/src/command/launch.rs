@@ -16,8 +16,8 @@ use crate::supervisor::{describe_status, indent, Supervisor};
 use crate::viewer::{add_viewer, is_viewer, ViewArgs, ViewOptions};
 use crate::{paths, CliError};
 use arm_interfaces::{
-    services, ControlLaw, Domain, JointState, OperatorCommand, OperatorRequest, PlannerPhase,
-    PlannerStatus, StatusBits,
+    services, ControlLaw, Domain, JointState, LaunchKey, OperatorCommand, OperatorRequest,
+    PlannerPhase, PlannerStatus, StatusBits,
 };
 use arm_runtime::scenario_file::{RobotSpec, ScenarioFile};
 use arm_runtime::{exit, StopFlag};
@@ -407,7 +407,7 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     if result.is_ok() && plan.mode != Mode::Lockstep {
         // The job is done: power the loop down while the controller still answers, so that
         // stopping the controller is not a command timeout (a latched fault at every end).
-        disable_loop(&node, Duration::from_secs(1));
+        disable_loop(&node, sup.key(), Duration::from_secs(1));
     }
     let order: Vec<String> = plan.profile.stop_order.clone();
     // On Ctrl-C the others stop at once, but the loop closer gets the whole stop sequence of
@@ -511,14 +511,16 @@ fn start_all(
         if plan.profile.enable_after.as_deref() == Some(spec.name.as_str())
             && plan.mode == Mode::Lockstep
         {
-            send_operator(node, OperatorCommand::Enable)?;
+            send_operator(node, sup.key(), OperatorCommand::Enable)?;
         }
     }
     Ok(())
 }
 
+/// Sends `cmd`, signed with the launch's key, to the loop closer.
 fn send_operator(
     node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    key: &LaunchKey,
     cmd: OperatorCommand,
 ) -> Result<(), CliError> {
     let svc = services::operator(node).map_err(|e| CliError::ipc("operator service", e))?;
@@ -528,7 +530,9 @@ fn send_operator(
         .map_err(|e| CliError::ipc("operator channel", e))?;
     // The bridge may connect lazily: repeat for a moment so the request is not lost.
     for i in 0..20 {
-        let _ = publisher.send_copy(OperatorRequest::new(i, cmd));
+        let mut req = OperatorRequest::new(i, cmd);
+        key.sign_operator(&mut req);
+        let _ = publisher.send_copy(req);
         std::thread::sleep(Duration::from_millis(5));
     }
     Ok(())
@@ -536,11 +540,15 @@ fn send_operator(
 
 /// Asks the loop closer to disable and waits (at most `bound`) until its state says it left
 /// the running phase: from then on its watchdog is disarmed.
-fn disable_loop(node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>, bound: Duration) {
+fn disable_loop(
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    key: &LaunchKey,
+    bound: Duration,
+) {
     let sub = services::joint_state(node)
         .ok()
         .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
-    if send_operator(node, OperatorCommand::Disable).is_err() {
+    if send_operator(node, key, OperatorCommand::Disable).is_err() {
         return;
     }
     let Some(sub) = sub else { return };
@@ -638,7 +646,7 @@ fn supervise(
         // The loop has accepted a command: the controller answers, enable now.
         if enable_pending && last_state.is_some_and(|s| s.last_command_seq != u64::MAX) {
             enable_pending = false;
-            send_operator(node, OperatorCommand::Enable)?;
+            send_operator(node, sup.key(), OperatorCommand::Enable)?;
         }
         if plan.progress && last_print.elapsed() > Duration::from_millis(100) {
             last_print = Instant::now();

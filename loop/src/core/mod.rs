@@ -35,7 +35,7 @@ mod watchdog;
 use crate::gate::{CommandGate, CommandRejectError, GateCounters};
 use crate::hardware::{Actuation, Feedback, Hardware, Power, PowerRequest};
 use crate::settings::LoopSettings;
-use arm_interfaces::{FaultCode, JointCommand, JointState, StatusBits, MAX_JOINTS};
+use arm_interfaces::{FaultCode, JointCommand, JointState, LaunchKey, StatusBits, MAX_JOINTS};
 
 /// The loop's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -124,7 +124,16 @@ pub enum OperatorRequestError {
     /// A stop was requested (the process is exiting).
     #[error("refused: the loop is stopping")]
     Stopping,
+    /// Enable, reset or e-stop release not signed with the launch's key: not from the
+    /// supervisor. Disable and e-stop engage are obeyed from anyone.
+    #[error("foreign operator request refused: only the launch's supervisor may enable, reset or release")]
+    Foreign,
 }
+
+/// Foreign commands (not signed with the launch's key) that latch
+/// [`FaultCode::ForeignCommands`]: the launched controller never sends one, so a few are a
+/// stream from another process, not noise.
+pub const FOREIGN_COMMANDS_LATCH: u64 = 3;
 
 /// The core's own counters (the gate's are in [`GateCounters`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -141,6 +150,8 @@ pub struct LoopCounters {
     pub slew_limited: u64,
     /// Cycles in which a soft position limit cut the torque.
     pub position_limited: u64,
+    /// Enable, reset or release requests refused as foreign (not signed by the supervisor).
+    pub foreign_requests: u64,
     /// Per joint: cycles in which a soft position limit or the clamp changed its torque.
     pub clamped: [u64; MAX_JOINTS],
     /// Per joint: cycles in which the slew limit changed its torque.
@@ -155,6 +166,7 @@ pub struct LoopCore<H> {
     phase: Phase,
     cycle: u64,
     gate: CommandGate,
+    key: Option<LaunchKey>,
     latched: Option<Latch>,
     info: FaultCode,
     estop: bool,
@@ -207,6 +219,7 @@ impl<H: Hardware> LoopCore<H> {
             phase: Phase::Disabled,
             cycle: 0,
             gate,
+            key: None,
             latched: None,
             info: FaultCode::NotEnabled,
             estop: false,
@@ -320,9 +333,25 @@ impl<H: Hardware> LoopCore<H> {
         self.stop_requested && self.phase == Phase::Disabled
     }
 
+    /// The core accepts commands and enable/reset/release requests only when signed with
+    /// `key` (the launch's); `None` (a process started by hand) checks no tag.
+    pub fn with_key(mut self, key: Option<LaunchKey>) -> Self {
+        self.key = key;
+        self.gate = self.gate.clone().with_key(key);
+        self
+    }
+
     /// Offers a received command to the gate; an accepted one becomes the target torque.
+    /// [`FOREIGN_COMMANDS_LATCH`] foreign commands latch [`FaultCode::ForeignCommands`].
     pub fn offer(&mut self, cmd: &JointCommand) -> Result<(), CommandRejectError> {
         let r = self.gate.check(cmd, self.state.seq);
+        if matches!(r, Err(CommandRejectError::Foreign { .. }))
+            && self.gate.counters.foreign >= FOREIGN_COMMANDS_LATCH
+            && self.latched.is_none()
+        {
+            self.latch(FaultCode::ForeignCommands, None);
+            self.publish_status();
+        }
         if r.is_ok() {
             let n = self.n;
             self.target[..n].copy_from_slice(&cmd.tau[..n]);

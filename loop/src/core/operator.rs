@@ -3,9 +3,24 @@
 
 use super::{Latch, LoopCore, OperatorRequestError, Phase, WatchdogStage};
 use crate::hardware::{Hardware, Power};
-use arm_interfaces::{FaultCode, OperatorCommand, MAX_JOINTS};
+use arm_interfaces::{FaultCode, OperatorCommand, OperatorRequest, MAX_JOINTS};
 
 impl<H: Hardware> LoopCore<H> {
+    /// Handles a received operator request: with a launch key, enable, reset and e-stop
+    /// release must carry its tag ([`OperatorRequestError::Foreign`] otherwise, counted);
+    /// disable and e-stop engage are obeyed from anyone, as a stop button is.
+    pub fn operator_request(&mut self, req: &OperatorRequest) -> Result<(), OperatorRequestError> {
+        let stops = matches!(
+            OperatorCommand::from_u32(req.command),
+            Some(OperatorCommand::Disable | OperatorCommand::EStopEngage)
+        );
+        if !stops && self.key.is_some_and(|k| !k.verify_operator(req)) {
+            self.counters.foreign_requests += 1;
+            return Err(OperatorRequestError::Foreign);
+        }
+        self.operator(req.command)
+    }
+
     /// Handles an operator request (`OperatorRequest::command`).
     pub fn operator(&mut self, command: u32) -> Result<(), OperatorRequestError> {
         let cmd =

@@ -22,10 +22,13 @@ mod ports;
 pub use ports::PortError;
 
 use crate::core::{Latch, LoopCore, OperatorRequestError, Phase};
+use crate::gate::CommandRejectError;
 use crate::hardware::Hardware;
 use arm_interfaces::clock::{monotonic_ns, sleep_until};
 use arm_interfaces::diagnostics::joint_counters;
-use arm_interfaces::{services, Domain, JointCommand, OperatorCommand, ProcessRole, MAX_JOINTS};
+use arm_interfaces::{
+    services, Domain, JointCommand, LaunchKey, OperatorCommand, ProcessRole, MAX_JOINTS,
+};
 use arm_runtime::{CycleStats, StopFlag};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::service::port_factory::PortFactory;
@@ -98,10 +101,13 @@ struct Shell<H> {
 pub struct ShellPorts {
     _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
     ports: Ports,
+    key: Option<LaunchKey>,
 }
 
-/// Opens the ports of `cfg.name` in `domain` (dead nodes of earlier runs are cleaned first).
-/// Call it on the thread that will [`run`] the cycle: that thread takes the profile's
+/// Opens the ports of `cfg.name` in `domain` (dead nodes of earlier runs are cleaned first),
+/// and takes the launch's key when the supervisor hands one ([`LaunchKey::from_launch`]): the
+/// core then obeys only the launch's controller and supervisor. Call it on the thread that
+/// will [`run`] the cycle: that thread takes the profile's
 /// real-time settings here (`arm_runtime::realtime::apply_cycle_thread_from_env`).
 pub fn open(domain: &Domain, cfg: &ShellConfig) -> Result<ShellPorts, PortError> {
     arm_runtime::realtime::apply_cycle_thread_from_env(cfg.name).map_err(|e| PortError {
@@ -112,8 +118,16 @@ pub fn open(domain: &Domain, cfg: &ShellConfig) -> Result<ShellPorts, PortError>
         Clock::Lockstep { spin, .. } => (true, !spin),
         Clock::Realtime { .. } => (false, false),
     };
+    let key = LaunchKey::from_launch().map_err(|e| PortError {
+        what: "launch key",
+        source: Box::new(e),
+    })?;
     let (node, ports) = ports::open(domain, cfg.name, cfg.role, listen, lockstep)?;
-    Ok(ShellPorts { _node: node, ports })
+    Ok(ShellPorts {
+        _node: node,
+        ports,
+        key,
+    })
 }
 
 /// Runs the loop on `ports` until `stop` is set and the stop sequence ends; returns the core.
@@ -123,7 +137,14 @@ pub fn run<H: Hardware>(
     cfg: &ShellConfig,
     stop: StopFlag,
 ) -> LoopCore<H> {
-    let ShellPorts { _node, ports } = ports;
+    let ShellPorts { _node, ports, key } = ports;
+    if key.is_none() {
+        tracing::info!(
+            "{}: no launch key (started by hand): commands and operator requests are not authenticated",
+            cfg.name
+        );
+    }
+    let core = core.with_key(key);
     let rate_hz = 1e9 / core.settings().period_ns as f64;
     let cap = (rate_hz as usize).clamp(1000, 100_000);
     let mut shell = Shell {
@@ -212,7 +233,7 @@ impl<H: Hardware> Shell<H> {
     fn drain(&mut self) {
         while let Ok(Some(sample)) = self.ports.op_sub.receive() {
             let command = sample.payload().command;
-            match self.core.operator(command) {
+            match self.core.operator_request(sample.payload()) {
                 Ok(()) => {
                     if let Some(c) = OperatorCommand::from_u32(command) {
                         tracing::info!(request = ?c, "{}: operator request accepted", self.name);
@@ -222,6 +243,13 @@ impl<H: Hardware> Shell<H> {
                 Err(e @ OperatorRequestError::NotDisabled(_)) => {
                     tracing::debug!("{}: operator request refused: {e}", self.name)
                 }
+                // A stream of them must not flood the cycle thread's log: 1st, 2nd, 4th, ...
+                Err(e @ OperatorRequestError::Foreign) => {
+                    let n = self.core.counters().foreign_requests;
+                    if n.is_power_of_two() {
+                        tracing::warn!("{}: {e} ({n} so far)", self.name)
+                    }
+                }
                 Err(e) => tracing::warn!("{}: operator request refused: {e}", self.name),
             }
         }
@@ -229,7 +257,14 @@ impl<H: Hardware> Shell<H> {
             let cmd: &JointCommand = sample.payload();
             // Receipt is stamped before validation, as a transport baseline stamps it.
             let now = monotonic_ns();
-            if self.core.offer(cmd).is_ok() {
+            let r = self.core.offer(cmd);
+            if let Err(e @ CommandRejectError::Foreign { .. }) = r {
+                let n = self.core.gate_counters().foreign;
+                if n.is_power_of_two() {
+                    tracing::warn!("{}: {e} ({n} so far)", self.name)
+                }
+            }
+            if r.is_ok() {
                 if cmd.state_publish_mono_ns > 0 && now >= cmd.state_publish_mono_ns {
                     let rtt = now - cmd.state_publish_mono_ns;
                     self.stats.latency.record(rtt as f64 * 1e-9);
@@ -289,6 +324,9 @@ impl<H: Hardware> Shell<H> {
         let n = s.n();
         r.set_joint_counters(12, &joint_counters::CLAMPED, &c.clamped[..n]);
         r.set_joint_counters(12 + MAX_JOINTS, &joint_counters::SLEWED, &c.slewed[..n]);
+        // Messages from processes other than the launch's (0 unless someone tries).
+        r.set_counter(12 + 2 * MAX_JOINTS, "foreign_cmd", g.foreign);
+        r.set_counter(13 + 2 * MAX_JOINTS, "foreign_op", c.foreign_requests);
         self.ports.diag.publish();
         st.period.reset();
         st.exec.reset();

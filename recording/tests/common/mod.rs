@@ -102,7 +102,7 @@ prop_compose! {
 
 prop_compose! {
     pub fn operator_request()(seq in any::<u64>(), t in any::<u64>(), command in any::<u32>()) -> OperatorRequest {
-        OperatorRequest { seq, publish_mono_ns: t, command, reserved: 0 }
+        OperatorRequest { seq, publish_mono_ns: t, command, reserved: 0, mac: 0 }
     }
 }
 
@@ -169,5 +169,6 @@ pub fn fixture_operator() -> OperatorRequest {
         publish_mono_ns: 77_000,
         command: OperatorCommand::Reset as u32,
         reserved: 0,
+        mac: 0,
     }
 }

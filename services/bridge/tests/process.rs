@@ -3,7 +3,7 @@
 //! unique domain, with an in-test controller that answers every state with the gravity torque.
 
 use arm_interfaces::{
-    services, ControlLaw, Domain, FaultCode, JointCommand, JointState, OperatorCommand,
+    services, ControlLaw, Domain, FaultCode, JointCommand, JointState, LaunchKey, OperatorCommand,
     OperatorRequest, StatusBits,
 };
 use arm_model::{JointVector, Robot};
@@ -28,6 +28,11 @@ impl Drop for Bridge {
 }
 
 fn spawn(tag: &str) -> Bridge {
+    spawn_keyed(tag, None)
+}
+
+/// Spawns the bridge as the supervisor does when `key` is given: the key on its stdin.
+fn spawn_keyed(tag: &str, key: Option<LaunchKey>) -> Bridge {
     let domain = Domain::unique(tag);
     let dir = tempfile::tempdir().unwrap();
     let scenario = dir.path().join("scenario.toml");
@@ -40,17 +45,27 @@ fn spawn(tag: &str) -> Bridge {
         env!("CARGO_MANIFEST_DIR"),
         "/../../launch/cabinets/emulated.toml"
     );
-    let child = Command::new(env!("CARGO_BIN_EXE_arm-bridge"))
-        .args([
-            "--domain",
-            domain.name(),
-            "--cabinet",
-            cabinet,
-            "--scenario",
-        ])
-        .arg(&scenario)
-        .spawn()
-        .unwrap();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-bridge"));
+    cmd.args([
+        "--domain",
+        domain.name(),
+        "--cabinet",
+        cabinet,
+        "--scenario",
+    ])
+    .arg(&scenario);
+    if key.is_some() {
+        cmd.env(
+            arm_interfaces::auth::KEY_ENV,
+            arm_interfaces::auth::KEY_FROM_STDIN,
+        )
+        .stdin(std::process::Stdio::piped());
+    }
+    let mut child = cmd.spawn().unwrap();
+    if let (Some(k), Some(mut stdin)) = (&key, child.stdin.take()) {
+        use std::io::Write;
+        writeln!(stdin, "{}", k.to_hex()).unwrap();
+    }
     Bridge {
         child,
         domain,
@@ -70,6 +85,11 @@ struct Peer {
         iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, OperatorRequest, ()>,
     listener: iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service>,
     seq: u64,
+    /// Signs the answers (the launch's key, as the launched controller has it).
+    key: Option<LaunchKey>,
+    /// Also sends, after each answer, an unsigned command with this much more torque on
+    /// joint 2 and a `seq` far ahead (a foreign stream).
+    forge_nm: Option<f64>,
 }
 
 /// Retries `f` while the bridge process creates the same services (open-or-create races).
@@ -126,6 +146,8 @@ impl Peer {
             op_pub,
             listener,
             seq: 0,
+            key: None,
+            forge_nm: None,
         }
     }
 
@@ -148,7 +170,16 @@ impl Peer {
             c.state_publish_mono_ns = s.publish_mono_ns;
             c.publish_mono_ns = arm_interfaces::clock::monotonic_ns();
             c.tau[..6].copy_from_slice(&g.as_slice()[..6]);
+            let mut forged = c;
+            if let Some(k) = &self.key {
+                k.sign_command(&mut c);
+            }
             let _ = self.cmd_pub.send_copy(c);
+            if let Some(extra) = self.forge_nm {
+                forged.seq += 1_000_000;
+                forged.tau[1] += extra;
+                let _ = self.cmd_pub.send_copy(forged);
+            }
         }
         got
     }
@@ -232,6 +263,61 @@ fn bridge_starts_disabled_enables_on_request_and_stops_cleanly_on_sigterm() {
         .status_bits()
         .has(StatusBits::QUICK_STOPPED | StatusBits::ENABLED));
     assert_eq!(last.fault(), Some(FaultCode::StopRequested));
+}
+
+/// With the launch's key, forged enable/reset requests leave the drives disabled, and a
+/// valid-looking foreign command stream (right stamps, seq ahead, finite torque) never
+/// reaches them: it latches `foreign-commands`.
+#[test]
+fn with_a_launch_key_forged_requests_and_a_foreign_stream_never_reach_the_drives() {
+    let key = LaunchKey::generate().unwrap();
+    let sut = spawn_keyed("brk", Some(key));
+    let mut peer = Peer::new(&sut.domain);
+    peer.key = Some(key);
+    let mut seen = 0;
+    let mut i = 0;
+    while seen < 200 {
+        let c = [OperatorCommand::Enable, OperatorCommand::Reset][i % 2];
+        peer.op_pub
+            .send_copy(OperatorRequest::new(i as u64, c))
+            .unwrap();
+        i += 1;
+        for s in peer.step() {
+            seen += 1;
+            assert!(
+                !s.status_bits().has(StatusBits::ENABLED),
+                "a forged request enabled the drives"
+            );
+        }
+    }
+    let mut enable = OperatorRequest::new(1_000, OperatorCommand::Enable);
+    key.sign_operator(&mut enable);
+    peer.op_pub.send_copy(enable).unwrap();
+    let enabled = peer.until("enabled by the signed request", |s| {
+        s.status_bits().has(StatusBits::ENABLED)
+    });
+    let running = peer.until("100 states enabled", |s| s.seq > enabled.seq + 100);
+    assert_eq!(running.fault(), Some(FaultCode::None));
+    // The forged extra pushes away from zero, so that the quick stop the latch starts (torque
+    // toward 0) can never look like it.
+    let robot = Robot::builtin("paper6").unwrap();
+    let gravity = |s: &JointState| {
+        let mut q = JointVector::zeros();
+        q.as_mut_slice()[..6].copy_from_slice(&s.q[..6]);
+        arm_model::dynamics::gravity(&robot, &q)[1]
+    };
+    let push = 30.0_f64.copysign(gravity(&running));
+    peer.forge_nm = Some(push);
+    let latched = peer.until("the foreign stream latched", |s| {
+        let g = gravity(s);
+        assert!(
+            (s.tau_measured[1] - g) * push.signum() < 15.0,
+            "a foreign torque reached joint 2: {} N·m, gravity {g} N·m",
+            s.tau_measured[1]
+        );
+        s.fault() == Some(FaultCode::ForeignCommands)
+    });
+    assert!(latched.status_bits().has(StatusBits::FAULT));
 }
 
 /// A bad cabinet file is refused before anything starts, with the field named, exit code 2.

@@ -90,6 +90,9 @@ pub enum ControllerRunError {
     /// The profile requires real-time settings the machine refused (`rt.required`).
     #[error(transparent)]
     Realtime(#[from] arm_runtime::realtime::RtRequiredError),
+    /// The supervisor said it hands a launch key, and none could be read.
+    #[error(transparent)]
+    Key(#[from] arm_interfaces::LaunchKeyError),
 }
 
 impl ControllerRunError {
@@ -163,6 +166,8 @@ pub struct RunCounters {
 /// Runs the controller process until `stop` is set. Returns the counters of the run.
 pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, ControllerRunError> {
     let setup = setup(args)?;
+    // Commands are signed with the launch's key: the loop closer obeys no other process.
+    let key = arm_interfaces::LaunchKey::from_launch()?;
     // This thread runs the cycle: it alone takes the profile's priority and CPUs.
     arm_runtime::realtime::apply_cycle_thread_from_env("controller")?;
     let domain = Domain::new(&args.domain)?;
@@ -321,6 +326,9 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                         cmd.tau[..n].copy_from_slice(&out.tau.as_slice()[..n]);
                         cmd.limited = out.limited_joints(n);
                         cmd.publish_mono_ns = monotonic_ns();
+                        if let Some(k) = &key {
+                            k.sign_command(&mut cmd);
+                        }
                         if cmd_pub.send_copy(cmd).is_ok() {
                             let _ = cmd_notifier.notify();
                             seq += 1;

@@ -4,7 +4,7 @@
 //! answers stop.
 
 use arm_interfaces::{
-    services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand, JointState,
+    services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand, JointState, LaunchKey,
     OperatorCommand, OperatorRequest, ProcessRole, StatusBits,
 };
 use arm_model::{dynamics, JointVector, Robot};
@@ -30,11 +30,18 @@ struct Rig {
     cmd_notifier: Notifier<ipc::Service>,
     op_pub: Publisher<ipc::Service, OperatorRequest, ()>,
     diag_sub: Subscriber<ipc::Service, Diagnostics, ()>,
+    /// The launch key handed to the plant, which the test's commands are signed with.
+    key: Option<LaunchKey>,
     _node: iceoryx2::node::Node<ipc::Service>,
 }
 
 impl Rig {
     fn spawn(args: &[&str], scenario: Option<&Path>) -> Rig {
+        Rig::spawn_keyed(args, scenario, None)
+    }
+
+    /// Spawns the plant as the supervisor does when `key` is given: the key on stdin.
+    fn spawn_keyed(args: &[&str], scenario: Option<&Path>, key: Option<LaunchKey>) -> Rig {
         // A short tag: iceoryx2 event sockets fail for domain names past ~24 characters.
         let domain = Domain::unique("pr");
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-plant"));
@@ -47,11 +54,22 @@ impl Rig {
         if let Some(s) = scenario {
             cmd.arg("--scenario").arg(s);
         }
-        let child = cmd
+        if key.is_some() {
+            cmd.env(
+                arm_interfaces::auth::KEY_ENV,
+                arm_interfaces::auth::KEY_FROM_STDIN,
+            )
+            .stdin(Stdio::piped());
+        }
+        let mut child = cmd
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
             .spawn()
             .unwrap();
+        if let (Some(k), Some(mut stdin)) = (&key, child.stdin.take()) {
+            use std::io::Write;
+            writeln!(stdin, "{}", k.to_hex()).unwrap();
+        }
         let node = domain.node("test-controller").unwrap();
         let start = Instant::now();
         while !services::exists(&node, services::JOINT_STATE) {
@@ -97,6 +115,7 @@ impl Rig {
             _node: node,
             child: Some(child),
             domain,
+            key,
         }
     }
 
@@ -121,6 +140,9 @@ impl Rig {
         cmd.state_publish_mono_ns = s.publish_mono_ns;
         cmd.publish_mono_ns = arm_interfaces::clock::monotonic_ns();
         cmd.tau[..6].copy_from_slice(&tau.as_slice()[..6]);
+        if let Some(k) = &self.key {
+            k.sign_command(&mut cmd);
+        }
         self.cmd_pub.send_copy(cmd).unwrap();
         self.cmd_notifier.notify().unwrap();
     }
@@ -318,5 +340,104 @@ fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_
     };
     assert!(matches!(held.fault(), Some(FaultCode::CommandTimeout)));
     assert!(held.status_bits().has(StatusBits::FAULT));
+    assert_eq!(rig.terminate().code(), Some(0));
+}
+
+#[test]
+fn with_a_launch_key_forged_enables_and_a_valid_looking_foreign_stream_are_never_applied() {
+    let key = LaunchKey::generate().unwrap();
+    let mut rig = Rig::spawn_keyed(
+        &[
+            "--robot",
+            "paper6",
+            "--mode",
+            "realtime",
+            "--rate-hz",
+            "1000",
+            "--q0",
+            Q0_ARG,
+        ],
+        None,
+        Some(key),
+    );
+    let robot = Robot::builtin("paper6").unwrap();
+    let gravity = |s: &JointState| dynamics::gravity(&robot, &JointVector::from_row_slice(&s.q));
+    let forged_request = |seq: u64, c: OperatorCommand| OperatorRequest::new(seq, c);
+    let mut seq = 0;
+    // Forged enable and reset requests (unsigned) while the controller answers: never enabled.
+    for i in 0..100 {
+        let s = rig.next_state();
+        assert!(
+            !s.status_bits().has(StatusBits::ENABLED),
+            "a forged request enabled the plant"
+        );
+        let c = if i % 2 == 0 {
+            OperatorCommand::Enable
+        } else {
+            OperatorCommand::Reset
+        };
+        rig.op_pub.send_copy(forged_request(i, c)).unwrap();
+        rig.answer(&s, seq, &gravity(&s));
+        seq += 1;
+    }
+    // The supervisor's signed enable works.
+    let mut enable = OperatorRequest::new(1000, OperatorCommand::Enable);
+    key.sign_operator(&mut enable);
+    rig.op_pub.send_copy(enable).unwrap();
+    let deadline = Instant::now() + GUARD;
+    let mut running = loop {
+        let s = rig.next_state();
+        rig.answer(&s, seq, &gravity(&s));
+        seq += 1;
+        if s.status_bits().has(StatusBits::ENABLED) && !s.is_holding() {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the signed enable was not obeyed"
+        );
+    };
+    for _ in 0..50 {
+        running = rig.next_state();
+        rig.answer(&running, seq, &gravity(&running));
+        seq += 1;
+    }
+    assert!(
+        running.fault().is_none_or(|f| f == FaultCode::None),
+        "{running:?}"
+    );
+    // A foreign stream: right stamps, seq ahead of the controller's, finite torque 30 N·m
+    // past gravity on joint 2 (away from zero, so the latch's quick stop never looks like it),
+    // unsigned. Never applied; a stream latches `foreign-commands`.
+    let push = 30.0_f64.copysign(gravity(&running)[1]);
+    let deadline = Instant::now() + GUARD;
+    let latched = loop {
+        let s = rig.next_state();
+        let g = gravity(&s);
+        assert!(
+            (s.tau_measured[1] - g[1]) * push.signum() < 15.0,
+            "a foreign torque reached joint 2: {} N·m against gravity {} N·m",
+            s.tau_measured[1],
+            g[1]
+        );
+        if s.fault() == Some(FaultCode::ForeignCommands) {
+            break s;
+        }
+        let mut forged = JointCommand::zeroed(6, ControlLaw::PdGravity);
+        forged.seq = seq + 1_000_000;
+        forged.state_seq = s.seq;
+        forged.state_stamp_ns = s.stamp_ns;
+        forged.state_publish_mono_ns = s.publish_mono_ns;
+        forged.publish_mono_ns = arm_interfaces::clock::monotonic_ns();
+        forged.tau[..6].copy_from_slice(&g.as_slice()[..6]);
+        forged.tau[1] += push;
+        rig.cmd_pub.send_copy(forged).unwrap();
+        rig.cmd_notifier.notify().unwrap();
+        assert!(
+            Instant::now() < deadline,
+            "the foreign stream never latched"
+        );
+    };
+    assert!(latched.status_bits().has(StatusBits::FAULT));
     assert_eq!(rig.terminate().code(), Some(0));
 }
