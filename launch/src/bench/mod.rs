@@ -1,4 +1,6 @@
 //! # Latency benchmarks between processes (`arm bench latency`)
+//! (Over 600 lines: the options' checks and the run of every path in order with its stop handling;
+//! the paths themselves are in `transport.rs` and `system/`.)
 //!
 //! Stages: options ([`BenchOptions`], validated by the command) → measure each path in turn
 //! ([`run_latency`]: transport baselines, the real loop per law, realtime ticks, fan-out, the

@@ -1,4 +1,6 @@
 //! `arm launch sim|hardware`: run a scenario as separate processes and report on it.
+//! (Over 600 lines: the stages share one plan, one supervisor and one node; split by stage, each
+//! part would take all three as arguments.)
 //!
 //! A cabinet (`--cabinet FILE`, else the scenario's `cabinet` key) turns `sim` into
 //! `sim-cabinet`: the simulator of that cabinet (the bridge with its drives emulated, lockstep by

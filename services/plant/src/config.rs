@@ -1,4 +1,6 @@
 //! [`PlantConfig`]: the `[plant]` table of a scenario file, with defaults and validation.
+//! (Over 600 lines: a third is the validation of every key with its name and unit, a third the
+//! tests.)
 //!
 //! Every key is spelled out with its unit. Unknown keys are refused (a typo must not silently
 //! fall back to a default). [`PlantConfig::validate`] checks what can be checked without the

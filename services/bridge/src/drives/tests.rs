@@ -1,6 +1,7 @@
 //! The drive line under the shared loop core, in a closed loop with two emulated drives on
 //! rigid rotors: start disabled, enable, the watchdog stages, latches, reset, e-stop, drive and
 //! bus faults, soft limits, stop.
+//! (Over 600 lines: one rig and every reaction of the line, each a short test.)
 
 use super::*;
 use crate::cabinet::tests::TWO_AXES;
