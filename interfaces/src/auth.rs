@@ -11,7 +11,7 @@
 //! The tag covers every field the receiver acts on, so a copied sample cannot be replayed with
 //! another `seq` or torque; a replay of the same sample is caught by the gate's `seq` check.
 //! Each message kind hashes its own tag byte first, so a tag is never valid for another kind.
-//! Cost: ~50 ns per command (the `auth` benchmark in arm-interfaces' tests).
+//! Cost: measured by `cargo run --release -p arm-interfaces --example auth_cost` (tens of ns).
 //!
 //! A process started without a key (by hand, by a test, by `arm bench`) signs nothing and
 //! checks nothing; the launch always starts its processes with one.
