@@ -30,6 +30,10 @@ fn rotors(n: usize) -> Box<RigidRotors> {
 /// on a loaded machine does not trip it (the watchdog test waits for it to trip).
 const TEST_WATCHDOG_CYCLES: u32 = 100;
 
+/// Lost cycles in a row that make a bus loss in the tests of the drive line (a real line's 3;
+/// the shipped emulated cabinet allows more for its loaded host).
+const TEST_BUS_LOSS_CYCLES: u32 = 3;
+
 fn open_bus() -> (Cabinet, EthercatBus, BusInfo) {
     let mut cab = cabinet();
     cab.watchdog.drive_watchdog_cycles = TEST_WATCHDOG_CYCLES;
@@ -175,6 +179,7 @@ impl Rig {
     fn enabled() -> Rig {
         let mut cab = cabinet();
         cab.watchdog.drive_watchdog_cycles = TEST_WATCHDOG_CYCLES;
+        cab.watchdog.bus_loss_cycles = TEST_BUS_LOSS_CYCLES;
         let bus = EthercatBus::emulated(&cab, CABINET, rotors(cab.n())).expect("config");
         let (line, _) = DriveLine::open(bus, &cab).expect("open reaches OP");
         let n = cab.n();
@@ -487,8 +492,7 @@ fn a_wrong_working_counter_is_a_lost_cycle_and_three_in_a_row_latch_a_bus_loss()
 #[test]
 fn lost_frames_are_lost_cycles_and_only_bus_loss_cycles_in_a_row_latch_a_bus_loss() {
     let mut rig = Rig::enabled();
-    let limit = cabinet().watchdog.bus_loss_cycles;
-    assert!(limit >= 2, "the shipped cabinet allows a lost frame");
+    let limit = TEST_BUS_LOSS_CYCLES;
     let before = rig.inp().to_vec();
     rig.bus().drop_emulated_frames(limit - 1);
     for k in 0..limit - 1 {
