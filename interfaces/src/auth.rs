@@ -11,7 +11,8 @@
 //! The tag covers every field the receiver acts on, so a copied sample cannot be replayed with
 //! another `seq` or torque; a replay of the same sample is caught by the gate's `seq` check.
 //! Each message kind hashes its own tag byte first, so a tag is never valid for another kind.
-//! Cost: measured by `cargo run --release -p arm-interfaces --example auth_cost` (tens of ns).
+//! Cost: ~0.1 µs to sign and ~0.1 µs to verify a 6-joint command (`cargo run --release -p
+//! arm-interfaces --example auth_cost`, beside 0.02 µs to build it), against a loop of 10–30 µs.
 //!
 //! A process started without a key (by hand, by a test, by `arm bench`) signs nothing and
 //! checks nothing; the launch always starts its processes with one.
