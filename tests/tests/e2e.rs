@@ -4,6 +4,7 @@
 //! parallel; nothing here asserts a duration.
 
 mod bad_input;
+mod cabinet_readback;
 mod doctor;
 mod fault_rows;
 mod faults;
