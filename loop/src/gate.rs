@@ -146,6 +146,12 @@ impl CommandGate {
         self
     }
 
+    /// The launch key commands must be signed with, if any (operator requests are checked
+    /// against the same one).
+    pub fn key(&self) -> Option<&LaunchKey> {
+        self.key.as_ref()
+    }
+
     /// The last accepted `seq`, if any.
     pub fn last_seq(&self) -> Option<u64> {
         self.last_seq

@@ -166,7 +166,6 @@ pub struct LoopCore<H> {
     phase: Phase,
     cycle: u64,
     gate: CommandGate,
-    key: Option<LaunchKey>,
     latched: Option<Latch>,
     info: FaultCode,
     estop: bool,
@@ -219,7 +218,6 @@ impl<H: Hardware> LoopCore<H> {
             phase: Phase::Disabled,
             cycle: 0,
             gate,
-            key: None,
             latched: None,
             info: FaultCode::NotEnabled,
             estop: false,
@@ -336,8 +334,7 @@ impl<H: Hardware> LoopCore<H> {
     /// The core accepts commands and enable/reset/release requests only when signed with
     /// `key` (the launch's); `None` (a process started by hand) checks no tag.
     pub fn with_key(mut self, key: Option<LaunchKey>) -> Self {
-        self.key = key;
-        self.gate = self.gate.clone().with_key(key);
+        self.gate = self.gate.with_key(key);
         self
     }
 

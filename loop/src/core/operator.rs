@@ -14,7 +14,7 @@ impl<H: Hardware> LoopCore<H> {
             OperatorCommand::from_u32(req.command),
             Some(OperatorCommand::Disable | OperatorCommand::EStopEngage)
         );
-        if !stops && self.key.is_some_and(|k| !k.verify_operator(req)) {
+        if !stops && self.gate.key().is_some_and(|k| !k.verify_operator(req)) {
             self.counters.foreign_requests += 1;
             return Err(OperatorRequestError::Foreign);
         }
