@@ -14,7 +14,7 @@
 //!   mapping objects available as a helper ([`pdo::PdoMap`]) and a shipped test device
 //!   ([`SimpleAxis`]);
 //! - attachment in-process to `ethercrab`'s `PduTx`/`PduRx` (no privileges) or to a network
-//!   interface on a raw socket ([`runner`]).
+//!   interface on a raw socket ([`runner`], [`raw_socket`]).
 //!
 //! # Examples
 //!
@@ -38,6 +38,7 @@ pub mod coe;
 pub mod esc;
 pub mod executor;
 pub mod pdo;
+pub mod raw_socket;
 pub mod runner;
 pub mod segment;
 pub mod sii;
