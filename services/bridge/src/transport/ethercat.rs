@@ -49,6 +49,7 @@ mod config;
 mod drive_app;
 #[cfg(test)]
 mod tests;
+pub mod txrx;
 
 pub use config::{
     default_rx, default_tx, EmulatorAttachment, EthercatConfig, EthercatConfigError, PdoEntry,
@@ -139,6 +140,8 @@ pub struct EthercatBus {
     arm: Option<SharedArm>,
     link: Option<Link>,
     last_wkc: u16,
+    /// On a NIC: the counters of the TX/RX threads.
+    txrx: Option<Arc<txrx::TxRxCounters>>,
 }
 
 impl From<EthercatConfigError> for TransportOpenError {
@@ -192,6 +195,47 @@ fn state_err(state: &'static str) -> impl Fn(ethercrab::error::Error) -> Transpo
     }
 }
 
+/// The emulated drives of `cabinet` (one CiA 402 [`DriveModel`] per `[[axis]]`, with the
+/// cabinet's units, torque limits and `drive_watchdog_cycles`) in front of `mech`: the arm the
+/// in-process emulator and the `arm-ecat-emu` process put behind their SubDevices.
+pub fn emulated_arm(cabinet: &Cabinet, mech: Box<dyn Mechanics>) -> SharedArm {
+    let drives = cabinet
+        .axes
+        .iter()
+        .map(|a| {
+            let mut p = DriveParams::new(a.emulated_units(), a.torque_limit_nm);
+            if let Some(ceiling) = a.emulated_max_torque_permille {
+                p.max_torque_ceiling_permille = ceiling;
+            }
+            p.brake_release_s = (cabinet.enable.brake_release_s * 0.5).min(0.05);
+            p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
+            DriveModel::new(p)
+        })
+        .collect();
+    Arc::new(Mutex::new(EmulatedArm::new(
+        drives,
+        mech,
+        cabinet.cycle_time_s,
+    )))
+}
+
+/// The `n` emulated SubDevices of `arm` in line order: each ESC's identity (name `ARM-CIA402`,
+/// product code 0x402, serial 1000 + k) with drive `k` behind it.
+pub fn emulated_subdevices(arm: &SharedArm, n: usize) -> Vec<(EscConfig, EmulatedDrive)> {
+    (0..n)
+        .map(|k| {
+            let esc = EscConfig {
+                name: "ARM-CIA402".into(),
+                description: format!("rbf-arm emulated CiA 402 drive {k}"),
+                product_code: 0x0000_0402,
+                serial: 1000 + k as u32,
+                ..EscConfig::default()
+            };
+            (esc, EmulatedDrive::new(k, n, Arc::clone(arm)))
+        })
+        .collect()
+}
+
 impl EthercatBus {
     /// The transport for a real line on the cabinet's NIC (`transport.kind = "ethercat"`).
     pub fn new(cabinet: &Cabinet, origin: &str) -> Result<Self, EthercatConfigError> {
@@ -202,6 +246,7 @@ impl EthercatBus {
             arm: None,
             link: None,
             last_wkc: 0,
+            txrx: None,
         })
     }
 
@@ -215,24 +260,7 @@ impl EthercatBus {
     ) -> Result<Self, EthercatConfigError> {
         let mut bus = Self::new(cabinet, origin)?;
         bus.config.emulator = Some(EmulatorAttachment::InProcess);
-        let drives = cabinet
-            .axes
-            .iter()
-            .map(|a| {
-                let mut p = DriveParams::new(a.emulated_units(), a.torque_limit_nm);
-                if let Some(ceiling) = a.emulated_max_torque_permille {
-                    p.max_torque_ceiling_permille = ceiling;
-                }
-                p.brake_release_s = (cabinet.enable.brake_release_s * 0.5).min(0.05);
-                p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
-                DriveModel::new(p)
-            })
-            .collect();
-        bus.pending_arm = Some(Arc::new(Mutex::new(EmulatedArm::new(
-            drives,
-            mech,
-            cabinet.cycle_time_s,
-        ))));
+        bus.pending_arm = Some(emulated_arm(cabinet, mech));
         Ok(bus)
     }
 
@@ -266,6 +294,11 @@ impl EthercatBus {
     /// The working counter a healthy cycle returns (3 per SubDevice).
     pub fn expected_working_counter(&self) -> Option<u16> {
         self.link.as_ref().map(|l| l.expected_wkc)
+    }
+
+    /// On a NIC: the counters of the TX/RX threads (frames sent, refused late answers).
+    pub fn txrx_counters(&self) -> Option<&txrx::TxRxCounters> {
+        self.txrx.as_deref()
     }
 
     /// Emulator only: the emulated arm (drives and mechanics).
@@ -336,45 +369,20 @@ impl EthercatBus {
                             .into(),
                     )
                 })?;
-                let n = c.expected_subdevices;
-                let segment = EmulatedSegment::new((0..n).map(|k| {
-                    let esc = EscConfig {
-                        name: "ARM-CIA402".into(),
-                        description: format!("rbf-arm emulated CiA 402 drive {k}"),
-                        product_code: 0x0000_0402,
-                        serial: 1000 + k as u32,
-                        ..EscConfig::default()
-                    };
-                    (esc, EmulatedDrive::new(k, n, Arc::clone(&arm)))
-                }));
+                let segment =
+                    EmulatedSegment::new(emulated_subdevices(&arm, c.expected_subdevices));
                 self.arm = Some(arm);
                 Some(runner::spawn_in_process(segment, tx, rx).map_err(|e| {
                     TransportOpenError::Other(format!("cannot start the emulator thread: {e}"))
                 })?)
             }
             None => {
-                let task = ethercrab::std::tx_rx_task(&c.interface, tx, rx)
-                    .map_err(|e| interface_error(&c.interface, &e))?;
-                // The cycle thread waits on this one every cycle: same CPUs, one priority above.
+                // The TX/RX threads wait on the socket for the cycle thread: same CPUs, one
+                // priority above (txrx.rs says why they are not ethercrab's own task).
                 let rt = arm_runtime::realtime::ThreadRt::from_env()
                     .unwrap_or_default()
                     .raised(1);
-                let (rt_tx, rt_rx) = std::sync::mpsc::sync_channel(1);
-                thread::Builder::new()
-                    .name("ecat-txrx".into())
-                    .spawn(move || {
-                        let applied = rt.apply_to_current_thread("ecat-txrx");
-                        let ok = applied.is_ok();
-                        let _ = rt_tx.send(applied);
-                        if ok {
-                            let _ = block_on(task);
-                        }
-                    })
-                    .map_err(|e| TransportOpenError::Other(format!("tx/rx thread: {e}")))?;
-                rt_rx
-                    .recv()
-                    .map_err(|_| TransportOpenError::Other("tx/rx thread ended at start".into()))?
-                    .map_err(|e| TransportOpenError::Other(e.to_string()))?;
+                self.txrx = Some(txrx::spawn(&c.interface, tx, rx, rt)?);
                 None
             }
         };
@@ -784,6 +792,16 @@ impl Transport for EthercatBus {
         };
         if let Some(e) = link.emulator.take() {
             e.stop();
+        }
+        if let Some(c) = &self.txrx {
+            use std::sync::atomic::Ordering::Relaxed;
+            tracing::info!(
+                sent = c.sent_frames.load(Relaxed),
+                send_errors = c.send_errors.load(Relaxed),
+                refused_late_or_foreign = c.refused_frames.load(Relaxed),
+                "EtherCAT frames on {}",
+                self.config.interface
+            );
         }
         result
     }
