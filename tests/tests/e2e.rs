@@ -12,3 +12,4 @@ mod fuzz;
 mod fuzz_args;
 mod launch;
 mod stop;
+mod veth;
