@@ -85,7 +85,8 @@ mod linux {
     }
 
     impl RawSocket {
-        /// Opens the socket on `interface`; a receive waits at most `recv_timeout`.
+        /// Opens the socket on `interface`; [`Self::recv`] waits at most `recv_timeout`, rounded
+        /// up by the kernel to its tick (4 ms at HZ = 250): wait with [`Self::wait`] for less.
         pub fn open(interface: &str, recv_timeout: Duration) -> Result<Self, RawSocketOpenError> {
             let io_err = |source| RawSocketOpenError::Io {
                 interface: interface.into(),
@@ -198,9 +199,13 @@ mod linux {
                     revents: 0,
                 },
             ];
-            let ms = timeout.as_millis().clamp(0, i32::MAX as u128) as libc::c_int;
-            // SAFETY: fds is a valid array of two pollfd.
-            let n = unsafe { libc::poll(fds.as_mut_ptr(), 2, ms) };
+            // ppoll, not poll: the timeout is kept to the nanosecond (poll's is in ms).
+            let ts = libc::timespec {
+                tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
+                tv_nsec: timeout.subsec_nanos() as libc::c_long,
+            };
+            // SAFETY: fds is a valid array of two pollfd, ts a valid timespec, no signal mask.
+            let n = unsafe { libc::ppoll(fds.as_mut_ptr(), 2, &ts, std::ptr::null()) };
             if n < 0 {
                 let e = io::Error::last_os_error();
                 return if e.kind() == io::ErrorKind::Interrupted {

@@ -203,18 +203,25 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
         .spawn(move || {
             let mut buf = [0u8; MAX_FRAME];
             while !s.stop.load(Ordering::Acquire) {
-                match socket.recv(&mut buf) {
-                    Ok(Some(n)) if n > 14 && buf[6] & 0x02 == 0 => {
-                        if s.answers() {
-                            let now = s.now_ns();
-                            let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
-                            if ok {
-                                let _ = socket.send(&buf[..n]);
+                // ppoll: a timeout of POLL_INTERVAL as asked (a socket receive timeout would be
+                // rounded up to the kernel's tick, 4 ms at HZ = 250, and the watchdog with it).
+                if socket.wait(POLL_INTERVAL).is_err() {
+                    thread::sleep(POLL_INTERVAL);
+                }
+                loop {
+                    match socket.try_recv(&mut buf) {
+                        Ok(Some(n)) if n > 14 && buf[6] & 0x02 == 0 => {
+                            if s.answers() {
+                                let now = s.now_ns();
+                                let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
+                                if ok {
+                                    let _ = socket.send(&buf[..n]);
+                                }
                             }
                         }
+                        Ok(Some(_)) => {}
+                        Ok(None) | Err(_) => break,
                     }
-                    Ok(_) => {}
-                    Err(_) => thread::sleep(POLL_INTERVAL),
                 }
                 let now = s.now_ns();
                 s.lock().poll(now);
