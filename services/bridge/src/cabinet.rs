@@ -164,7 +164,17 @@ pub struct TransportConfig {
     /// Emulated: faults to inject (`[[transport.fault]]`).
     #[serde(default, rename = "fault")]
     pub faults: Vec<FaultInjection>,
+    /// Emulated: cycles from the exchange whose inputs a command answers to the one whose
+    /// outputs apply it (0..=[`MAX_EMULATED_DELAY_CYCLES`], default 1, as an EtherCAT frame
+    /// samples its inputs before it latches its outputs). 0 is the best case of an in-cycle
+    /// exchange (the answer applied before the next sample); 2 or more model a drive's own
+    /// command filter.
+    #[serde(default = "one")]
+    pub command_delay_cycles: u32,
 }
+
+/// The longest command delay an emulated transport models, cycles.
+pub const MAX_EMULATED_DELAY_CYCLES: u32 = 8;
 
 /// The `[watchdog]` table: command and bus watchdog thresholds.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -369,8 +379,9 @@ impl Cabinet {
     /// The actuator description of this cabinet's path, the one the controller shapes its
     /// torque within (the bridge's own limits are then only the safety net): each axis's torque
     /// limit and slew per cycle, its torque step at the joint (the drive's 1 ‰ of the rated
-    /// torque, times the gear ratio), and a command delay of one cycle (a command computed from
-    /// the state of exchange k goes out in exchange k + 1).
+    /// torque, times the gear ratio), and the command delay (one cycle on a real bus: a command
+    /// computed from the state of exchange k goes out in exchange k + 1; an emulated
+    /// transport's `command_delay_cycles`).
     pub fn actuator_limits(&self) -> arm_interfaces::actuator::ActuatorLimits {
         let mut a = arm_interfaces::actuator::ActuatorLimits::unlimited(self.n());
         for (j, axis) in self.axes.iter().enumerate() {
@@ -378,7 +389,7 @@ impl Cabinet {
             a.slew_nm_per_cycle[j] = axis.torque_slew_nm_per_cycle;
             a.resolution_nm[j] = axis.rated_torque_nm * axis.gear_ratio / 1000.0;
         }
-        a.delay_cycles = 1;
+        a.delay_cycles = self.transport.command_delay_cycles;
         a
     }
 
@@ -473,6 +484,15 @@ impl Cabinet {
                         "fault injection exists only for kind = \"emulated\"".into(),
                     ));
                 }
+                if t.command_delay_cycles != 1 {
+                    return Err(bad(
+                        "transport.command_delay_cycles".into(),
+                        format!(
+                            "{} given, but a real bus's delay is what it is (one cycle); only kind = \"emulated\" models another",
+                            t.command_delay_cycles
+                        ),
+                    ));
+                }
             }
             TransportKind::Emulated => {
                 if let Some(i) = &t.interface {
@@ -488,6 +508,15 @@ impl Cabinet {
                             format!("{k} does not match the {n} [[axis]] entries"),
                         ));
                     }
+                }
+                if t.command_delay_cycles > MAX_EMULATED_DELAY_CYCLES {
+                    return Err(bad(
+                        "transport.command_delay_cycles".into(),
+                        format!(
+                            "{} is more than {MAX_EMULATED_DELAY_CYCLES}",
+                            t.command_delay_cycles
+                        ),
+                    ));
                 }
             }
         }

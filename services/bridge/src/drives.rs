@@ -534,7 +534,9 @@ impl<T: Transport> Hardware for DriveLine<T> {
             fb.fault = Some(f);
         }
         fb.enable_timed_out = std::mem::take(&mut self.enable_timed_out);
-        fb.stamp_ns = monotonic_ns();
+        // The sample's time on the bus's clock where the transport knows it (see
+        // `Transport::sample_time_ns`), else when it was read.
+        fb.stamp_ns = self.bus.sample_time_ns().unwrap_or_else(monotonic_ns);
         fb.at_limit = false;
         fb.power = match self.line {
             LineState::Off => Power::Disabled,
@@ -568,6 +570,10 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
 
     fn period_ns(&self) -> u64 {
         (**self).period_ns()
+    }
+
+    fn sample_time_ns(&self) -> Option<u64> {
+        (**self).sample_time_ns()
     }
 
     fn shutdown(&mut self) -> Result<(), TransportShutdownError> {

@@ -18,7 +18,10 @@
 //! What of a cabinet's path the emulation models, item by item (the simulator of a cabinet,
 //! `arm launch sim --cabinet`, is this bus behind the bridge's drive line):
 //! - **command delay**: one cycle — a frame samples the inputs before it latches the outputs,
-//!   so the command answering the state of exchange k acts from exchange k + 1;
+//!   so the command answering the state of exchange k acts from exchange k + 1. The cabinet's
+//!   `transport.command_delay_cycles` makes it 0 (the outputs act before the inputs are
+//!   sampled: the best an in-cycle exchange could do) or d ≥ 2 (the outputs wait d − 1 more
+//!   frames, as behind a drive's command filter);
 //! - **torque resolution**: target torque 0x6071 is an integer ‰ of the rated torque (the
 //!   bridge rounds, the drive applies the integer);
 //! - **torque limits**: the drive clamps at its max torque 0x6072 (the cabinet's limit, set by
@@ -57,7 +60,7 @@
 //! # Ok(()) }
 //! ```
 
-use crate::cabinet::{Cabinet, FaultInjection};
+use crate::cabinet::{Cabinet, FaultInjection, MAX_EMULATED_DELAY_CYCLES};
 use crate::drive::{DriveModel, DriveParams, ObjectValue, SdoAbortCode, ERROR_POWER_SECTION};
 use crate::transport::*;
 use arm_model::{JointVector, Robot};
@@ -282,6 +285,13 @@ pub struct EmulatedBus {
     watchdog_cycles: u32,
     schedule: Vec<(u64, InjectedFault)>,
     previous: [AxisInputs; MAX_AXES],
+    delay_cycles: u32,
+    // `CLOCK_MONOTONIC` at open, ns, and the arm's steps when the last inputs were sampled.
+    opened_mono_ns: u64,
+    sampled_steps: u64,
+    // Outputs waiting `delay_cycles - 1` more frames (oldest at `pipeline_next`).
+    pipeline: [[AxisOutputs; MAX_AXES]; MAX_EMULATED_DELAY_CYCLES as usize],
+    pipeline_next: usize,
 }
 
 impl EmulatedBus {
@@ -302,6 +312,11 @@ impl EmulatedBus {
             watchdog_cycles: 4,
             schedule: Vec::new(),
             previous: [AxisInputs::default(); MAX_AXES],
+            delay_cycles: 1,
+            opened_mono_ns: 0,
+            sampled_steps: 0,
+            pipeline: [[AxisOutputs::default(); MAX_AXES]; MAX_EMULATED_DELAY_CYCLES as usize],
+            pipeline_next: 0,
         };
         bus.sense();
         bus
@@ -327,13 +342,58 @@ impl EmulatedBus {
                 DriveModel::new(p)
             })
             .collect();
-        let mut bus = EmulatedBus::new(drives, mech, cabinet.cycle_ns());
+        let mut bus = EmulatedBus::new(drives, mech, cabinet.cycle_ns())
+            .with_command_delay(cabinet.transport.command_delay_cycles);
         for f in &cabinet.transport.faults {
             if let Some(fault) = InjectedFault::from_config(f) {
                 bus.schedule(f.at_s, fault);
             }
         }
         bus
+    }
+
+    /// The command delay, cycles (see the module doc; default 1).
+    ///
+    /// # Panics
+    /// If `cycles` exceeds [`MAX_EMULATED_DELAY_CYCLES`] (the cabinet file is validated first).
+    pub fn with_command_delay(mut self, cycles: u32) -> Self {
+        assert!(
+            cycles <= MAX_EMULATED_DELAY_CYCLES,
+            "command delay {cycles}"
+        );
+        self.delay_cycles = cycles;
+        self
+    }
+
+    /// Samples every drive's inputs into `inputs` (one period old if `late`); `steps`: the
+    /// arm's integration steps so far.
+    fn sample(&mut self, inputs: &mut [AxisInputs], late: bool, steps: u64) {
+        self.sampled_steps = steps.saturating_sub(u64::from(late));
+        for (j, d) in self.drives.iter_mut().enumerate() {
+            let now = d.inputs();
+            inputs[j] = if late { self.previous[j] } else { now };
+            self.previous[j] = now;
+            d.clear_glitch();
+        }
+    }
+
+    /// Latches into the drives the outputs due this frame: `outputs` itself with a delay of 0
+    /// or 1, else those of `delay_cycles - 1` frames ago.
+    fn latch(&mut self, outputs: &[AxisOutputs]) {
+        let n = self.drives.len();
+        let extra = self.delay_cycles.saturating_sub(1) as usize;
+        if extra == 0 {
+            for (d, o) in self.drives.iter_mut().zip(outputs) {
+                d.on_outputs(o);
+            }
+            return;
+        }
+        let slot = &mut self.pipeline[self.pipeline_next];
+        for (j, d) in self.drives.iter_mut().enumerate() {
+            d.on_outputs(&slot[j]);
+        }
+        slot[..n].copy_from_slice(&outputs[..n]);
+        self.pipeline_next = (self.pipeline_next + 1) % extra;
     }
 
     /// Injects `fault` now (it acts in the next exchange).
@@ -447,6 +507,10 @@ impl Transport for EmulatedBus {
         }
         self.watchdog_cycles = setup.drive_watchdog_cycles;
         self.opened = true;
+        // The arm's clock from here: now, less the steps it has made (its time is its steps).
+        self.opened_mono_ns =
+            arm_interfaces::clock::monotonic_ns().saturating_sub(self.cycle * self.cycle_ns);
+        self.sampled_steps = self.cycle;
         self.esc_op = true;
         self.frames_missed = 0;
         self.cycle = 0;
@@ -475,16 +539,15 @@ impl Transport for EmulatedBus {
         if late {
             self.late_cycles -= 1;
         }
+        let same_frame = self.delay_cycles == 0;
         if delivered {
             self.frames_missed = 0;
-            for j in 0..n {
-                let now = self.drives[j].inputs();
-                inputs[j] = if late { self.previous[j] } else { now };
-                self.previous[j] = now;
-                self.drives[j].clear_glitch();
-                if self.esc_op {
-                    self.drives[j].on_outputs(&outputs[j]);
-                }
+            if !same_frame {
+                // Before this cycle's step: the arm has made `cycle - 1` steps.
+                self.sample(inputs, late, self.cycle - 1);
+            }
+            if self.esc_op {
+                self.latch(&outputs[..n]);
             }
         } else {
             self.frames_missed = self.frames_missed.saturating_add(1);
@@ -506,6 +569,9 @@ impl Transport for EmulatedBus {
         self.mech.set_all_braked(all_braked);
         self.mech.step(&tau, dt);
         self.sense();
+        if delivered && same_frame {
+            self.sample(inputs, late, self.cycle);
+        }
         BusHealth {
             working_counter_ok: delivered,
             all_op: self.esc_op && self.opened,
@@ -516,6 +582,10 @@ impl Transport for EmulatedBus {
 
     fn period_ns(&self) -> u64 {
         self.cycle_ns
+    }
+
+    fn sample_time_ns(&self) -> Option<u64> {
+        Some(self.opened_mono_ns + self.sampled_steps * self.cycle_ns)
     }
 
     fn shutdown(&mut self) -> Result<(), TransportShutdownError> {

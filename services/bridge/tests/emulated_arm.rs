@@ -21,11 +21,17 @@ struct Rig {
 
 impl Rig {
     fn new() -> Rig {
+        Rig::with(|_| {})
+    }
+
+    /// The shipped emulated cabinet, edited by `edit`.
+    fn with(edit: impl Fn(&mut Cabinet)) -> Rig {
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../launch/cabinets/emulated.toml"
         );
-        let cabinet = Cabinet::load(path).unwrap();
+        let mut cabinet = Cabinet::load(path).unwrap();
+        edit(&mut cabinet);
         let robot = Robot::builtin("paper6").unwrap();
         let mut q0 = JointVector::zeros();
         q0.as_mut_slice()[..6].copy_from_slice(&Q0);
@@ -56,8 +62,14 @@ impl Rig {
     }
 
     fn cycle(&mut self, with_command: bool) {
+        self.cycle_adding(with_command, 0.0);
+    }
+
+    /// One cycle whose command (if any) adds `extra` N·m on joint 6.
+    fn cycle_adding(&mut self, with_command: bool, extra: f64) {
         if with_command {
-            let c = self.command();
+            let mut c = self.command();
+            c.tau[5] += extra;
             self.sut.offer(&c).unwrap();
         }
         self.sut.tick();
@@ -104,6 +116,75 @@ fn the_arm_is_held_by_its_brakes_while_disabled_and_by_the_controller_once_enabl
     let dev = rig.max_dev(&Q0);
     assert!(dev < 0.02, "tracking the start position: {dev} rad");
     assert!(rig.sut.state().status_bits().has(StatusBits::ENABLED));
+}
+
+/// The emulated drives' command delay (`transport.command_delay_cycles`): a torque step in the
+/// command answering state S first shows in the state S + 1 + d (the exchange that samples
+/// before it latches gives one cycle; 0 latches first; more wait in the drive's pipeline).
+#[test]
+fn a_command_acts_after_the_cabinets_command_delay_exactly() {
+    for d in [0u32, 1, 3] {
+        let run = |extra: f64| {
+            let mut rig = Rig::with(|c| c.transport.command_delay_cycles = d);
+            rig.enable();
+            rig.run(200, true);
+            let step_state = rig.sut.state().seq;
+            rig.cycle_adding(true, extra);
+            let mut qd6 = vec![(rig.sut.state().seq, rig.sut.state().qd[5])];
+            for _ in 0..6 {
+                rig.cycle(true);
+                qd6.push((rig.sut.state().seq, rig.sut.state().qd[5]));
+            }
+            (step_state, qd6)
+        };
+        let (s, base) = run(0.0);
+        let (_, stepped) = run(1.0);
+        let first = base
+            .iter()
+            .zip(&stepped)
+            .find(|(a, b)| a.1 != b.1)
+            .map(|(a, _)| a.0);
+        assert_eq!(
+            first,
+            Some(s + 1 + u64::from(d)),
+            "delay {d}: {base:?} vs {stepped:?}"
+        );
+    }
+}
+
+/// A state is stamped with the emulated arm's own clock (it steps once per bus cycle), not
+/// with when the bridge read it: a late cycle thread moves no stamp, so the trajectory is
+/// sampled where the arm is. Through a boxed transport, as the bridge process holds it.
+#[test]
+fn states_are_stamped_on_the_arms_clock_however_late_the_cycle_runs() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../launch/cabinets/emulated.toml"
+    );
+    let cabinet = Cabinet::load(path).unwrap();
+    let robot = Robot::builtin("paper6").unwrap();
+    let mut q0 = JointVector::zeros();
+    q0.as_mut_slice()[..6].copy_from_slice(&Q0);
+    let mech = PlantMechanics::new(&robot, &Default::default(), q0).unwrap();
+    let bus: Box<dyn arm_bridge::transport::Transport> =
+        Box::new(EmulatedBus::from_cabinet(&cabinet, Box::new(mech)));
+    let (line, _) = DriveLine::open(bus, &cabinet).unwrap();
+    let mut core = LoopCore::new(line, loop_settings(&cabinet, Some(&robot)));
+    let mut stamps = vec![];
+    for k in 0..6u64 {
+        std::thread::sleep(std::time::Duration::from_micros(1000 + 300 * k));
+        stamps.push(core.tick().stamp_ns);
+    }
+    for w in stamps.windows(2) {
+        assert_eq!(w[1] - w[0], 1_000_000, "{stamps:?}");
+    }
+    let now = arm_interfaces::clock::monotonic_ns();
+    assert!(
+        stamps[5] <= now,
+        "on CLOCK_MONOTONIC's scale: {} > {now} ({} ns ahead)",
+        stamps[5],
+        stamps[5] - now
+    );
 }
 
 /// When commands stop, the bridge reuses the last torque for 2 cycles, then holds position

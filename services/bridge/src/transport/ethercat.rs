@@ -138,6 +138,9 @@ pub struct EthercatBus {
     /// Emulator only: the arm (drives + mechanics) to put behind the emulated SubDevices.
     pending_arm: Option<SharedArm>,
     arm: Option<SharedArm>,
+    /// Emulator only: `CLOCK_MONOTONIC` when the emulated arm made step 0, ns, and its steps.
+    arm_epoch_ns: u64,
+    arm_steps: Option<Arc<std::sync::atomic::AtomicU64>>,
     link: Option<Link>,
     last_wkc: u16,
     /// On a NIC: the counters of the TX/RX threads.
@@ -244,6 +247,8 @@ impl EthercatBus {
             config,
             pending_arm: None,
             arm: None,
+            arm_epoch_ns: 0,
+            arm_steps: None,
             link: None,
             last_wkc: 0,
             txrx: None,
@@ -684,6 +689,13 @@ impl Transport for EthercatBus {
             waker: None,
             all_op: true,
         });
+        if let Some(arm) = &self.arm {
+            let counter = arm.lock().unwrap_or_else(|p| p.into_inner()).step_counter();
+            let steps = counter.load(std::sync::atomic::Ordering::Acquire);
+            self.arm_epoch_ns =
+                arm_interfaces::clock::monotonic_ns().saturating_sub(steps * self.config.cycle_ns);
+            self.arm_steps = Some(counter);
+        }
         Ok(info)
     }
 
@@ -767,6 +779,17 @@ impl Transport for EthercatBus {
 
     fn period_ns(&self) -> u64 {
         self.config.cycle_ns
+    }
+
+    /// On a real line the read time (`None`). On the in-process emulator, the emulated arm's
+    /// own clock: it steps once per delivered cycle, and a frame reads the inputs sampled one
+    /// step before.
+    fn sample_time_ns(&self) -> Option<u64> {
+        let steps = self
+            .arm_steps
+            .as_ref()?
+            .load(std::sync::atomic::Ordering::Acquire);
+        Some(self.arm_epoch_ns + steps.saturating_sub(1) * self.config.cycle_ns)
     }
 
     fn shutdown(&mut self) -> Result<(), TransportShutdownError> {

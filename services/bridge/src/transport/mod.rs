@@ -295,6 +295,16 @@ pub trait Transport: Send {
     /// The bus cycle time, ns.
     fn period_ns(&self) -> u64;
 
+    /// When the inputs of the last exchange were sampled, ns on `CLOCK_MONOTONIC`, if this
+    /// transport knows it better than the time they were read. A state is stamped with it: the
+    /// controller and the planner sample the trajectory at the stamp, so a stamp that moves with
+    /// the cycle thread's wake-up jitter (and not with the arm) reads as tracking error —
+    /// 0.4 ms of jitter at 1 rad/s is 0.4 mrad. Emulated drives step their arm once per bus
+    /// cycle, so their sample time is the open time plus their cycles. `None`: the read time.
+    fn sample_time_ns(&self) -> Option<u64> {
+        None
+    }
+
     /// The bus cycle time as a `Duration`.
     fn period(&self) -> std::time::Duration {
         std::time::Duration::from_nanos(self.period_ns())

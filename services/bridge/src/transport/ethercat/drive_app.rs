@@ -18,6 +18,7 @@ use crate::transport::*;
 use arm_ecat_emu::pdo::{MappableObject, PdoDirection, PdoMap};
 use arm_ecat_emu::{AbortCode, AlState, Application};
 use arm_model::JointVector;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -31,6 +32,8 @@ pub struct EmulatedArm {
     /// Cycles run on the drives' own clock since the last outputs.
     idle_steps: u64,
     cycles: u64,
+    /// `cycles`, readable without the lock (the bridge's cycle thread stamps states with it).
+    steps: Arc<AtomicU64>,
 }
 
 impl EmulatedArm {
@@ -44,6 +47,7 @@ impl EmulatedArm {
             idle_s: 0.0,
             idle_steps: 0,
             cycles: 0,
+            steps: Arc::new(AtomicU64::new(0)),
         };
         arm.sense();
         arm
@@ -72,6 +76,7 @@ impl EmulatedArm {
         self.mech.step(&tau, dt);
         self.sense();
         self.cycles += 1;
+        self.steps.store(self.cycles, Ordering::Release);
     }
 
     /// Drive `k`.
@@ -92,6 +97,11 @@ impl EmulatedArm {
     /// Bus cycles the drives have run.
     pub fn cycles(&self) -> u64 {
         self.cycles
+    }
+
+    /// The same count, shared and read without this arm's lock.
+    pub fn step_counter(&self) -> Arc<AtomicU64> {
+        Arc::clone(&self.steps)
     }
 }
 
