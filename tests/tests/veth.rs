@@ -19,8 +19,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Scheduling allowance on top of `drive_watchdog_cycles`, in bus cycles: the emulator notices
-/// the silence in its poll (every 0.25 ms) and shares a loaded 2-core host with the run.
-const SCHEDULING_TOLERANCE_CYCLES: f64 = 20.0;
+/// the silence in its poll (every 0.25 ms, ppoll) and shares a loaded 2-core host, whose
+/// kernel does not preempt kernel code (PREEMPT_NONE), with the run. Measured: 50.9 cycles for
+/// a 50-cycle watchdog.
+const SCHEDULING_TOLERANCE_CYCLES: f64 = 10.0;
 /// CiA 402 error code of a connection loss (0x603F after the 0x6007 reaction "fault").
 const ERROR_CONNECTION_LOSS: u64 = 0x8130;
 /// AL status code: SyncManager watchdog.
