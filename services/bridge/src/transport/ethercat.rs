@@ -6,9 +6,10 @@
 //! and its hand-off, shutdown — is one state machine over one ethercrab handle.)
 //!
 //! [`Transport::open`] runs, in order:
-//! 1. the link: a raw socket on the cabinet's NIC (needs CAP_NET_RAW; without it the error says
-//!    to run `setcap cap_net_raw,cap_net_admin+ep <binary>` or to give the service that
-//!    capability), or the emulator attached in-process to `PduTx`/`PduRx`;
+//! 1. the link: a raw socket on the cabinet's NIC served by the bridge's own TX/RX thread
+//!    ([`txrx`]; needs CAP_NET_RAW; without it the error says to run
+//!    `setcap cap_net_raw,cap_net_admin+ep <binary>` or to give the service that capability),
+//!    or the emulator attached in-process to `PduTx`/`PduRx`;
 //! 2. discovery (INIT → PRE-OP, EEPROM read by `ethercrab`); the count must equal
 //!    `expected_subdevices`;
 //! 3. per drive, in PRE-OP, by SDO: the PDO mapping of the cabinet's layout into
@@ -143,7 +144,7 @@ pub struct EthercatBus {
     arm_steps: Option<Arc<std::sync::atomic::AtomicU64>>,
     link: Option<Link>,
     last_wkc: u16,
-    /// On a NIC: the counters of the TX/RX threads.
+    /// On a NIC: the counters of the TX/RX thread.
     txrx: Option<Arc<txrx::TxRxCounters>>,
 }
 
@@ -301,7 +302,7 @@ impl EthercatBus {
         self.link.as_ref().map(|l| l.expected_wkc)
     }
 
-    /// On a NIC: the counters of the TX/RX threads (frames sent, refused late answers).
+    /// On a NIC: the counters of the TX/RX thread (frames sent, refused late answers).
     pub fn txrx_counters(&self) -> Option<&txrx::TxRxCounters> {
         self.txrx.as_deref()
     }
@@ -382,8 +383,8 @@ impl EthercatBus {
                 })?)
             }
             None => {
-                // The TX/RX threads wait on the socket for the cycle thread: same CPUs, one
-                // priority above (txrx.rs says why they are not ethercrab's own task).
+                // The TX/RX thread waits on the socket for the cycle thread: same CPUs, one
+                // priority above (txrx.rs says why it is not ethercrab's own task).
                 let rt = arm_runtime::realtime::ThreadRt::from_env()
                     .unwrap_or_default()
                     .raised(1);
