@@ -142,6 +142,8 @@ pub struct EthercatBus {
     /// Emulator only: `CLOCK_MONOTONIC` when the emulated arm made step 0, ns, and its steps.
     arm_epoch_ns: u64,
     arm_steps: Option<Arc<std::sync::atomic::AtomicU64>>,
+    /// Emulator only: the sample time of the last answered frame's inputs, ns.
+    arm_sample_ns: u64,
     link: Option<Link>,
     last_wkc: u16,
     /// On a NIC: the counters of the TX/RX thread.
@@ -250,6 +252,7 @@ impl EthercatBus {
             arm: None,
             arm_epoch_ns: 0,
             arm_steps: None,
+            arm_sample_ns: 0,
             link: None,
             last_wkc: 0,
             txrx: None,
@@ -696,6 +699,7 @@ impl Transport for EthercatBus {
             self.arm_epoch_ns =
                 arm_interfaces::clock::monotonic_ns().saturating_sub(steps * self.config.cycle_ns);
             self.arm_steps = Some(counter);
+            self.arm_sample_ns = self.arm_epoch_ns + steps.saturating_sub(1) * self.config.cycle_ns;
         }
         Ok(info)
     }
@@ -770,6 +774,14 @@ impl Transport for EthercatBus {
         self.last_wkc = wkc;
         link.all_op = all_op;
         let wkc_ok = wkc == link.expected_wkc;
+        if wkc_ok {
+            // The emulated arm steps on this frame's outputs; its inputs are a step older.
+            if let Some(steps) = &self.arm_steps {
+                let steps = steps.load(std::sync::atomic::Ordering::Acquire);
+                self.arm_sample_ns =
+                    self.arm_epoch_ns + steps.saturating_sub(1) * self.config.cycle_ns;
+            }
+        }
         BusHealth {
             working_counter_ok: wkc_ok,
             all_op,
@@ -783,14 +795,11 @@ impl Transport for EthercatBus {
     }
 
     /// On a real line the read time (`None`). On the in-process emulator, the emulated arm's
-    /// own clock: it steps once per delivered cycle, and a frame reads the inputs sampled one
-    /// step before.
+    /// own clock at the last answered frame: the arm steps once per delivered cycle, and a
+    /// frame reads the inputs sampled one step before; a lost frame's stale inputs keep their
+    /// stamp.
     fn sample_time_ns(&self) -> Option<u64> {
-        let steps = self
-            .arm_steps
-            .as_ref()?
-            .load(std::sync::atomic::Ordering::Acquire);
-        Some(self.arm_epoch_ns + steps.saturating_sub(1) * self.config.cycle_ns)
+        self.arm_steps.as_ref().map(|_| self.arm_sample_ns)
     }
 
     fn shutdown(&mut self) -> Result<(), TransportShutdownError> {

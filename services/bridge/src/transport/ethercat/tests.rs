@@ -590,3 +590,29 @@ fn a_max_torque_read_back_over_sdo_below_the_cabinet_limit_is_refused() {
         other => panic!("expected a 0x6072 mismatch, got {other}"),
     }
 }
+
+/// On the in-process emulator a state is stamped with the emulated arm's clock (one period per
+/// answered frame), however late the cycle thread runs; a lost frame's stale inputs keep the
+/// stamp of their sample.
+#[test]
+fn states_are_stamped_on_the_emulated_arms_clock_and_a_lost_frame_keeps_its_stamp() {
+    let mut rig = Rig::enabled();
+    let mut stamps = vec![];
+    for k in 0..5u64 {
+        std::thread::sleep(Duration::from_micros(1000 + 300 * k));
+        let h = rig.cycle(true);
+        assert!(h.working_counter_ok, "cycle {k}: {h:?}");
+        stamps.push(rig.sup.state().stamp_ns);
+    }
+    for w in stamps.windows(2) {
+        assert_eq!(w[1] - w[0], 1_000_000, "{stamps:?}");
+    }
+    rig.bus().drop_emulated_frames(1);
+    let h = rig.cycle(true);
+    assert!(h.lost_cycle, "{h:?}");
+    assert_eq!(rig.sup.state().stamp_ns, stamps[4], "the stale sample's stamp");
+    let h = rig.cycle(true);
+    assert!(h.working_counter_ok, "{h:?}");
+    // The lost frame's outputs never arrived, so the arm did not step on it.
+    assert_eq!(rig.sup.state().stamp_ns, stamps[4] + 1_000_000);
+}
