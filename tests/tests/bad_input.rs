@@ -438,6 +438,21 @@ fn every_numeric_argument_of_every_binary_is_range_checked() {
             vec!["nan,0,0,0,0,0", "0,0,-inf,0,0,0", "1e300,0,0,0,0,0"],
         ),
         (
+            "arm-ecat-emu",
+            vec![
+                "--interface",
+                "lo",
+                "--cabinet",
+                cabinet,
+                "--scenario",
+                cabinet,
+                "--events",
+                &out,
+            ],
+            "--fifo-priority",
+            vec!["0", "100", "-1", "nan"],
+        ),
+        (
             "arm-recorder",
             vec!["--domain", d, "--out", &out],
             "--flush-ms",
