@@ -42,7 +42,9 @@ impl VethPair {
         let base = format!("rbb{}", std::process::id() % 1_000_000);
         let pair = VethPair(format!("{base}m"), format!("{base}s"));
         let _ = ip(&["link", "del", &pair.0]);
-        ip(&["link", "add", &pair.0, "type", "veth", "peer", "name", &pair.1])?;
+        ip(&[
+            "link", "add", &pair.0, "type", "veth", "peer", "name", &pair.1,
+        ])?;
         ip(&["link", "set", &pair.0, "up"])?;
         ip(&["link", "set", &pair.1, "up"])?;
         Ok(pair)
@@ -100,7 +102,9 @@ fn a_late_answer_on_a_veth_pair_is_dropped_and_the_line_goes_on() {
         Err(e) => panic!("emulator: {e}"),
     };
     let mut bus = EthercatBus::new(&cabinet, "ethercat-veth.toml").expect("cabinet");
-    let info = bus.open(&bus_setup(&cabinet)).expect("the line in OP over veth");
+    let info = bus
+        .open(&bus_setup(&cabinet))
+        .expect("the line in OP over veth");
     assert_eq!(info.n_axes, n);
     let before = exchange(&mut bus, n, 100);
     assert!(before >= 90, "{before} of 100 cycles healthy before");
@@ -121,13 +125,20 @@ fn a_late_answer_on_a_veth_pair_is_dropped_and_the_line_goes_on() {
         exchange(&mut bus, n, 5);
     });
     let after = exchange(&mut bus, n, 200);
+    eprintln!(
+        "healthy cycles: {before} of 100 before, {after} of 200 after; late answers dropped: {}",
+        refused(&bus) - refused_before
+    );
     assert!(
         refused(&bus) > refused_before,
         "no late answer was seen (refused {} before, {} after)",
         refused_before,
         refused(&bus)
     );
-    assert!(after >= 180, "{after} of 200 cycles healthy after the late answer");
+    assert!(
+        after >= 180,
+        "{after} of 200 cycles healthy after the late answer"
+    );
     bus.shutdown().expect("the line shuts down");
     emulator.stop();
     drop(pair);
