@@ -296,6 +296,43 @@ fn fuzz_plant_and_bridge_command_lines_never_panic() {
         .unwrap();
 }
 
+/// `arm-ecat-emu`: parser and the whole set-up before the socket (cabinet, scenario).
+#[test]
+fn fuzz_ecat_emu_command_line_never_panics() {
+    const FLAGS: &[&str] = &[
+        "--interface",
+        "--cabinet",
+        "--scenario",
+        "--events",
+        "--fifo-priority",
+    ];
+    let root = workspace_root();
+    let scenario = root
+        .join("launch/scenarios/paper.toml")
+        .display()
+        .to_string();
+    let cabinet = root
+        .join("launch/cabinets/ethercat-veth.toml")
+        .display()
+        .to_string();
+    runner()
+        .run(&(argv(FLAGS), any::<bool>()), |(rest, with_files)| {
+            let mut args: Vec<String> = vec!["arm-ecat-emu".into()];
+            if with_files {
+                args.extend(["--scenario".into(), scenario.clone()]);
+                args.extend(["--cabinet".into(), cabinet.clone()]);
+                args.extend(["--interface".into(), "lo".into()]);
+                args.extend(["--events".into(), "/dev/null".into()]);
+            }
+            args.extend(rest);
+            if let Ok(a) = arm_ecat_emu_process::Args::try_parse_from(&args) {
+                let _ = arm_ecat_emu_process::EmuSetup::load(&a);
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
 /// `arm-controller` (`--set KEY=VALUE` into its set-up) and `arm-recorder` (its parser).
 #[test]
 fn fuzz_controller_and_recorder_command_lines_never_panic() {
