@@ -16,6 +16,8 @@
 //! Stages: [`Args`] → [`EmuSetup::load`] (cabinet and scenario read and validated) → [`run`]
 //! (socket opened, frames answered until SIGINT/SIGTERM).
 
+#![warn(missing_docs)]
+
 pub mod events;
 pub mod watch;
 
