@@ -25,7 +25,7 @@
 //!
 //! [enable]
 //! brake_release_s = 0.1        # wait after "operation enabled" before any torque
-//! torque_ramp_s = 0.05         # torque ramped in over this
+//! torque_ramp_s = 0.02         # every command scaled 0 → 1 over this (keep it short)
 //! timeout_s = 2.0              # the whole sequence, else back to disabled
 //!
 //! [hold]
@@ -223,7 +223,10 @@ impl Default for WatchdogConfig {
 pub struct EnableConfig {
     /// Wait after all drives report "operation enabled" before any torque, s (default 0.1).
     pub brake_release_s: f64,
-    /// Torque ramped in linearly over this, s (default 0.05).
+    /// Every command scaled in linearly from 0 to 1 over this after the brake release, s
+    /// (default 0.02). The controller does not know the ramp, and the slew limit already bounds
+    /// how fast torque rises, so a long ramp only delays the approach: on the paper scenario
+    /// 0.05 s made joint 6's torque RMS 1.18× the simulator's, 0.02 s 1.09×.
     pub torque_ramp_s: f64,
     /// The whole sequence must finish within this, else back to disabled, s (default 2).
     pub timeout_s: f64,
@@ -233,7 +236,7 @@ impl Default for EnableConfig {
     fn default() -> Self {
         EnableConfig {
             brake_release_s: 0.1,
-            torque_ramp_s: 0.05,
+            torque_ramp_s: 0.02,
             timeout_s: 2.0,
         }
     }
