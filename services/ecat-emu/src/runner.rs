@@ -35,6 +35,9 @@ pub const POLL_INTERVAL: Duration = Duration::from_micros(250);
 
 struct Shared<A> {
     segment: Mutex<EmulatedSegment<A>>,
+    /// In-process only: `ethercrab`'s side of the PDU loop, served by the emulator's thread
+    /// and, through [`EmulatorHandle::serve_now`], by a MainDevice waiting for its answer.
+    pdu: Mutex<Option<(PduTx<'static>, PduRx<'static>)>>,
     stop: AtomicBool,
     link_up: AtomicBool,
     /// Frames still to swallow (an injected loss of that many frames).
@@ -88,6 +91,24 @@ impl<A> EmulatorHandle<A> {
         self.shared.drop_frames.store(n, Ordering::Release);
     }
 
+    /// In-process: answers the frames the MainDevice has queued, on the calling thread (the
+    /// MainDevice's own cycle thread, while it waits for its answer). The wire then costs no
+    /// thread hand-over: on a loaded host the emulator's thread could wake late and the
+    /// cycle's answer miss its PDU timeout, which a real wire (microseconds) never does. True
+    /// if a frame was answered; false if there was none, or the emulator's thread is serving.
+    pub fn serve_now(&self) -> bool
+    where
+        A: Application,
+    {
+        let Ok(mut pdu) = self.shared.pdu.try_lock() else {
+            return false;
+        };
+        match pdu.as_mut() {
+            Some((tx, rx)) => serve_frames(&self.shared, tx, rx),
+            None => false,
+        }
+    }
+
     /// Frames still to be swallowed by [`Self::drop_frames`].
     pub fn frames_to_drop(&self) -> u32 {
         self.shared.drop_frames.load(Ordering::Acquire)
@@ -127,15 +148,44 @@ impl Wake for ThreadWaker {
 /// Largest Ethernet frame handled, bytes.
 const MAX_FRAME: usize = 1536;
 
+/// Answers every frame `ethercrab` has queued; true if there was one.
+fn serve_frames<A: Application>(
+    s: &Shared<A>,
+    tx: &mut PduTx<'static>,
+    rx: &mut PduRx<'static>,
+) -> bool {
+    let mut buf = [0u8; MAX_FRAME];
+    let mut worked = false;
+    while let Some(frame) = tx.next_sendable_frame() {
+        let mut n = 0;
+        let sent = frame.send_blocking(|data| {
+            n = data.len().min(MAX_FRAME);
+            buf[..n].copy_from_slice(&data[..n]);
+            Ok(data.len())
+        });
+        worked = true;
+        if sent.is_err() || !s.answers() {
+            continue;
+        }
+        let now = s.now_ns();
+        let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
+        if ok {
+            let _ = rx.receive_frame(&buf[..n]);
+        }
+    }
+    worked
+}
+
 /// Attaches `segment` to `ethercrab`'s PDU loop in-process and runs it on a new thread named
 /// `ecat-emu`.
 pub fn spawn_in_process<A: Application + Send + 'static>(
     segment: EmulatedSegment<A>,
-    mut tx: PduTx<'static>,
-    mut rx: PduRx<'static>,
+    tx: PduTx<'static>,
+    rx: PduRx<'static>,
 ) -> std::io::Result<EmulatorHandle<A>> {
     let shared = Arc::new(Shared {
         segment: Mutex::new(segment),
+        pdu: Mutex::new(Some((tx, rx))),
         stop: AtomicBool::new(false),
         link_up: AtomicBool::new(true),
         drop_frames: AtomicU32::new(0),
@@ -146,27 +196,16 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
         .name("ecat-emu".into())
         .spawn(move || {
             let waker = Waker::from(Arc::new(ThreadWaker(thread::current())));
-            let mut buf = [0u8; MAX_FRAME];
-            while !s.stop.load(Ordering::Acquire) && !tx.should_exit() {
-                tx.replace_waker(&waker);
-                let mut worked = false;
-                while let Some(frame) = tx.next_sendable_frame() {
-                    let mut n = 0;
-                    let sent = frame.send_blocking(|data| {
-                        n = data.len().min(MAX_FRAME);
-                        buf[..n].copy_from_slice(&data[..n]);
-                        Ok(data.len())
-                    });
-                    worked = true;
-                    if sent.is_err() || !s.answers() {
-                        continue;
+            while !s.stop.load(Ordering::Acquire) {
+                let worked = {
+                    let mut pdu = s.pdu.lock().unwrap_or_else(|p| p.into_inner());
+                    let Some((tx, rx)) = pdu.as_mut() else { break };
+                    if tx.should_exit() {
+                        break;
                     }
-                    let now = s.now_ns();
-                    let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
-                    if ok {
-                        let _ = rx.receive_frame(&buf[..n]);
-                    }
-                }
+                    tx.replace_waker(&waker);
+                    serve_frames(&s, tx, rx)
+                };
                 let now = s.now_ns();
                 s.lock().poll(now);
                 if !worked {
@@ -192,6 +231,7 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
     let socket = crate::raw_socket::RawSocket::open(interface, POLL_INTERVAL)?;
     let shared = Arc::new(Shared {
         segment: Mutex::new(segment),
+        pdu: Mutex::new(None),
         stop: AtomicBool::new(false),
         link_up: AtomicBool::new(true),
         drop_frames: AtomicU32::new(0),

@@ -108,12 +108,22 @@ impl Wake for Unparker {
 /// Polls `future` on this thread with a prepared waker (no allocation) until it completes or
 /// `deadline` passes; then it is dropped (ethercrab releases an in-flight frame on drop) and
 /// `None` returned.
-fn run_until<F: Future>(waker: &Waker, future: F, deadline: Instant) -> Option<F::Output> {
+fn run_until<F: Future>(
+    waker: &Waker,
+    future: F,
+    deadline: Instant,
+    emulator: Option<&EmulatorHandle<EmulatedDrive>>,
+) -> Option<F::Output> {
     let mut cx = Context::from_waker(waker);
     let mut future = pin!(future);
     loop {
         if let Poll::Ready(v) = future.as_mut().poll(&mut cx) {
             return Some(v);
+        }
+        // In-process, the frames are answered here rather than handed to the emulator's
+        // thread and waited for (see `EmulatorHandle::serve_now`).
+        if emulator.is_some_and(|e| e.serve_now()) {
+            continue;
         }
         let now = Instant::now();
         if now >= deadline {
@@ -731,6 +741,7 @@ impl Transport for EthercatBus {
         let Some((_, waker)) = link.waker.as_ref() else {
             return lost;
         };
+        let emulator = link.emulator.as_ref();
         let rx = self.config.rx;
         let tx = self.config.tx;
         let start = Instant::now();
@@ -744,7 +755,7 @@ impl Transport for EthercatBus {
                         rx.encode(&outputs[k], &mut img);
                     }
                 }
-                match run_until(waker, g.$txrx(md), deadline) {
+                match run_until(waker, g.$txrx(md), deadline, emulator) {
                     Some(Ok(r)) => {
                         let wkc = r.working_counter;
                         let all_op = r.all_op();
