@@ -610,7 +610,11 @@ fn states_are_stamped_on_the_emulated_arms_clock_and_a_lost_frame_keeps_its_stam
     rig.bus().drop_emulated_frames(1);
     let h = rig.cycle(true);
     assert!(h.lost_cycle, "{h:?}");
-    assert_eq!(rig.sup.state().stamp_ns, stamps[4], "the stale sample's stamp");
+    assert_eq!(
+        rig.sup.state().stamp_ns,
+        stamps[4],
+        "the stale sample's stamp"
+    );
     let h = rig.cycle(true);
     assert!(h.working_counter_ok, "{h:?}");
     // The lost frame's outputs never arrived, so the arm did not step on it.
