@@ -95,6 +95,10 @@ pub enum FaultCode {
     FeedbackFault = 10,
     /// A joint went past its soft position limit by more than the hard margin.
     PositionLimit = 11,
+    /// The clock master itself was frozen (stopped, or starved of the CPU) for longer than its
+    /// command watchdog's timeout: the commands it holds are that old in wall-clock time, and a
+    /// real arm went on moving (or its drives' own watchdog tripped) meanwhile. Realtime only.
+    LoopStalled = 12,
     /// Commands not signed with the launch's key arrived: another process tried to command
     /// the arm.
     ForeignCommands = 20,
@@ -117,6 +121,7 @@ impl FaultCode {
             9 => PeerLost,
             10 => FeedbackFault,
             11 => PositionLimit,
+            12 => LoopStalled,
             20 => ForeignCommands,
             _ => return Option::None,
         })
@@ -138,6 +143,7 @@ impl FaultCode {
             PeerLost => "peer-lost",
             FeedbackFault => "feedback-fault",
             PositionLimit => "position-limit",
+            LoopStalled => "loop-stalled",
             ForeignCommands => "foreign-commands",
         }
     }

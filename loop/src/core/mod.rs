@@ -24,6 +24,10 @@
 //! ([`LoopCore::request_stop`], SIGTERM) runs the same stop; [`LoopCore::is_stopped`] says when
 //! it is done.
 //!
+//! Time is counted in cycles. A realtime shell that finds its own tick late by whole periods
+//! says so ([`LoopCore::missed_cycles`]): the watchdog and the gate's freshness count them, and
+//! a gap as long as the watchdog's timeout while powered latches [`FaultCode::LoopStalled`].
+//!
 //! Nothing here allocates after [`LoopCore::new`].
 
 // Joint-indexed loops over several parallel fixed-size arrays read best with an index.
@@ -152,6 +156,9 @@ pub struct LoopCounters {
     pub position_limited: u64,
     /// Enable, reset or release requests refused as foreign (not signed by the supervisor).
     pub foreign_requests: u64,
+    /// Clock cycles the loop missed (a realtime clock master frozen or starved of the CPU:
+    /// [`LoopCore::missed_cycles`]).
+    pub missed_cycles: u64,
     /// Per joint: cycles in which a soft position limit or the clamp changed its torque.
     pub clamped: [u64; MAX_JOINTS],
     /// Per joint: cycles in which the slew limit changed its torque.
@@ -408,8 +415,37 @@ impl<H: Hardware> LoopCore<H> {
         self.power_transitions();
         self.at_limit = self.outside_soft_limits() || self.fb.at_limit;
         self.state.seq += 1;
+        self.gate.published(self.state.seq);
         self.publish_fields();
         &self.state
+    }
+
+    /// The realtime shell's word that `cycles` whole periods passed without a tick (the process
+    /// was stopped, or starved of the CPU): call it before offering the next cycle's commands.
+    ///
+    /// The watchdog then sees wall-clock time: while powered, a gap of `timeout_cycles` or more
+    /// missed cycles (the commands it holds are older than the watchdog's timeout, and a real
+    /// arm went on moving meanwhile) latches [`FaultCode::LoopStalled`] — quick stop, then
+    /// disable, until a reset — and returns true; a shorter one counts the missed cycles toward
+    /// the reuse, hold and timeout stages. Either way every state published before the gap is
+    /// that much older for the command gate's freshness bound. Lockstep has no wall-clock
+    /// meaning: its shell never calls this.
+    pub fn missed_cycles(&mut self, cycles: u64) -> bool {
+        if cycles == 0 {
+            return false;
+        }
+        self.counters.missed_cycles += cycles;
+        self.gate.missed(cycles);
+        if self.is_active() && cycles >= self.settings.watchdog.timeout_cycles {
+            let first = self.latched.is_none();
+            self.latch(FaultCode::LoopStalled, None);
+            self.publish_status();
+            return first;
+        }
+        if self.running() {
+            self.missed = self.missed.saturating_add(cycles);
+        }
+        false
     }
 
     /// The hardware's faults, impossible jumps and over-speed; the new sample if it is sound.

@@ -5,7 +5,10 @@
 //! - **realtime**: ticks every period of `CLOCK_MONOTONIC` (absolute-deadline sleep, optionally a
 //!   busy spin over the last `spin_ns`), applying the newest valid command. A tick that starts
 //!   more than one period late is an overrun; the schedule then restarts from now instead of
-//!   bursting.
+//!   bursting. The whole periods it came late are cycles the loop missed, handed to the core
+//!   before the cycle's commands ([`LoopCore::missed_cycles`]): the watchdog and the command
+//!   freshness count wall-clock time, and a gap as long as the watchdog's timeout while
+//!   powered (the process was stopped, say by SIGSTOP) latches `loop-stalled`.
 //! - **lockstep**: publishes state k, waits on the command event (or busy-polls the subscriber,
 //!   `spin`) until a valid command answers k, then ticks and publishes k + 1. Before the first
 //!   enable nothing ticks, so simulated time starts when control does, whatever the wall clock.
@@ -327,6 +330,8 @@ impl<H: Hardware> Shell<H> {
         // Messages from processes other than the launch's (0 unless someone tries).
         r.set_counter(12 + 2 * MAX_JOINTS, "foreign_cmd", g.foreign);
         r.set_counter(13 + 2 * MAX_JOINTS, "foreign_op", c.foreign_requests);
+        // Whole cycles the loop itself missed (realtime: frozen, or starved of the CPU).
+        r.set_counter(14 + 2 * MAX_JOINTS, "missed_cycles", c.missed_cycles);
         self.ports.diag.publish();
         st.period.reset();
         st.exec.reset();
@@ -468,9 +473,21 @@ impl<H: Hardware> Shell<H> {
         while !self.stop.is_set() {
             self.wait_until(next, spin_ns);
             let now = monotonic_ns();
+            // Whole periods this tick comes late: cycles the loop did not run. The core counts
+            // them before this cycle's commands are offered (their age is wall-clock time).
+            let missed = now.saturating_sub(next) / period;
             if now > next + period {
                 self.stats.overruns += 1;
                 next = now;
+            }
+            if missed > 0 && self.core.missed_cycles(missed) {
+                tracing::warn!(
+                    missed,
+                    gap_ms = (missed + 1) as f64 * period as f64 * 1e-6,
+                    timeout_cycles = self.core.settings().watchdog.timeout_cycles,
+                    "{}: the loop did not run for {missed} cycles (stopped, or starved of the CPU), as long as the watchdog's timeout or longer: the commands it holds are that old",
+                    self.name
+                );
             }
             self.drain();
             self.tick();
