@@ -1,9 +1,13 @@
 //! More rows of the README's fault table, each a test with the real binaries: two supervisors
 //! racing into one domain, `/dev/shm` full at start and during a run, a corrupted recording
-//! given to `arm report`.
+//! given to `arm report`, a frozen (SIGSTOP) plant and bridge, and the e-stop and forged
+//! operator requests through the bridge.
 //!
 //! No duration is asserted; every wait ends as soon as its condition holds.
 
+use arm_interfaces::{
+    services, FaultCode, JointState, OperatorCommand, OperatorRequest, StatusBits,
+};
 use arm_tests::*;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -266,4 +270,334 @@ fn a_corrupted_recording_is_refused_by_arm_report_without_a_panic() {
         assert!(!msg.contains("panicked"), "round {round}: {msg}");
         assert!(code.is_some(), "round {round}: killed by a signal: {msg}");
     }
+}
+
+/// `arm launch <args>` started in `w` with its output (not `--quiet`: the loop closer's log
+/// lines name its faults) into `<tmp>/launch.log`, and its processes marked for
+/// [`no_marked_process_left`].
+fn spawn_launch(w: &mut World, args: &[&str]) -> std::path::PathBuf {
+    let log = w.dir.path().join("launch.log");
+    let out = std::fs::File::create(&log).unwrap();
+    let mut cmd = w.arm();
+    cmd.arg("launch")
+        .args(args)
+        .arg("--no-report")
+        .args(w.launch_args())
+        .env("ARM_TEST_MARK", w.domain.name())
+        .stdin(Stdio::null())
+        .stdout(out.try_clone().unwrap())
+        .stderr(out);
+    w.spawn(cmd);
+    log
+}
+
+/// The output so far of a run started with [`spawn_launch`].
+fn launch_log(log: &std::path::Path) -> String {
+    std::fs::read_to_string(log).unwrap_or_default()
+}
+
+type StateSub =
+    iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, JointState, ()>;
+
+fn state_subscriber(node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>) -> StateSub {
+    services::joint_state(node)
+        .unwrap()
+        .subscriber_builder()
+        .buffer_size(services::LOSSLESS_BUFFER)
+        .create()
+        .unwrap()
+}
+
+/// Joint states received until `until` holds, or for at most `d`.
+fn watch(sub: &StateSub, d: Duration, until: impl Fn(&[JointState]) -> bool) -> Vec<JointState> {
+    let mut v = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < d {
+        while let Ok(Some(s)) = sub.receive() {
+            v.push(*s);
+        }
+        if until(&v) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    v
+}
+
+type TestNode = iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>;
+
+/// Waits until the loop closer `node_name` of the run started with [`spawn_launch`] runs (50
+/// states powered and not holding); returns its pid, the test's own node in the domain (made
+/// once the system is up: a node before it would be "another system") and a state subscriber.
+fn wait_running(
+    w: &mut World,
+    log: &std::path::Path,
+    node_name: &str,
+) -> (i32, TestNode, StateSub) {
+    let t0 = Instant::now();
+    let pid = loop {
+        if let Some(pid) = w.wait_for_node(node_name, Duration::from_millis(100)) {
+            break pid;
+        }
+        let child = w.children_mut().last_mut().unwrap();
+        if child.try_wait().unwrap().is_some() {
+            panic!("the run ended before it started:\n{}", launch_log(log));
+        }
+        assert!(t0.elapsed() < PATIENCE, "no node '{node_name}'");
+    };
+    let observer = w.domain.node("test-observer").unwrap();
+    let sub = state_subscriber(&observer);
+    let running = |s: &JointState| s.status_bits().has(StatusBits::ENABLED) && !s.is_holding();
+    let seen = watch(&sub, PATIENCE, |v| {
+        v.iter().filter(|s| running(s)).count() >= 50
+    });
+    assert!(
+        seen.iter().filter(|s| running(s)).count() >= 50,
+        "the loop never ran: {} states, the last {:?}\n{}",
+        seen.len(),
+        seen.last(),
+        launch_log(log)
+    );
+    (pid, observer, sub)
+}
+
+/// Waits for the run started with [`spawn_launch`] to end; its exit code (None: killed) and
+/// output. Then nothing of it is left: no process, no node in the domain.
+fn launch_ends(w: &mut World, log: &std::path::Path) -> (Option<i32>, String) {
+    let status = w.children_mut().last_mut().unwrap().wait().unwrap();
+    let out = launch_log(log);
+    no_marked_process_left(w.domain.name());
+    let me = std::process::id() as i32;
+    assert!(
+        w.domain
+            .nodes()
+            .iter()
+            .all(|n| !n.alive || n.pid == Some(me)),
+        "nodes left in the domain: {:?}\n{out}",
+        w.domain.nodes()
+    );
+    assert!(!out.contains("panicked"), "{out}");
+    (status.code(), out)
+}
+
+/// SIGSTOP of the realtime loop closer `node_name` for 0.8 s mid-run, then SIGCONT: it latches
+/// `loop-stalled` (quick stop, then disabled, never running again), and the run ends non-zero
+/// naming it; nothing is left.
+fn a_frozen_clock_master(w: &mut World, args: &[&str], node_name: &str) {
+    let log = spawn_launch(w, args);
+    let (pid, _observer, sub) = wait_running(w, &log, node_name);
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(800));
+    signal(pid, libc::SIGCONT);
+    // Its next state says why, and from then on it never runs again.
+    let states = watch(&sub, PATIENCE, |v| {
+        v.iter()
+            .position(|s| s.fault() == Some(FaultCode::LoopStalled))
+            .is_some_and(|i| v.len() - i > 200)
+    });
+    let first = states
+        .iter()
+        .position(|s| s.fault() == Some(FaultCode::LoopStalled))
+        .unwrap_or_else(|| {
+            panic!(
+                "no loop-stalled after the freeze; the last state {:?}\n{}",
+                states.last(),
+                launch_log(&log)
+            )
+        });
+    for s in &states[first..] {
+        assert!(
+            s.is_holding() && !s.status_bits().has(StatusBits::ENABLED),
+            "{node_name} runs again after the freeze at state {}: {}",
+            s.seq,
+            s.status_bits().describe()
+        );
+        assert_eq!(s.fault(), Some(FaultCode::LoopStalled), "state {}", s.seq);
+    }
+    let (code, out) = launch_ends(w, &log);
+    eprintln!(
+        "{node_name}: loop-stalled at state {}, {} states after it, exit {code:?}",
+        states[first].seq,
+        states.len() - first
+    );
+    assert!(code.is_some_and(|c| c != 0), "exit {code:?}: {out}");
+    assert!(out.contains("reason=loop-stalled"), "{out}");
+    assert!(
+        out.contains(&format!("{node_name}: the loop did not run for")),
+        "{out}"
+    );
+}
+
+/// SIGSTOP of the plant (a realtime simulator, the clock master) for 0.8 s mid-run: on
+/// SIGCONT it latches `loop-stalled` rather than resuming on commands that are 0.8 s old, and
+/// the run ends non-zero naming it. The plant's `hold_after` is 50 cycles here, so that the
+/// test sees the freeze and not a command timeout of a loaded machine (the default 3 cycles
+/// would latch `loop-stalled` for any 3 ms stall of the plant as well).
+#[test]
+fn a_frozen_plant_latches_loop_stalled_and_the_run_fails_naming_it() {
+    let mut w = World::new("stop-plant");
+    let scenario = paper_scenario(&w, "paper.toml", "", "");
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    let edited = text.replacen("[plant]\n", "[plant]\nhold_after = 50\n", 1);
+    assert_ne!(edited, text, "the [plant] table was found");
+    std::fs::write(&scenario, edited).unwrap();
+    let scenario = scenario.display().to_string();
+    a_frozen_clock_master(
+        &mut w,
+        &["sim", "--mode", "realtime", "--scenario", &scenario],
+        "plant",
+    );
+}
+
+/// SIGSTOP of the bridge (the emulated cabinet's clock master) for 0.8 s mid-run: on SIGCONT
+/// it latches `loop-stalled`, quick-stops and disables, and the run ends non-zero naming it.
+#[test]
+fn a_frozen_bridge_latches_loop_stalled_and_the_run_fails_naming_it() {
+    let mut w = World::new("stop-bridge");
+    let cabinet = workspace_root().join("launch/cabinets/emulated.toml");
+    let cabinet = cabinet.display().to_string();
+    a_frozen_clock_master(&mut w, &["hardware", "--cabinet", &cabinet], "bridge");
+}
+
+/// Sends `cmd` on the operator channel as a process without the launch's key would: unsigned,
+/// repeated 20 times 5 ms apart as the supervisor repeats its own.
+fn send_unsigned(node: &TestNode, cmd: OperatorCommand) {
+    let publisher = services::operator(node)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    for i in 0..20 {
+        publisher.send_copy(OperatorRequest::new(i, cmd)).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The e-stop through the bridge (`arm launch hardware`, the emulated cabinet), engaged as any
+/// process may (e-stop engage is obeyed from anyone, unsigned): the bridge quick-stops, latches
+/// `e-stop` and disables; forged (unsigned) enable, reset and e-stop release are refused and
+/// counted (`foreign_op`) while the e-stop stays latched; the drives end disabled with zero
+/// torque (the recording) and brakes engaged (the bridge's log); the run ends non-zero with the
+/// e-stop named, and nothing is left.
+#[test]
+fn the_e_stop_through_the_bridge_latches_and_forged_requests_cannot_release_it() {
+    let mut w = World::new("estop");
+    let cabinet = workspace_root().join("launch/cabinets/emulated.toml");
+    let cabinet = cabinet.display().to_string();
+    let log = spawn_launch(&mut w, &["hardware", "--cabinet", &cabinet]);
+    let (_, node, sub) = wait_running(&mut w, &log, "bridge");
+    send_unsigned(&node, OperatorCommand::EStopEngage);
+    let estopped = |s: &JointState| {
+        let b = s.status_bits();
+        b.has(StatusBits::ESTOP) && b.has(StatusBits::FAULT) && s.fault() == Some(FaultCode::EStop)
+    };
+    let states = watch(&sub, PATIENCE, |v| {
+        v.iter().position(estopped).is_some_and(|i| {
+            v[i..]
+                .iter()
+                .any(|s| !s.status_bits().has(StatusBits::ENABLED))
+        })
+    });
+    let at = states.iter().position(estopped).unwrap_or_else(|| {
+        panic!(
+            "the e-stop was not obeyed; the last state {:?}\n{}",
+            states.last(),
+            launch_log(&log)
+        )
+    });
+    assert!(
+        states[at].status_bits().has(StatusBits::QUICK_STOPPED),
+        "{}",
+        states[at].status_bits().describe()
+    );
+    // Forged requests from a process without the launch's key: refused, nothing changes.
+    for cmd in [
+        OperatorCommand::EStopRelease,
+        OperatorCommand::Reset,
+        OperatorCommand::Enable,
+    ] {
+        send_unsigned(&node, cmd);
+    }
+    let after = watch(&sub, Duration::from_millis(500), |_| false);
+    assert!(!after.is_empty(), "no state after the forged requests");
+    for s in after.iter().chain(&states[at..]) {
+        assert!(
+            estopped(s),
+            "state {}: {}",
+            s.seq,
+            s.status_bits().describe()
+        );
+    }
+    for s in &after {
+        assert!(
+            !s.status_bits().has(StatusBits::ENABLED) && s.is_holding(),
+            "enabled again at state {}: {}",
+            s.seq,
+            s.status_bits().describe()
+        );
+    }
+    let (code, out) = launch_ends(&mut w, &log);
+    assert!(code.is_some_and(|c| c != 0), "exit {code:?}: {out}");
+    assert!(out.contains("bridge fault latched"), "{out}");
+    assert!(out.contains("reason=e-stop"), "{out}");
+    assert!(out.contains("foreign operator request refused"), "{out}");
+    // The bridge's own log: quick stop, then disabled, and at the end brakes engaged.
+    let run = w.run_dirs().pop().expect("a run directory");
+    let bridge = std::fs::read_to_string(run.join("logs/bridge.log")).unwrap();
+    let latched = bridge
+        .find("reason=e-stop")
+        .expect("the latch in the bridge's log");
+    let disabled = bridge[latched..]
+        .find("from=\"quick-stopping\" to=\"disabled\"")
+        .or_else(|| bridge[..latched].rfind("from=\"quick-stopping\" to=\"disabled\""));
+    assert!(
+        disabled.is_some(),
+        "never disabled after the e-stop:\n{bridge}"
+    );
+    assert!(
+        bridge.contains("bridge stopped (disabled, brakes engaged)"),
+        "{bridge}"
+    );
+    assert!(
+        !bridge[latched..].contains("to=\"enabling\""),
+        "enabled again after the e-stop:\n{bridge}"
+    );
+    // The recording: once the e-stop is in, never enabled again, and at the end zero torque.
+    let rec = arm_analysis::mcap_read::read_run(&run.join("recording.mcap")).unwrap();
+    let first = rec
+        .states
+        .iter()
+        .position(|s| estopped(&s.msg))
+        .expect("the e-stop in the recording");
+    let tail = &rec.states[first..];
+    assert!(tail.iter().all(|s| estopped(&s.msg)));
+    let last = &tail.last().unwrap().msg;
+    assert!(!last.status_bits().has(StatusBits::ENABLED));
+    assert!(
+        last.tau_measured[..last.n()].iter().all(|t| *t == 0.0),
+        "torque at the end: {:?}",
+        &last.tau_measured[..last.n()]
+    );
+    // The forged requests were counted by the bridge (its diagnostics, recorded).
+    let foreign_op = rec
+        .diagnostics
+        .iter()
+        .filter(|d| d.msg.name() == "bridge")
+        .flat_map(|d| {
+            d.msg
+                .counters()
+                .filter(|c| c.name() == "foreign_op")
+                .map(|c| c.value)
+        })
+        .max()
+        .unwrap_or(0);
+    eprintln!(
+        "e-stop at state {}; {} states recorded after it; foreign_op {foreign_op}",
+        rec.states[first].msg.seq,
+        tail.len()
+    );
+    assert!(
+        (3..=60).contains(&foreign_op),
+        "foreign_op {foreign_op}: 3 kinds of forged request, 20 each"
+    );
 }
