@@ -20,6 +20,14 @@ pub struct WatchdogSettings {
     /// Missed cycles after which the loop times out (latched). Between `reuse_cycles` and this
     /// it holds position; equal to `reuse_cycles` means no hold stage.
     pub timeout_cycles: u64,
+    /// Whole cycles a realtime loop may find it missed (it did not run: stopped, or starved of
+    /// the CPU) before it latches `LoopStalled` while powered
+    /// ([`crate::LoopCore::missed_cycles`]); 1 to 1e6.
+    pub stall_cycles: u64,
+    /// The hardware's time is the wall clock (a cabinet: its arm moves on while the loop does
+    /// not run): a shorter gap ages every command by its missed cycles and counts them toward
+    /// the reuse, hold and timeout stages. False for a simulator, whose arm waits with its loop.
+    pub wall_clock_hardware: bool,
 }
 
 /// Per-joint limits the core enforces on every cycle (the safety net, not the controller's
@@ -139,6 +147,13 @@ impl LoopSettings {
                 "at least reuse_cycles and at most 1e6 cycles",
             );
         }
+        if w.stall_cycles == 0 || w.stall_cycles > 1_000_000 {
+            return bad(
+                "stall (cycles)".into(),
+                w.stall_cycles.to_string(),
+                "1 to 1e6 cycles",
+            );
+        }
         let l = &self.limits;
         for j in 0..n {
             let name = |what: &str| format!("joint {} {what}", j + 1);
@@ -223,6 +238,8 @@ impl LoopSettings {
                 command_max_age_cycles: t - 1,
                 reuse_cycles: t - 1,
                 timeout_cycles: u64::from(t - 1),
+                stall_cycles: u64::from(t - 1).max(1),
+                wall_clock_hardware: false,
             },
             limits: JointLimits::torque_only(tau_max_nm),
             hold: HoldSettings {

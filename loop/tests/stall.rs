@@ -56,6 +56,8 @@ fn settings() -> LoopSettings {
         command_max_age_cycles: 2,
         reuse_cycles: 2,
         timeout_cycles: TIMEOUT,
+        stall_cycles: TIMEOUT,
+        wall_clock_hardware: true,
     };
     s
 }
@@ -66,8 +68,13 @@ struct Run {
 }
 
 impl Run {
-    /// Enabled and running on fresh commands.
+    /// Enabled and running on fresh commands, a cabinet's settings.
     fn running() -> Self {
+        Run::running_with(settings())
+    }
+
+    /// Enabled and running on fresh commands.
+    fn running_with(settings: LoopSettings) -> Self {
         let hw = Rotor {
             q: 0.0,
             qd: 0.0,
@@ -75,7 +82,7 @@ impl Run {
             last: PowerRequest::Disable,
             steps: 0,
         };
-        let mut core = LoopCore::new(hw, settings());
+        let mut core = LoopCore::new(hw, settings);
         core.operator(OperatorCommand::Enable as u32).unwrap();
         let mut run = Run { core, seq: 0 };
         for _ in 0..3 {
@@ -146,7 +153,7 @@ fn a_gap_as_long_as_the_watchdogs_timeout_latches_loop_stalled_until_a_reset() {
 }
 
 #[test]
-fn the_threshold_is_the_watchdogs_timeout_in_cycles() {
+fn on_a_cabinet_the_threshold_is_the_watchdogs_timeout_in_cycles() {
     let mut run = Run::running();
     assert!(!run.core.missed_cycles(TIMEOUT - 1));
     assert_eq!(run.core.latched(), None);
@@ -209,4 +216,34 @@ fn a_gap_while_disabled_latches_nothing() {
     assert!(!run.core.missed_cycles(10_000));
     assert_eq!(run.core.latched(), None);
     run.core.operator(OperatorCommand::Enable as u32).unwrap();
+}
+
+#[test]
+fn a_simulators_arm_waits_with_its_loop_so_a_short_gap_ages_nothing_but_a_long_one_latches() {
+    let mut s = settings();
+    s.watchdog.stall_cycles = 100;
+    s.watchdog.wall_clock_hardware = false;
+    let mut run = Run::running_with(s.clone());
+    let before = run.core.state().seq;
+    assert!(!run.core.missed_cycles(50));
+    assert_eq!(run.core.counters().missed_cycles, 50);
+    // The simulated arm did not move meanwhile: the answer to the last state is fresh.
+    assert_eq!(run.answer(before), Ok(()));
+    run.core.tick();
+    assert_eq!(run.core.stage(), WatchdogStage::Fresh);
+    assert_eq!(run.core.latched(), None);
+    let mut run = Run::running_with(s);
+    assert!(run.core.missed_cycles(100));
+    assert_eq!(
+        run.core.latched().map(|l| l.code),
+        Some(FaultCode::LoopStalled)
+    );
+}
+
+#[test]
+fn a_stall_bound_of_zero_is_refused_naming_the_field() {
+    let mut s = settings();
+    s.watchdog.stall_cycles = 0;
+    let e = s.validate(1).unwrap_err();
+    assert!(e.to_string().contains("stall"), "{e}");
 }

@@ -431,8 +431,8 @@ fn a_frozen_clock_master(w: &mut World, args: &[&str], node_name: &str) {
 /// SIGSTOP of the plant (a realtime simulator, the clock master) for 0.8 s mid-run: on
 /// SIGCONT it latches `loop-stalled` rather than resuming on commands that are 0.8 s old, and
 /// the run ends non-zero naming it. The plant's `hold_after` is 50 cycles here, so that the
-/// test sees the freeze and not a command timeout of a loaded machine (the default 3 cycles
-/// would latch `loop-stalled` for any 3 ms stall of the plant as well).
+/// test sees the freeze and not a command timeout of a loaded machine (with the default 3, a
+/// controller late by 3 ms on this 2-core VM latched `command-timeout` in 2 of 2 runs).
 #[test]
 fn a_frozen_plant_latches_loop_stalled_and_the_run_fails_naming_it() {
     let mut w = World::new("stop-plant");

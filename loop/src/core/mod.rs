@@ -25,8 +25,9 @@
 //! it is done.
 //!
 //! Time is counted in cycles. A realtime shell that finds its own tick late by whole periods
-//! says so ([`LoopCore::missed_cycles`]): the watchdog and the gate's freshness count them, and
-//! a gap as long as the watchdog's timeout while powered latches [`FaultCode::LoopStalled`].
+//! says so ([`LoopCore::missed_cycles`]): on wall-clock hardware (a cabinet) the watchdog and
+//! the gate's freshness count them, and a gap of `stall_cycles` (a cabinet's watchdog timeout,
+//! a simulator's 0.1 s) while powered latches [`FaultCode::LoopStalled`].
 //!
 //! Nothing here allocates after [`LoopCore::new`].
 
@@ -423,26 +424,30 @@ impl<H: Hardware> LoopCore<H> {
     /// The realtime shell's word that `cycles` whole periods passed without a tick (the process
     /// was stopped, or starved of the CPU): call it before offering the next cycle's commands.
     ///
-    /// The watchdog then sees wall-clock time: while powered, a gap of `timeout_cycles` or more
-    /// missed cycles (the commands it holds are older than the watchdog's timeout, and a real
-    /// arm went on moving meanwhile) latches [`FaultCode::LoopStalled`] — quick stop, then
-    /// disable, until a reset — and returns true; a shorter one counts the missed cycles toward
-    /// the reuse, hold and timeout stages. Either way every state published before the gap is
-    /// that much older for the command gate's freshness bound. Lockstep has no wall-clock
-    /// meaning: its shell never calls this.
+    /// While powered, a gap of `stall_cycles` or more (the cabinet's watchdog timeout: the
+    /// commands it holds are older than that, and a real arm went on moving meanwhile)
+    /// latches [`FaultCode::LoopStalled`] — quick stop, then disable, until a reset — and
+    /// returns true on the first latch. With `wall_clock_hardware` (a cabinet) the watchdog
+    /// sees wall-clock time: a shorter gap counts its missed cycles toward the reuse, hold and
+    /// timeout stages, and every state published before the gap is that much older for the
+    /// command gate's freshness bound; a simulator's arm waited with the loop, so nothing ages.
+    /// Lockstep has no wall-clock meaning: its shell never calls this.
     pub fn missed_cycles(&mut self, cycles: u64) -> bool {
         if cycles == 0 {
             return false;
         }
         self.counters.missed_cycles += cycles;
-        self.gate.missed(cycles);
-        if self.is_active() && cycles >= self.settings.watchdog.timeout_cycles {
+        let w = self.settings.watchdog;
+        if w.wall_clock_hardware {
+            self.gate.missed(cycles);
+        }
+        if self.is_active() && cycles >= w.stall_cycles {
             let first = self.latched.is_none();
             self.latch(FaultCode::LoopStalled, None);
             self.publish_status();
             return first;
         }
-        if self.running() {
+        if w.wall_clock_hardware && self.running() {
             self.missed = self.missed.saturating_add(cycles);
         }
         false

@@ -6,9 +6,9 @@
 //!   busy spin over the last `spin_ns`), applying the newest valid command. A tick that starts
 //!   more than one period late is an overrun; the schedule then restarts from now instead of
 //!   bursting. The whole periods it came late are cycles the loop missed, handed to the core
-//!   before the cycle's commands ([`LoopCore::missed_cycles`]): the watchdog and the command
-//!   freshness count wall-clock time, and a gap as long as the watchdog's timeout while
-//!   powered (the process was stopped, say by SIGSTOP) latches `loop-stalled`.
+//!   before the cycle's commands ([`LoopCore::missed_cycles`]): on a cabinet the watchdog and
+//!   the command freshness count wall-clock time, and a gap of the settings' `stall_cycles`
+//!   while powered (the process was stopped, say by SIGSTOP) latches `loop-stalled`.
 //! - **lockstep**: publishes state k, waits on the command event (or busy-polls the subscriber,
 //!   `spin`) until a valid command answers k, then ticks and publishes k + 1. Before the first
 //!   enable nothing ticks, so simulated time starts when control does, whatever the wall clock.
@@ -484,8 +484,8 @@ impl<H: Hardware> Shell<H> {
                 tracing::warn!(
                     missed,
                     gap_ms = (missed + 1) as f64 * period as f64 * 1e-6,
-                    timeout_cycles = self.core.settings().watchdog.timeout_cycles,
-                    "{}: the loop did not run for {missed} cycles (stopped, or starved of the CPU), as long as the watchdog's timeout or longer: the commands it holds are that old",
+                    stall_cycles = self.core.settings().watchdog.stall_cycles,
+                    "{}: the loop did not run for {missed} cycles (stopped, or starved of the CPU), at least its stall bound: the commands it holds are that old",
                     self.name
                 );
             }

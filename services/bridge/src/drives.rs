@@ -136,13 +136,18 @@ pub fn loop_settings(cabinet: &Cabinet, robot: Option<&Robot>) -> LoopSettings {
     limits.feedback_jump_factor = w.max_feedback_step_factor;
     limits.position_margin_rad = w.position_hard_margin_rad;
     let dt = cabinet.cycle_time_s;
+    let timeout = ((w.hold_s / dt).round() as u64).max(u64::from(w.reuse_cycles));
     LoopSettings {
         period_ns: cabinet.cycle_ns(),
         lockstep: false,
         watchdog: WatchdogSettings {
             command_max_age_cycles: w.command_max_age_cycles,
             reuse_cycles: w.reuse_cycles,
-            timeout_cycles: ((w.hold_s / dt).round() as u64).max(u64::from(w.reuse_cycles)),
+            timeout_cycles: timeout,
+            // The arm moves on in wall-clock time: a bridge that did not run for the watchdog's
+            // timeout latches `loop-stalled`, a shorter gap ages its commands.
+            stall_cycles: timeout.max(1),
+            wall_clock_hardware: true,
         },
         limits,
         hold: HoldSettings {

@@ -126,8 +126,18 @@ pub fn loop_settings(
     let n = plant.n();
     let mut s = LoopSettings::simple(period_ns, &plant.tau_max().as_slice()[..n], cfg.hold_after);
     s.lockstep = lockstep;
+    // The simulated arm waits with its loop: missed cycles age nothing, but a realtime plant
+    // that did not run for STALL_S (stopped, say) is no longer keeping time with its peers.
+    let stall = (STALL_S * rate_hz).ceil() as u64;
+    s.watchdog.stall_cycles = stall.max(s.watchdog.timeout_cycles).max(1);
+    s.watchdog.wall_clock_hardware = false;
     s
 }
+
+/// A realtime plant that did not run for this long while powered latches `loop-stalled`, s:
+/// far above the few-millisecond stalls of a loaded machine (which the simulated arm, frozen
+/// with its loop, does not feel), far below a stopped process.
+pub const STALL_S: f64 = 0.1;
 
 /// A disabled loop core around `plant` with [`loop_settings`].
 pub fn plant_core(plant: Plant, cfg: &PlantConfig, rate_hz: f64, lockstep: bool) -> PlantCore {
