@@ -58,15 +58,41 @@ pub struct World {
     /// A temporary directory removed at the end.
     pub dir: tempfile::TempDir,
     children: Vec<Child>,
+    // Held for the world's life: shared by every test, exclusive for [`World::alone`].
+    _turn: Turn,
+}
+
+/// Tests of the same binary run in parallel; one whose figures depend on the wall clock (a
+/// realtime run held to accuracy floors) takes the machine alone. Cargo runs the test binaries
+/// one after the other, so this orders every test that could load the machine meanwhile.
+static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+#[allow(dead_code)] // held, never read
+enum Turn {
+    Shared(std::sync::RwLockReadGuard<'static, ()>),
+    Alone(std::sync::RwLockWriteGuard<'static, ()>),
 }
 
 impl World {
     /// A fresh world tagged with the test's name.
     pub fn new(tag: &str) -> Self {
+        let turn = Turn::Shared(MACHINE.read().unwrap_or_else(|p| p.into_inner()));
+        World::with_turn(tag, turn)
+    }
+
+    /// A fresh world that runs once every other test of this binary has finished, and keeps
+    /// the machine to itself until it is dropped: for realtime runs held to accuracy floors.
+    pub fn alone(tag: &str) -> Self {
+        let turn = Turn::Alone(MACHINE.write().unwrap_or_else(|p| p.into_inner()));
+        World::with_turn(tag, turn)
+    }
+
+    fn with_turn(tag: &str, turn: Turn) -> Self {
         World {
             domain: Domain::unique(tag),
             dir: tempfile::tempdir().expect("temp dir"),
             children: Vec::new(),
+            _turn: turn,
         }
     }
 

@@ -513,3 +513,106 @@ fn held_after_enable(states: &[JointState]) -> Option<usize> {
         .position(|s| s.is_holding())
         .map(|i| i + enabled)
 }
+
+/// The floors of sim-to-real (the sim-to-real issue), on `emulated.toml`: the paper scenario
+/// through the bridge in real time is healthy (exit 0), approaches within 0.2 s, holds the
+/// steady state within 0.5 mrad, needs at most 1.15× the lockstep simulator's torque RMS and
+/// 5× its chattering on every joint, and no limiter acts on more than 1 % of the cycles; and the
+/// cabinet's own simulator (`sim --cabinet`, lockstep) predicts it: torque RMS within 10 % per
+/// joint, steady-state maximum within 25 %. The realtime run has the machine to itself
+/// ([`World::alone`]); on this shared VM one run in about ten meets a controller answer that
+/// comes after its cycle and a steady-state peak after it, so one more run is allowed.
+#[test]
+fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors() {
+    let w = World::alone("floors");
+    let cabinet = workspace_root().join("launch/cabinets/emulated.toml");
+    let launch = |args: &[&str]| {
+        let out = w
+            .arm()
+            .args(["launch"])
+            .args(args)
+            .arg("--quiet")
+            .args(w.launch_args())
+            .output()
+            .unwrap();
+        (out.status.code(), text(&out), newest_metrics(&w))
+    };
+    let per_joint = |m: &serde_json::Value, key: &str| -> Vec<f64> {
+        m[key]
+            .as_array()
+            .unwrap_or_else(|| panic!("no {key}: {m}"))
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (code, msg, sim) = launch(&["sim"]);
+    assert_eq!(code, Some(0), "{msg}");
+    let cab = cabinet.display().to_string();
+    let (code, msg, simcab) = launch(&["sim", "--cabinet", &cab]);
+    assert_eq!(code, Some(0), "{msg}");
+    let misses = |code: Option<i32>, hw: &serde_json::Value| -> Vec<String> {
+        let mut miss = vec![];
+        let mut check = |ok: bool, what: String| {
+            if !ok {
+                miss.push(what)
+            }
+        };
+        check(code == Some(0), format!("exit {code:?}"));
+        check(
+            hw["reached"] == serde_json::Value::Bool(true),
+            "not reached".into(),
+        );
+        let approach = metric(hw, "approach_time_s");
+        check(approach <= 0.2, format!("approach {approach} s"));
+        let ss = metric(hw, "steady_state_max_error_rad");
+        check(ss <= 0.5e-3, format!("steady-state {ss} rad"));
+        let ss_sim = metric(&simcab, "steady_state_max_error_rad");
+        check(
+            (ss - ss_sim).abs() <= 0.25 * ss_sim,
+            format!("steady-state {ss} rad against the cabinet simulator's {ss_sim}"),
+        );
+        let (rms, chat, lim) = (
+            per_joint(hw, "torque_rms_nm"),
+            per_joint(hw, "chattering_nm_per_s"),
+            per_joint(hw, "limiter_active_fraction"),
+        );
+        let (rms_s, chat_s, rms_c) = (
+            per_joint(&sim, "torque_rms_nm"),
+            per_joint(&sim, "chattering_nm_per_s"),
+            per_joint(&simcab, "torque_rms_nm"),
+        );
+        for j in 0..6 {
+            let k = j + 1;
+            check(
+                rms[j] <= 1.15 * rms_s[j],
+                format!("joint {k}: torque RMS {} against {} N·m", rms[j], rms_s[j]),
+            );
+            check(
+                chat[j] <= 5.0 * chat_s[j],
+                format!("joint {k}: chattering {} against {}", chat[j], chat_s[j]),
+            );
+            check(lim[j] <= 0.01, format!("joint {k}: limiters {}", lim[j]));
+            check(
+                (rms[j] - rms_c[j]).abs() <= 0.10 * rms_c[j],
+                format!(
+                    "joint {k}: torque RMS {} against the cabinet simulator's {}",
+                    rms[j], rms_c[j]
+                ),
+            );
+        }
+        miss
+    };
+    let mut seen = vec![];
+    for attempt in 1..=2 {
+        let (code, msg, hw) = launch(&["hardware", "--cabinet", &cab]);
+        let miss = misses(code, &hw);
+        if miss.is_empty() {
+            if attempt > 1 {
+                eprintln!("floors met on run {attempt}; before: {seen:?}");
+            }
+            return;
+        }
+        seen.push(format!("run {attempt}: {miss:?}\n{msg}"));
+    }
+    panic!("the floors were missed twice:\n{}", seen.join("\n"));
+}

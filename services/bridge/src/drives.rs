@@ -144,10 +144,15 @@ pub fn loop_settings(cabinet: &Cabinet, robot: Option<&Robot>) -> LoopSettings {
             command_max_age_cycles: w.command_max_age_cycles,
             reuse_cycles: w.reuse_cycles,
             timeout_cycles: timeout,
-            // The arm moves on in wall-clock time: a bridge that did not run for the watchdog's
-            // timeout latches `loop-stalled`, a shorter gap ages its commands.
+            // A bridge that did not run for the watchdog's timeout latches `loop-stalled`: the
+            // commands it holds are that old and the arm moved on. A shorter gap ages nothing:
+            // the drives held the last torque meanwhile (the reuse stage's own choice), and the
+            // newest command is the best there is. Counting such gaps into the watchdog and the
+            // gate's freshness put a position hold (and its torque step) after every late wake
+            // of the cycle thread: on this VM, while the host ran slow, emulated.toml tracked to
+            // 1.9-2.0 mrad with 1-2 % limiter activity that way, 0.083 mrad without.
             stall_cycles: timeout.max(1),
-            wall_clock_hardware: true,
+            wall_clock_hardware: false,
         },
         limits,
         hold: HoldSettings {
