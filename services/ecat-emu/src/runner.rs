@@ -103,10 +103,17 @@ impl<A> EmulatorHandle<A> {
         let Ok(mut pdu) = self.shared.pdu.try_lock() else {
             return false;
         };
-        match pdu.as_mut() {
+        let worked = match pdu.as_mut() {
             Some((tx, rx)) => serve_frames(&self.shared, tx, rx),
             None => false,
+        };
+        if worked {
+            // As the emulator's thread does after answering: the applications tick and the
+            // inputs the next frame reads are refreshed.
+            let now = self.shared.now_ns();
+            self.shared.lock().poll(now);
         }
+        worked
     }
 
     /// Frames still to be swallowed by [`Self::drop_frames`].
