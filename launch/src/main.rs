@@ -4,7 +4,7 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    arm_runtime::logging::init();
+    let _log = arm_runtime::logging::init();
     let cli = arm_launch::cli::Cli::parse();
     match arm_launch::command::run(cli) {
         Ok(()) => ExitCode::from(arm_runtime::exit::OK),

@@ -1,20 +1,46 @@
 //! Process start-up: `tracing` to stderr (`RUST_LOG` filters, default `info`), and the
 //! real-time settings the supervisor asked for through the environment.
+//!
+//! Lines go to stderr through a non-blocking queue (`tracing-appender`, lossy) drained by a
+//! thread of their own: stderr is a pipe to the supervisor, and a cycle thread that logs a
+//! state transition must never wait on a full pipe (a supervisor that stops reading, a
+//! terminal that is paused). When the queue is full a line is dropped, not waited for. The
+//! [`LogGuard`] that [`init`] returns writes what is queued when it is dropped: hold it in
+//! `main` so that the last lines (a stop sequence's) reach the log.
+
+/// Keeps the log's writer thread; dropping it flushes every queued line.
+#[must_use = "the last log lines are written when the guard is dropped: hold it in main"]
+pub struct LogGuard {
+    _worker: Option<tracing_appender::non_blocking::WorkerGuard>,
+}
+
+/// Lines the queue holds before it drops new ones.
+pub const QUEUED_LINES: usize = 16_384;
 
 /// Initialises the global subscriber once (later calls only re-apply the environment's
-/// real-time requests). iceoryx2's own records
-/// (target `iceoryx2_bb_loggers`) are kept at warnings unless `RUST_LOG` says otherwise.
-pub fn init() {
+/// real-time requests and return an empty guard). iceoryx2's own records (target
+/// `iceoryx2_bb_loggers`) are kept at warnings unless `RUST_LOG` says otherwise.
+pub fn init() -> LogGuard {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| EnvFilter::new("info,iceoryx2_bb_loggers=warn"));
-    let _ = tracing_subscriber::fmt()
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let (writer, worker) = tracing_appender::non_blocking::NonBlockingBuilder::default()
+        .lossy(true)
+        .buffered_lines_limit(QUEUED_LINES)
+        .thread_name("log-writer")
+        .finish(std::io::stderr());
+    let installed = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_writer(writer)
+        .with_ansi(ansi)
         .with_target(false)
         .without_time()
-        .try_init();
+        .try_init()
+        .is_ok();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
     crate::realtime::apply_from_env();
+    LogGuard {
+        _worker: installed.then_some(worker),
+    }
 }

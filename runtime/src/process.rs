@@ -18,7 +18,7 @@ pub fn service_main<E: ProcessError>(
     name: &str,
     body: impl FnOnce(StopFlag) -> Result<(), E>,
 ) -> ExitCode {
-    crate::logging::init();
+    let _log = crate::logging::init();
     let stop = match StopFlag::install() {
         Ok(s) => s,
         Err(e) => {
@@ -26,7 +26,10 @@ pub fn service_main<E: ProcessError>(
             return ExitCode::from(crate::exit::IPC);
         }
     };
-    match body(stop) {
+    let result = body(stop);
+    // Every queued log line first, then the error line, in that order.
+    drop(_log);
+    match result {
         Ok(()) => ExitCode::from(crate::exit::OK),
         Err(e) => {
             eprintln!("{name}: {e}");

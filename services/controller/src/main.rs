@@ -39,7 +39,7 @@ fn parse_kv(s: &str) -> Result<(String, String), String> {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    arm_runtime::logging::init();
+    let _log = arm_runtime::logging::init();
     let stop = match arm_runtime::StopFlag::install() {
         Ok(s) => s,
         Err(e) => {

@@ -5,7 +5,7 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    arm_runtime::logging::init();
+    let _log = arm_runtime::logging::init();
     let args = arm_planner::service::Args::parse();
     let stop = match arm_runtime::StopFlag::install() {
         Ok(s) => s,

@@ -42,6 +42,17 @@ impl Rig {
 
     /// Spawns the plant as the supervisor does when `key` is given: the key on stdin.
     fn spawn_keyed(args: &[&str], scenario: Option<&Path>, key: Option<LaunchKey>) -> Rig {
+        Rig::spawn_with(args, scenario, key, "warn", Stdio::inherit())
+    }
+
+    /// Spawns the plant with `RUST_LOG=rust_log` and its stderr on `stderr`.
+    fn spawn_with(
+        args: &[&str],
+        scenario: Option<&Path>,
+        key: Option<LaunchKey>,
+        rust_log: &str,
+        stderr: Stdio,
+    ) -> Rig {
         // A short tag: iceoryx2 event sockets fail for domain names past ~24 characters.
         let domain = Domain::unique("pr");
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_arm-plant"));
@@ -62,8 +73,9 @@ impl Rig {
             .stdin(Stdio::piped());
         }
         let mut child = cmd
-            .env("RUST_LOG", "warn")
+            .env("RUST_LOG", rust_log)
             .stdout(Stdio::null())
+            .stderr(stderr)
             .spawn()
             .unwrap();
         if let (Some(k), Some(mut stdin)) = (&key, child.stdin.take()) {
@@ -440,4 +452,56 @@ fn with_a_launch_key_forged_enables_and_a_valid_looking_foreign_stream_are_never
     };
     assert!(latched.status_bits().has(StatusBits::FAULT));
     assert_eq!(rig.terminate().code(), Some(0));
+}
+
+/// A cycle thread never waits on its log: the realtime plant's stderr is a pipe nobody reads
+/// (a supervisor that stopped reading), and a stream of repeated enable requests makes its cycle
+/// thread log a debug line for each ("no news"). Far more than the pipe's 64 KiB are logged, yet
+/// the plant keeps publishing a state every period: the lines go through a lossy non-blocking
+/// queue. With the log written from the cycle thread it stopped once the pipe was full.
+#[test]
+fn a_full_log_pipe_never_stops_the_cycle() {
+    let rig = Rig::spawn_with(
+        &[
+            "--robot",
+            "paper6",
+            "--mode",
+            "realtime",
+            "--rate-hz",
+            "1000",
+            "--q0",
+            Q0_ARG,
+        ],
+        None,
+        None,
+        "debug",
+        Stdio::piped(),
+    );
+    let robot = Robot::builtin("paper6").unwrap();
+    let enable = OperatorRequest::new(1, OperatorCommand::Enable);
+    rig.op_pub.send_copy(enable).unwrap();
+    let (mut seq, mut requests, mut enabled) = (0u64, 0u64, false);
+    let first = rig.next_state();
+    let mut last = first;
+    // 3 s of plant time with a request every state: some 3000 debug lines, 300 KB or more.
+    while last.seq < first.seq + 3000 {
+        let s = rig.next_state();
+        assert!(s.seq > last.seq, "seq only grows");
+        enabled |= s.status_bits().has(StatusBits::ENABLED);
+        rig.answer(
+            &s,
+            seq,
+            &dynamics::gravity(&robot, &JointVector::from_row_slice(&s.q)),
+        );
+        for _ in 0..4 {
+            rig.op_pub.send_copy(enable).unwrap();
+            requests += 1;
+        }
+        seq += 1;
+        last = s;
+    }
+    assert!(requests >= 10_000, "{requests} requests");
+    // The requests were read (the first enabled the plant; the repeats are what it logs). On a
+    // loaded host the test's own answers may come late and the watchdog latch: no matter here.
+    assert!(enabled, "the first request enabled the plant");
 }

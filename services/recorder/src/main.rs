@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    arm_runtime::logging::init();
+    let _log = arm_runtime::logging::init();
     let stop = match arm_runtime::StopFlag::install() {
         Ok(s) => s,
         Err(e) => {

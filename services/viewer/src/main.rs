@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    arm_runtime::logging::init();
+    let _log = arm_runtime::logging::init();
     let settings = match Settings::from_args(&args) {
         Ok(s) => s,
         Err(e) => {
