@@ -240,6 +240,22 @@ impl ThreadRt {
                 failures,
             });
         }
+        let asked = self.settings.fifo_priority.is_some() || !self.settings.cpus.is_empty();
+        if asked && failures.is_empty() {
+            // One line either way: granted here, or the warnings below.
+            let policy = self
+                .settings
+                .fifo_priority
+                .map_or("the normal scheduler".to_string(), |p| {
+                    format!("SCHED_FIFO {p}")
+                });
+            let cpus = if self.settings.cpus.is_empty() {
+                "any CPU".to_string()
+            } else {
+                format!("CPUs {:?}", self.settings.cpus)
+            };
+            tracing::info!("{thread} thread: real-time settings applied: {policy}, {cpus}");
+        }
         for w in failures {
             tracing::warn!("{thread} thread: {w}");
         }
