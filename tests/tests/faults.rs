@@ -1,6 +1,6 @@
 //! What happens when things go wrong: each row of the README's fault table is a test here.
 
-use arm_interfaces::{services, ControlLaw, FaultCode, JointCommand, JointState};
+use arm_interfaces::{services, ControlLaw, FaultCode, JointCommand, JointState, StatusBits};
 use arm_tests::*;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -203,7 +203,8 @@ fn kill_9_of_the_supervisor_stops_every_child() {
 }
 
 /// SIGSTOP of the controller (frozen, not dead): the plant holds within 3 ticks with
-/// "command timeout", and SIGCONT does not restart motion: the hold is latched.
+/// "command timeout", latches 20 ms after the last command (a late answer before that would
+/// resume control), and SIGCONT after the latch does not restart motion.
 #[test]
 fn a_frozen_controller_makes_the_plant_hold_and_sigcont_restarts_nothing() {
     let mut w = World::new("sigstop");
@@ -239,6 +240,15 @@ fn a_frozen_controller_makes_the_plant_hold_and_sigcont_restarts_nothing() {
         .unwrap_or(0);
     assert!(states[hold].seq - states[last_cmd].seq <= 3);
     assert_eq!(states[hold].fault(), Some(FaultCode::CommandTimeout));
+    let latched = watch(&sub, Duration::from_secs(5), |v| {
+        v.iter().any(|s| s.status_bits().has(StatusBits::FAULT))
+    });
+    assert!(
+        latched
+            .iter()
+            .any(|s| s.status_bits().has(StatusBits::FAULT)),
+        "the hold never latched"
+    );
     signal(ctl, libc::SIGCONT);
     let after = watch(&sub, Duration::from_millis(400), |_| false);
     assert!(!after.is_empty());

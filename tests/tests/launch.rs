@@ -616,3 +616,75 @@ fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors(
     }
     panic!("the floors were missed twice:\n{}", seen.join("\n"));
 }
+
+/// Start-up and run on a busy machine, busy as a compile makes it: two CPU hogs at the normal
+/// priority, a thread touching and freeing 256 MB over and over, and one writing and fsyncing
+/// a file. A 1 kHz realtime run of the paper scenario started meanwhile reaches its goal: the
+/// plant and the controller take the profile's SCHED_FIFO where the machine allows it (and say
+/// so in their logs), the loop arms only at the enable, after the controller answers. The
+/// machine is this test's alone ([`World::alone`]), hogs included.
+#[test]
+fn a_realtime_run_started_on_a_busy_machine_reaches_its_goal() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let w = World::alone("busy");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut load = vec![];
+    for _ in 0..2 {
+        let stop = Arc::clone(&stop);
+        load.push(std::thread::spawn(move || {
+            let mut x = 0u64;
+            while !stop.load(Ordering::Relaxed) {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                std::hint::black_box(x);
+            }
+        }));
+    }
+    {
+        let stop = Arc::clone(&stop);
+        load.push(std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                let mut v = vec![0u8; 256 << 20];
+                for page in v.chunks_mut(4096) {
+                    page[0] = 1;
+                }
+                std::hint::black_box(&v);
+            }
+        }));
+    }
+    {
+        let stop = Arc::clone(&stop);
+        let path = w.dir.path().join("fsync.bin");
+        load.push(std::thread::spawn(move || {
+            use std::io::Write;
+            let block = vec![7u8; 1 << 20];
+            while !stop.load(Ordering::Relaxed) {
+                let mut f = std::fs::File::create(&path).unwrap();
+                f.write_all(&block).unwrap();
+                f.sync_all().unwrap();
+            }
+        }));
+    }
+    let out = w
+        .arm()
+        .args(["launch", "sim", "--mode", "realtime", "--quiet"])
+        .args(w.launch_args())
+        .output()
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    for t in load {
+        t.join().unwrap();
+    }
+    let msg = text(&out);
+    let run = w.run_dirs().pop().expect("a run directory");
+    let logs = ["plant", "controller"]
+        .map(|p| std::fs::read_to_string(run.join(format!("logs/{p}.log"))).unwrap());
+    for (p, log) in ["plant", "controller"].iter().zip(&logs) {
+        assert!(
+            log.contains("real-time settings applied") || log.contains("thread: "),
+            "{p} says whether it got its real-time priority:\n{log}"
+        );
+    }
+    assert_eq!(out.status.code(), Some(0), "{msg}\n{}", logs.join("\n"));
+    assert_eq!(newest_metrics(&w)["reached"], serde_json::Value::Bool(true));
+}

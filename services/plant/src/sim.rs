@@ -114,8 +114,9 @@ impl Hardware for SimulatedArm {
 pub type PlantCore = LoopCore<SimulatedArm>;
 
 /// The loop settings of a plant without a cabinet: its true robot's torque limits, no slew,
-/// speed or position limits, `hold_after` as the command timeout (commands reused until then,
-/// no hold stage), at `rate_hz`.
+/// speed or position limits, at `rate_hz`. In lockstep `hold_after` is the command timeout
+/// (commands reused until then, no hold stage); in real time commands are reused for
+/// `hold_after − 1` cycles, then the arm is held until [`REALTIME_TIMEOUT_S`] latches.
 pub fn loop_settings(
     plant: &Plant,
     cfg: &PlantConfig,
@@ -126,6 +127,21 @@ pub fn loop_settings(
     let n = plant.n();
     let mut s = LoopSettings::simple(period_ns, &plant.tau_max().as_slice()[..n], cfg.hold_after);
     s.lockstep = lockstep;
+    if !lockstep {
+        // In real time a late controller is not a dead one: on a busy machine with a
+        // non-real-time kernel a SCHED_FIFO answer can come several milliseconds late. As on a
+        // cabinet, the last command is reused for `hold_after − 1` cycles, then the arm is held
+        // where it is (gravity compensated, status holding, `command-timeout` shown: commands
+        // resume control), and only REALTIME_TIMEOUT_S without a command latches.
+        let timeout =
+            ((REALTIME_TIMEOUT_S * rate_hz).round() as u64).max(s.watchdog.timeout_cycles);
+        s.watchdog.timeout_cycles = timeout;
+        s.hold = arm_loop::HoldSettings {
+            stiffness_nm_per_rad: HOLD_STIFFNESS_NM_PER_RAD,
+            damping_nm_s_per_rad: HOLD_DAMPING_NM_S_PER_RAD,
+            gravity: Some(plant.true_robot().clone()),
+        };
+    }
     // The simulated arm waits with its loop: missed cycles age nothing, but a realtime plant
     // that did not run for STALL_S (stopped, say) is no longer keeping time with its peers.
     let stall = (STALL_S * rate_hz).ceil() as u64;
@@ -133,6 +149,15 @@ pub fn loop_settings(
     s.watchdog.wall_clock_hardware = false;
     s
 }
+
+/// In real time, the time without a command after which the loop latches `command-timeout`, s
+/// (before it, the last command is reused, then the arm held): the shipped cabinets' `hold_s`.
+pub const REALTIME_TIMEOUT_S: f64 = 0.02;
+
+/// The realtime hold's stiffness (N·m/rad) and damping (N·m·s/rad): the shipped cabinets'.
+pub const HOLD_STIFFNESS_NM_PER_RAD: f64 = 300.0;
+/// See [`HOLD_STIFFNESS_NM_PER_RAD`].
+pub const HOLD_DAMPING_NM_S_PER_RAD: f64 = 30.0;
 
 /// A realtime plant that did not run for this long while powered latches `loop-stalled`, s:
 /// far above the few-millisecond stalls of a loaded machine (which the simulated arm, frozen

@@ -343,7 +343,8 @@ fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_
     for name in ["rejected", "gaps", "stale", "cmd_age_max_us"] {
         assert!(names.contains(&name), "counter {name} in {names:?}");
     }
-    // Stop answering: the watchdog holds, latched, within hold_after ticks of plant time.
+    // Stop answering: the watchdog holds the arm (not latched: commands would resume control),
+    // then latches once REALTIME_TIMEOUT_S passed without a command.
     let held = loop {
         let s = rig.next_state();
         if s.is_holding() {
@@ -351,7 +352,20 @@ fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_
         }
     };
     assert!(matches!(held.fault(), Some(FaultCode::CommandTimeout)));
-    assert!(held.status_bits().has(StatusBits::FAULT));
+    let latched = loop {
+        let s = rig.next_state();
+        if s.status_bits().has(StatusBits::FAULT) {
+            break s;
+        }
+    };
+    assert!(matches!(latched.fault(), Some(FaultCode::CommandTimeout)));
+    let timeout = (arm_plant::sim::REALTIME_TIMEOUT_S * 1000.0) as u64;
+    // The state answered, the tick that applies its command, then `timeout` missed cycles.
+    assert!(
+        (timeout..=timeout + 3).contains(&(latched.seq - previous.seq)),
+        "latched {} cycles after the last answered state (timeout {timeout})",
+        latched.seq - previous.seq
+    );
     assert_eq!(rig.terminate().code(), Some(0));
 }
 
