@@ -42,6 +42,8 @@ struct Shared<A> {
     link_up: AtomicBool,
     /// Frames still to swallow (an injected loss of that many frames).
     drop_frames: AtomicU32,
+    /// A frame was answered since the segment was last polled (its inputs not yet refreshed).
+    unpolled: AtomicBool,
     epoch: Instant,
 }
 
@@ -103,17 +105,18 @@ impl<A> EmulatorHandle<A> {
         let Ok(mut pdu) = self.shared.pdu.try_lock() else {
             return false;
         };
-        let worked = match pdu.as_mut() {
-            Some((tx, rx)) => serve_frames(&self.shared, tx, rx),
-            None => false,
-        };
-        if worked {
-            // As the emulator's thread does after answering: the applications tick and the
-            // inputs the next frame reads are refreshed.
+        // The emulator's thread polls between frames (the applications tick and the inputs
+        // the next frame reads are refreshed); frames that follow each other faster than it
+        // wakes are polled for here, before they are answered, off the time a cycle has
+        // between publishing its state and its next exchange.
+        if self.shared.unpolled.swap(false, Ordering::AcqRel) {
             let now = self.shared.now_ns();
             self.shared.lock().poll(now);
         }
-        worked
+        match pdu.as_mut() {
+            Some((tx, rx)) => serve_frames(&self.shared, tx, rx),
+            None => false,
+        }
     }
 
     /// Frames still to be swallowed by [`Self::drop_frames`].
@@ -179,6 +182,7 @@ fn serve_frames<A: Application>(
         if ok {
             let _ = rx.receive_frame(&buf[..n]);
         }
+        s.unpolled.store(true, Ordering::Release);
     }
     worked
 }
@@ -196,6 +200,7 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
         stop: AtomicBool::new(false),
         link_up: AtomicBool::new(true),
         drop_frames: AtomicU32::new(0),
+        unpolled: AtomicBool::new(false),
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);
@@ -214,6 +219,7 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
                     serve_frames(&s, tx, rx)
                 };
                 let now = s.now_ns();
+                s.unpolled.store(false, Ordering::Release);
                 s.lock().poll(now);
                 if !worked {
                     thread::park_timeout(POLL_INTERVAL);
@@ -242,6 +248,7 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
         stop: AtomicBool::new(false),
         link_up: AtomicBool::new(true),
         drop_frames: AtomicU32::new(0),
+        unpolled: AtomicBool::new(false),
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);
