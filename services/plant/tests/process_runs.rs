@@ -190,6 +190,11 @@ impl Drop for Rig {
 const Q0: [f64; 6] = [0.0, 0.5, -1.0, 0.0, 0.5, 0.0];
 const Q0_ARG: &str = "0,0.5,-1,0,0.5,0";
 
+/// Gravity compensation at the state's position: the answer that holds the arm.
+fn gravity(robot: &Robot, s: &JointState) -> JointVector {
+    dynamics::gravity(robot, &JointVector::from_row_slice(&s.q))
+}
+
 /// PD + gravity on a nominal model 0.8× the true one: deterministic given the state.
 fn control(nominal: &Robot, s: &JointState) -> JointVector {
     let q = JointVector::from_row_slice(&s.q);
@@ -319,11 +324,7 @@ fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_
                 .unwrap();
         }
         saw_enabled |= s.status_bits().has(StatusBits::ENABLED);
-        rig.answer(
-            &s,
-            seq,
-            &dynamics::gravity(&robot, &JointVector::from_row_slice(&s.q)),
-        );
+        rig.answer(&s, seq, &gravity(&robot, &s));
         seq += 1;
         previous = s;
         if let Some(d) = rig.diag_sub.receive().unwrap() {
@@ -387,7 +388,7 @@ fn with_a_launch_key_forged_enables_and_a_valid_looking_foreign_stream_are_never
         Some(key),
     );
     let robot = Robot::builtin("paper6").unwrap();
-    let gravity = |s: &JointState| dynamics::gravity(&robot, &JointVector::from_row_slice(&s.q));
+    let gravity = |s: &JointState| gravity(&robot, s);
     let forged_request = |seq: u64, c: OperatorCommand| OperatorRequest::new(seq, c);
     let mut seq = 0;
     // Forged enable and reset requests (unsigned) while the controller answers: never enabled.
@@ -502,11 +503,7 @@ fn a_full_log_pipe_never_stops_the_cycle() {
         let s = rig.next_state();
         assert!(s.seq > last.seq, "seq only grows");
         enabled |= s.status_bits().has(StatusBits::ENABLED);
-        rig.answer(
-            &s,
-            seq,
-            &dynamics::gravity(&robot, &JointVector::from_row_slice(&s.q)),
-        );
+        rig.answer(&s, seq, &gravity(&robot, &s));
         for _ in 0..4 {
             rig.op_pub.send_copy(enable).unwrap();
             requests += 1;
