@@ -897,6 +897,25 @@ position_max_rad = 2.0
     }
 
     #[test]
+    fn a_command_delay_past_its_bound_or_on_a_real_bus_is_refused_with_the_field_named() {
+        let delay = |d: u32| format!("kind = \"emulated\"\ncommand_delay_cycles = {d}");
+        let ok = TWO_AXES.replace("kind = \"emulated\"", &delay(3));
+        let sut = Cabinet::from_toml(&ok, "t").unwrap();
+        assert_eq!(
+            sut.actuator_limits().delay_cycles,
+            3,
+            "the controller compensates it"
+        );
+        let text = TWO_AXES.replace("kind = \"emulated\"", &delay(MAX_EMULATED_DELAY_CYCLES + 1));
+        assert_eq!(err_field(&text), "transport.command_delay_cycles");
+        let text = TWO_AXES.replace(
+            "kind = \"emulated\"",
+            "kind = \"ethercat\"\ninterface = \"eth0\"\nexpected_subdevices = 2\ncommand_delay_cycles = 0",
+        );
+        assert_eq!(err_field(&text), "transport.command_delay_cycles");
+    }
+
+    #[test]
     fn ethercat_without_interface_is_refused() {
         let text = TWO_AXES.replace("kind = \"emulated\"", "kind = \"ethercat\"");
         assert_eq!(err_field(&text), "transport.interface");
