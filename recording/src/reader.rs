@@ -158,6 +158,14 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Run, RunReadError> {
     std::panic::set_hook(Box::new(|_| {}));
     let parsed = std::panic::catch_unwind(|| read_stream(path, bytes));
     std::panic::set_hook(previous_hook);
+    // A finished file carries the CRC of its data section: damage the linear reading skips
+    // (inside a message index, say) is caught here.
+    if let Some(reason) = data_section_damage(bytes) {
+        return Err(RunReadError::Corrupted {
+            path: path.to_path_buf(),
+            reason,
+        });
+    }
     let run = parsed.unwrap_or_else(|_| {
         Err(RunReadError::Corrupted {
             path: path.to_path_buf(),
@@ -228,6 +236,36 @@ fn read_stream(path: &Path, bytes: &[u8]) -> Result<Run, RunReadError> {
     }
     run.complete = run.stopped_by.is_none() && has_footer(bytes);
     Ok(run)
+}
+
+/// Why a finished file's data section fails its CRC, if it does. `None` for a file without a
+/// footer (cut short: read as far as it goes), or one written without the CRC (zero).
+fn data_section_damage(bytes: &[u8]) -> Option<String> {
+    // Data End record: opcode 0x0f, length 4 (u64 LE), then the CRC-32 (u32 LE) of every byte
+    // before it. It ends where the summary starts, or right before the footer without one.
+    const DATA_END_LEN: usize = 1 + 8 + 4;
+    const FOOTER_LEN: usize = 1 + 8 + 20;
+    if !has_footer(bytes) {
+        return None;
+    }
+    let footer = bytes.len() - mcap::MAGIC.len() - FOOTER_LEN;
+    let summary_start = u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().ok()?);
+    let end = match summary_start {
+        0 => footer,
+        s => usize::try_from(s).ok().filter(|&s| s <= footer)?,
+    };
+    let Some(at) = end.checked_sub(DATA_END_LEN) else {
+        return Some("no Data End record before the summary".into());
+    };
+    let record = &bytes[at..end];
+    if record[0] != 0x0f || record[1..9] != 4u64.to_le_bytes() {
+        return Some(format!("no Data End record at byte {at}"));
+    }
+    let stored = u32::from_le_bytes(record[9..13].try_into().ok()?);
+    let actual = crc32fast::hash(&bytes[..at]);
+    (stored != 0 && stored != actual).then(|| {
+        format!("its data section fails its CRC (stored {stored:#010x}, computed {actual:#010x})")
+    })
 }
 
 /// True if the file ends with a footer record followed by the closing magic.

@@ -144,3 +144,37 @@ fn a_file_that_is_not_mcap_is_refused_with_its_path() {
     let err = read_run(&dir.path().join("missing.mcap")).unwrap_err();
     assert!(matches!(err, RunReadError::Io { .. }));
 }
+
+/// Offsets of the records of `opcode` in a finished file's data section.
+fn records(bytes: &[u8], opcode: u8) -> Vec<std::ops::Range<usize>> {
+    let (mut at, mut found) = (8, Vec::new());
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == opcode {
+            found.push(at + 9..at + 9 + len);
+        }
+        if bytes[at] == 0x0f {
+            break;
+        }
+        at += 9 + len;
+    }
+    found
+}
+
+#[test]
+fn damage_that_the_message_stream_skips_is_caught_by_the_data_section_crc() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    write_run(&path, 3, 100).finish().unwrap();
+    let good = std::fs::read(&path).unwrap();
+    assert!(read_bytes(&path, &good).unwrap().complete);
+    // A message index sits between chunks; reading message by message never looks inside it.
+    let index = records(&good, 0x07);
+    assert!(!index.is_empty(), "no message index in the file");
+    let mut bad = good.clone();
+    bad[index[1].end - 1] ^= 0x5a;
+    let err = read_bytes(&path, &bad).unwrap_err();
+    assert!(matches!(err, RunReadError::Corrupted { .. }), "{err}");
+    assert!(err.to_string().contains("CRC"), "{err}");
+    assert!(err.to_string().contains("run.mcap"), "{err}");
+}
