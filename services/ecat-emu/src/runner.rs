@@ -69,6 +69,31 @@ impl<A> Shared<A> {
     }
 }
 
+impl<A: Application> Shared<A> {
+    /// Processes one frame in place; true if it is to be answered. A frame always reads the
+    /// inputs refreshed after the frame before it (its outputs may have stepped the
+    /// applications): if no poll came in between, one is made here. The flag is read and
+    /// written only under the segment's lock, so a poll on another thread can never be
+    /// taken for one made after the last frame.
+    fn process(&self, frame: &mut [u8]) -> bool {
+        let mut segment = self.lock();
+        let now = self.now_ns();
+        if self.unpolled.load(Ordering::Acquire) {
+            segment.poll(now);
+        }
+        let ok = segment.process_frame(frame, now).is_ok();
+        self.unpolled.store(true, Ordering::Release);
+        ok
+    }
+
+    /// Advances the applications to now and refreshes the inputs the next frame reads.
+    fn poll(&self) {
+        let mut segment = self.lock();
+        self.unpolled.store(false, Ordering::Release);
+        segment.poll(self.now_ns());
+    }
+}
+
 /// A running emulator thread. Dropping it stops the thread.
 pub struct EmulatorHandle<A> {
     shared: Arc<Shared<A>>,
@@ -106,13 +131,8 @@ impl<A> EmulatorHandle<A> {
             return false;
         };
         // The emulator's thread polls between frames (the applications tick and the inputs
-        // the next frame reads are refreshed); frames that follow each other faster than it
-        // wakes are polled for here, before they are answered, off the time a cycle has
-        // between publishing its state and its next exchange.
-        if self.shared.unpolled.swap(false, Ordering::AcqRel) {
-            let now = self.shared.now_ns();
-            self.shared.lock().poll(now);
-        }
+        // the next frame reads are refreshed); a frame that comes before it has is polled for
+        // as it is answered (`Shared::process`).
         match pdu.as_mut() {
             Some((tx, rx)) => serve_frames(&self.shared, tx, rx),
             None => false,
@@ -177,12 +197,9 @@ fn serve_frames<A: Application>(
         if sent.is_err() || !s.answers() {
             continue;
         }
-        let now = s.now_ns();
-        let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
-        if ok {
+        if s.process(&mut buf[..n]) {
             let _ = rx.receive_frame(&buf[..n]);
         }
-        s.unpolled.store(true, Ordering::Release);
     }
     worked
 }
@@ -218,9 +235,7 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
                     tx.replace_waker(&waker);
                     serve_frames(&s, tx, rx)
                 };
-                let now = s.now_ns();
-                s.unpolled.store(false, Ordering::Release);
-                s.lock().poll(now);
+                s.poll();
                 if !worked {
                     thread::park_timeout(POLL_INTERVAL);
                 }
@@ -265,20 +280,15 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
                 loop {
                     match socket.try_recv(&mut buf) {
                         Ok(Some(n)) if n > 14 && buf[6] & 0x02 == 0 => {
-                            if s.answers() {
-                                let now = s.now_ns();
-                                let ok = s.lock().process_frame(&mut buf[..n], now).is_ok();
-                                if ok {
-                                    let _ = socket.send(&buf[..n]);
-                                }
+                            if s.answers() && s.process(&mut buf[..n]) {
+                                let _ = socket.send(&buf[..n]);
                             }
                         }
                         Ok(Some(_)) => {}
                         Ok(None) | Err(_) => break,
                     }
                 }
-                let now = s.now_ns();
-                s.lock().poll(now);
+                s.poll();
             }
         })
         .map_err(|source| RawSocketOpenError::Io {
