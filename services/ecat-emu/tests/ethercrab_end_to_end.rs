@@ -322,3 +322,74 @@ fn veth_raw_socket_attachment_is_discovered_by_ethercrab() {
     }
     emulator.with_segment(|s| assert!(s.frames_processed() > 200));
 }
+
+/// Polls `f` on this thread, answering its frames here through `serve_now` while the
+/// emulator's own thread keeps polling the segment: the way the bridge's cycle thread runs.
+fn serve_here<F: std::future::Future>(
+    emulator: &runner::EmulatorHandle<SimpleAxis>,
+    waker: &std::task::Waker,
+    f: F,
+) -> F::Output {
+    let mut cx = std::task::Context::from_waker(waker);
+    let mut f = std::pin::pin!(f);
+    loop {
+        if let std::task::Poll::Ready(v) = f.as_mut().poll(&mut cx) {
+            return v;
+        }
+        if !emulator.serve_now() {
+            std::thread::park_timeout(Duration::from_micros(50));
+        }
+    }
+}
+
+struct Unpark(std::thread::Thread);
+impl std::task::Wake for Unpark {
+    fn wake(self: std::sync::Arc<Self>) {
+        self.0.unpark();
+    }
+}
+
+/// Every frame reads the inputs as refreshed after the frame before it, also when frames are
+/// answered on the MainDevice's thread and the emulator's thread polls in between: the
+/// "outputs received" counter each SubDevice reports goes up by exactly one per cycle. (A
+/// race between the two threads once let a frame read inputs one cycle stale: the bridge then
+/// stamped an old position with a new time, a 0.66 mrad tracking spike.)
+#[test]
+fn every_frame_reads_the_inputs_refreshed_after_the_frame_before_it() {
+    const N: u16 = 2;
+    let (md, emulator) = maindevice_with(segment(u32::from(N)));
+    let md: &'static MainDevice<'static> = Box::leak(Box::new(md));
+    let group = block_on(async {
+        let group = md
+            .init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)
+            .await
+            .expect("init");
+        group.into_op(md).await.expect("OP")
+    });
+    let waker = std::task::Waker::from(std::sync::Arc::new(Unpark(std::thread::current())));
+    let received = |sd: &ethercrab::SubDeviceRef<'_, _>| {
+        let i = sd.inputs_raw();
+        u32::from_le_bytes([i[6], i[7], i[8], i[9]])
+    };
+    let mut last: Vec<Option<u32>> = vec![None; usize::from(N)];
+    let (mut stale, mut cycles) = (0, 0);
+    let start = Instant::now();
+    // Enough cycles that the emulator's thread polls in the middle of many of them.
+    while cycles < 20_000 {
+        let r = serve_here(&emulator, &waker, group.tx_rx(md)).expect("cycle");
+        assert_eq!(r.working_counter, 3 * N, "cycle {cycles}");
+        for (k, sd) in group.iter(md).enumerate() {
+            let now = received(&sd);
+            if let Some(before) = last[k] {
+                if now != before.wrapping_add(1) {
+                    stale += 1;
+                    eprintln!("cycle {cycles}, SubDevice {k}: counter {before} then {now}");
+                }
+            }
+            last[k] = Some(now);
+        }
+        cycles += 1;
+    }
+    assert_eq!(stale, 0, "frames that read stale inputs in {cycles} cycles");
+    eprintln!("{cycles} cycles in {:.2} s", start.elapsed().as_secs_f64());
+}
