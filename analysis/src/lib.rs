@@ -24,6 +24,7 @@
 #![warn(missing_docs)]
 
 pub mod compare;
+pub mod events;
 pub mod health;
 pub mod mcap_read;
 pub mod metrics;

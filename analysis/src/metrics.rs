@@ -211,6 +211,10 @@ pub struct Metrics {
     /// Why the run is unhealthy (one line per joint and reason); empty when healthy.
     #[serde(default)]
     pub unhealthy: Vec<String>,
+    /// Live changes of the controller during the run (`arm set`, `arm switch`), applied or
+    /// refused, in order.
+    #[serde(default)]
+    pub tuning_events: Vec<crate::events::TuningEvent>,
 }
 
 impl Metrics {

@@ -88,6 +88,9 @@ pub struct Tracking {
     pub complete: bool,
     /// Trajectories recorded (more than one: a re-plan; the last is used).
     pub trajectories: usize,
+    /// Live changes of the controller (`arm set`, `arm switch`), times from the trajectory's
+    /// start.
+    pub events: Vec<crate::events::TuningEvent>,
 }
 
 /// Rebuilds the [`TrackingLog`] of a recording: every state stamped on or after the last
@@ -167,6 +170,7 @@ pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
         reached,
         complete: run.complete,
         trajectories: run.trajectories.len(),
+        events: crate::events::tuning_events(run, trajectory.start_ns),
     })
 }
 
@@ -191,7 +195,9 @@ pub fn metrics_of(tracking: &Tracking, robot: &Robot) -> Result<Metrics, ReportE
         reached: tracking.reached,
         ..MetricOptions::default()
     };
-    Ok(metrics::compute(&tracking.log, robot, &opts))
+    let mut m = metrics::compute(&tracking.log, robot, &opts);
+    m.tuning_events = tracking.events.clone();
+    Ok(m)
 }
 
 /// Reports on `run_dir` (see the module doc): reads the recording, computes the metrics
@@ -426,6 +432,11 @@ pub fn format_metrics(m: &Metrics) -> String {
     ];
     for (k, v) in rows {
         let _ = writeln!(s, "{k:<24} {v}");
+    }
+    // Live changes (`arm set`, `arm switch`), one line each, after the verdict.
+    for (i, e) in m.tuning_events.iter().enumerate() {
+        let k = if i == 0 { "live changes" } else { "" };
+        let _ = writeln!(s, "{k:<24} {}", e.line());
     }
     s
 }

@@ -17,7 +17,7 @@
 //! A process started without a key (by hand, by a test, by `arm bench`) signs nothing and
 //! checks nothing; the launch always starts its processes with one.
 
-use crate::{JointCommand, OperatorRequest};
+use crate::{JointCommand, OperatorRequest, TuningRequest};
 use siphasher::sip::SipHasher24;
 use std::hash::Hasher;
 use std::io::Read;
@@ -31,6 +31,7 @@ pub const KEY_FROM_STDIN: &str = "stdin";
 /// Domain-separation tags, one per signed message kind.
 const TAG_COMMAND: u8 = 1;
 const TAG_OPERATOR: u8 = 2;
+const TAG_TUNING: u8 = 3;
 
 /// The secret of one launch: 128 bits from the OS's random source.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -149,6 +150,28 @@ impl LaunchKey {
         h.finish()
     }
 
+    /// The tag of a live-tuning request: every field but `mac`.
+    pub fn tuning_mac(&self, r: &TuningRequest) -> u64 {
+        let mut h = self.hasher(TAG_TUNING);
+        h.write_u64(r.seq);
+        h.write_u64(r.publish_mono_ns);
+        h.write_u64(r.at_stamp_ns);
+        h.write_u32(r.kind);
+        h.write_u32(r.reserved);
+        h.write(&r.text);
+        h.finish()
+    }
+
+    /// Sets `r.mac` to its tag.
+    pub fn sign_tuning(&self, r: &mut TuningRequest) {
+        r.mac = self.tuning_mac(r);
+    }
+
+    /// True if `r` carries this key's tag.
+    pub fn verify_tuning(&self, r: &TuningRequest) -> bool {
+        r.mac == self.tuning_mac(r)
+    }
+
     /// Sets `c.mac` to its tag.
     pub fn sign_command(&self, c: &mut JointCommand) {
         c.mac = self.command_mac(c);
@@ -236,6 +259,28 @@ mod tests {
         c.seq = r.seq;
         c.publish_mono_ns = r.publish_mono_ns;
         assert_ne!(k.command_mac(&c), r.mac);
+    }
+
+    #[test]
+    fn a_tuning_request_verifies_under_its_key_only_and_covers_its_text() {
+        let k = key(9);
+        let mut r = TuningRequest::new(crate::TuningKind::Set, "lambda=30", 0).unwrap();
+        r.seq = 4;
+        k.sign_tuning(&mut r);
+        assert!(k.verify_tuning(&r));
+        assert!(!key(1).verify_tuning(&r));
+        let edits: [fn(&mut TuningRequest); 5] = [
+            |r| r.seq += 1,
+            |r| r.at_stamp_ns += 1,
+            |r| r.kind = 2,
+            |r| r.text[7] = b'9',
+            |r| r.publish_mono_ns += 1,
+        ];
+        for (i, edit) in edits.iter().enumerate() {
+            let mut forged = r;
+            edit(&mut forged);
+            assert!(!k.verify_tuning(&forged), "edit {i} kept the tag valid");
+        }
     }
 
     #[test]

@@ -13,6 +13,8 @@
 //! | [`services::DIAGNOSTICS`] | [`Diagnostics`] | every process | `arm top`, recorder |
 //! | [`services::OPERATOR`] | [`OperatorRequest`] | `arm`, an operator panel | plant or bridge |
 //! | [`services::RECORDER_PROGRESS`] | [`RecorderProgress`] | recorder | a lockstep plant (flow control) |
+//! | [`services::PARAMETER_EVENT`] | [`ParameterEvent`] | controller | recorder, viewer |
+//! | [`services::TUNING`], [`services::CONTROLLER_TUNING`] | [`TuningRequest`] → [`TuningResponse`] | `arm set` → supervisor → controller | — |
 //!
 //! Messages are plain `#[repr(C)]` structs with a fixed capacity of [`MAX_JOINTS`] joints and an
 //! `n_joints` field, in SI units only (rad, rad/s, rad/s², N·m, s, ns). Each carries an explicit
@@ -53,6 +55,7 @@ pub mod state;
 pub mod status;
 pub mod text;
 pub mod trajectory;
+pub mod tuning;
 
 pub use actuator::{ActuatorLimits, ActuatorLimitsError};
 pub use auth::{LaunchKey, LaunchKeyError};
@@ -65,6 +68,7 @@ pub use progress::RecorderProgress;
 pub use state::{FaultCode, JointState, StatusBits};
 pub use status::{PlannerPhase, PlannerStatus};
 pub use trajectory::{Setpoint, Trajectory, TrajectoryError};
+pub use tuning::{ParameterEvent, TuningKind, TuningOutcome, TuningRequest, TuningResponse};
 
 /// Capacity of every joint array on the wire. Robots have 1 to `MAX_JOINTS` joints; the
 /// `n_joints` field of each message says how many entries are meaningful.

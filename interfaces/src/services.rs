@@ -12,6 +12,12 @@
 //! | diagnostics | 16 | 12 | 256 | 0 |
 //! | operator | 4 | 12 | 16 | 0 |
 //! | recorder progress | 1 | 12 | 1 | 1 |
+//! | parameter event | 1 | 12 | 64 | 0 |
+//!
+//! Two request-response services carry live tuning ([`crate::tuning`]): [`TUNING`] (served by
+//! the supervisor, one server, any `arm set` a client) and [`CONTROLLER_TUNING`] (served by
+//! the controller, one server, the supervisor its client). One server each: a second process
+//! cannot serve either in place of the real one.
 //!
 //! Control-loop subscribers use a buffer of 1 (always the newest sample); the recorder uses a
 //! large buffer so it loses nothing while it writes. Safe overflow is on everywhere: a
@@ -26,12 +32,13 @@
 //! Wake-ups go through event services of the same names: the plant notifies
 //! [`JOINT_STATE`] after each state, the controller notifies [`JOINT_COMMAND`] after each command.
 
+use crate::tuning::{ParameterEvent, TuningRequest, TuningResponse};
 use crate::{
     Diagnostics, JointCommand, JointState, OperatorRequest, PlannerStatus, RecorderProgress,
     Trajectory,
 };
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe, PortFactory};
+use iceoryx2::service::port_factory::{event, publish_subscribe, request_response, PortFactory};
 use std::fmt::Debug;
 
 /// Joint state, published by the plant or bridge.
@@ -49,15 +56,22 @@ pub const OPERATOR: &str = "rbf-arm/operator";
 
 /// The recorder's progress (flow control of a lockstep plant; not recorded itself).
 pub const RECORDER_PROGRESS: &str = "rbf-arm/recorder_progress";
+/// Decided live-tuning requests, published by the controller ([`ParameterEvent`]).
+pub const PARAMETER_EVENT: &str = "rbf-arm/parameter_event";
+/// Live-tuning requests from `arm set` / `arm switch` to the supervisor (request-response).
+pub const TUNING: &str = "rbf-arm/tuning";
+/// Signed live-tuning requests from the supervisor to the controller (request-response).
+pub const CONTROLLER_TUNING: &str = "rbf-arm/controller_tuning";
 
 /// Every publish-subscribe service of a system, for the recorder and `arm top`.
-pub const ALL: [&str; 6] = [
+pub const ALL: [&str; 7] = [
     JOINT_STATE,
     JOINT_COMMAND,
     TRAJECTORY,
     PLANNER_STATUS,
     DIAGNOSTICS,
     OPERATOR,
+    PARAMETER_EVENT,
 ];
 
 /// Event id sent with every "new sample" notification.
@@ -239,4 +253,71 @@ pub fn recorder_progress<S: iceoryx2::service::Service>(
     node: &Node<S>,
 ) -> Result<PubSub<S, RecorderProgress>, ServiceOpenError> {
     pubsub(node, RECORDER_PROGRESS, 1, 1, 1)
+}
+
+/// The parameter-event channel (the controller's decided tuning requests).
+pub fn parameter_event<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<PubSub<S, ParameterEvent>, ServiceOpenError> {
+    pubsub(node, PARAMETER_EVENT, 1, 64, 0)
+}
+
+/// The request-response port factory of live tuning.
+pub type Tuning<S> = request_response::PortFactory<S, TuningRequest, (), TuningResponse, ()>;
+
+/// Clients per tuning service (`arm set` instances at once, or the supervisor).
+pub const TUNING_CLIENTS: usize = 4;
+
+fn tuning_service<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    name: &'static str,
+) -> Result<Tuning<S>, ServiceOpenError> {
+    let err = |reason: String| ServiceOpenError {
+        service: name,
+        reason,
+    };
+    let sn = ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?;
+    let svc = node
+        .service_builder(&sn)
+        .request_response::<TuningRequest, TuningResponse>()
+        .max_servers(1)
+        .max_clients(TUNING_CLIENTS)
+        .max_nodes(MAX_NODES)
+        .max_active_requests_per_client(2)
+        .max_response_buffer_size(2)
+        .enable_fire_and_forget_requests(false)
+        .open_or_create()
+        .map_err(|e| err(format!("{e:?}")))?;
+    let c = svc.static_config();
+    check_created_as(
+        name,
+        &[
+            ("max_servers", c.max_servers(), 1),
+            ("max_clients", c.max_clients(), TUNING_CLIENTS),
+            ("max_nodes", c.max_nodes(), MAX_NODES),
+        ],
+    )?;
+    Ok(svc)
+}
+
+/// The supervisor's tuning service (`arm set` / `arm switch` are its clients).
+pub fn tuning<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<Tuning<S>, ServiceOpenError> {
+    tuning_service(node, TUNING)
+}
+
+/// The controller's tuning service (the supervisor is its client).
+pub fn controller_tuning<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+) -> Result<Tuning<S>, ServiceOpenError> {
+    tuning_service(node, CONTROLLER_TUNING)
+}
+
+/// True if the request-response service `name` exists in the node's domain.
+pub fn request_response_exists<S: iceoryx2::service::Service>(node: &Node<S>, name: &str) -> bool {
+    let Ok(sn) = ServiceName::new(name) else {
+        return false;
+    };
+    S::does_exist(&sn, node.config(), MessagingPattern::RequestResponse).unwrap_or(false)
 }

@@ -38,6 +38,11 @@ pub enum Command {
     /// Check the machine before a first run on a cabinet PC (kernel, CPUs, limits, shared
     /// memory, timers, the NIC, a running system's threads, the systemd unit).
     Doctor(Box<command::doctor::DoctorArgs>),
+    /// Change `[controller]` keys of the running controller (`arm set lambda=30`): answers
+    /// with what was applied (old -> new) or why not.
+    Set(command::set::SetArgs),
+    /// Switch the running controller to another law, bumplessly (`arm switch rbf`).
+    Switch(command::switch::SwitchArgs),
 }
 
 #[cfg(test)]

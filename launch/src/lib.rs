@@ -14,6 +14,7 @@ pub mod paths;
 pub mod profile;
 pub mod scenario_file;
 pub mod supervisor;
+pub mod tuning_relay;
 pub mod viewer;
 
 pub use error::CliError;

@@ -9,7 +9,8 @@
 
 use arm_interfaces::{
     services, ControlLaw, Counter, Diagnostics, JointCommand, JointState, OperatorRequest,
-    PlannerStatus, ProcessRole, Trajectory, MAX_JOINTS, MAX_SEGMENTS,
+    ParameterEvent, PlannerStatus, ProcessRole, Trajectory, TuningKind, TuningOutcome, MAX_JOINTS,
+    MAX_SEGMENTS,
 };
 use std::borrow::Cow;
 
@@ -218,5 +219,42 @@ crate::record_message! {
         publish_mono_ns: u64,
         /// operator command code
         command: u32,
+    }
+}
+
+crate::record_message! {
+    // One per live-tuning request the controller decided (`arm set`, `arm switch`).
+    ParameterEvent as "rbf_arm/msg/ParameterEvent" on services::PARAMETER_EVENT,
+    new ParameterEvent::empty(),
+    log_time |m| Some(m.publish_mono_ns), sequence |m| Some((0, m.seq));
+    {
+        /// event number
+        seq: u64,
+        /// CLOCK_MONOTONIC at publish, ns
+        publish_mono_ns: u64,
+        /// plant time of the cycle boundary it was decided at, ns
+        stamp_ns: u64,
+        /// seq of the state of that cycle (the change acts from the next command)
+        state_seq: u64,
+        /// seq of the request
+        request_seq: u64,
+        /// request kind code (1 set, 2 switch)
+        kind: u32,
+        /// request kind
+        kind_name: derived(|m| TuningKind::from_u32(m.kind).map(|k| k.name()).unwrap_or("unknown")),
+        /// outcome code (1 applied, 2 refused)
+        outcome: u32,
+        /// outcome
+        outcome_name: derived(|m| TuningOutcome::from_u32(m.outcome).map(|o| o.name()).unwrap_or("unknown")),
+        /// control law code before
+        law_before: u32,
+        /// control law code after
+        law_after: u32,
+        /// control law after
+        law_name: derived(|m| law_name(m.law_after)),
+        /// the request: key=value lines, or the law
+        request: text,
+        /// what was applied (key: old -> new per line) or why not
+        result: text,
     }
 }

@@ -18,7 +18,8 @@
 use crate::format::{LEGACY_MESSAGE_ENCODING, MESSAGE_ENCODING};
 use crate::{DecodeError, Recordable};
 use arm_interfaces::{
-    services, Diagnostics, JointCommand, JointState, OperatorRequest, PlannerStatus, Trajectory,
+    services, Diagnostics, JointCommand, JointState, OperatorRequest, ParameterEvent,
+    PlannerStatus, Trajectory,
 };
 use std::path::{Path, PathBuf};
 
@@ -46,6 +47,8 @@ pub struct Run {
     pub diagnostics: Vec<Stamped<Diagnostics>>,
     /// Operator requests.
     pub operator: Vec<Stamped<OperatorRequest>>,
+    /// Live-tuning decisions of the controller (`arm set`, `arm switch`).
+    pub parameter_events: Vec<Stamped<ParameterEvent>>,
     /// Messages read, all topics.
     pub messages: usize,
     /// Messages on topics this reader does not know.
@@ -222,6 +225,7 @@ fn read_stream(path: &Path, bytes: &[u8]) -> Result<Run, RunReadError> {
             services::PLANNER_STATUS => push(&mut run.planner_status, t, data, json),
             services::DIAGNOSTICS => push(&mut run.diagnostics, t, data, json),
             services::OPERATOR => push(&mut run.operator, t, data, json),
+            services::PARAMETER_EVENT => push(&mut run.parameter_events, t, data, json),
             _ => {
                 run.unknown += 1;
                 Ok(())

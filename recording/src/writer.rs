@@ -11,7 +11,8 @@
 use crate::format::{LIBRARY, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use crate::Recordable;
 use arm_interfaces::{
-    services, Diagnostics, JointCommand, JointState, OperatorRequest, PlannerStatus, Trajectory,
+    services, Diagnostics, JointCommand, JointState, OperatorRequest, ParameterEvent,
+    PlannerStatus, Trajectory,
 };
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -131,6 +132,7 @@ impl RunWriter {
         sut.add::<PlannerStatus>()?;
         sut.add::<Diagnostics>()?;
         sut.add::<OperatorRequest>()?;
+        sut.add::<ParameterEvent>()?;
         debug_assert!(services::ALL.iter().all(|t| sut.channels.contains_key(t)));
         sut.flush_chunk()?;
         Ok(sut)

@@ -389,11 +389,14 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
         .node("arm-supervisor")
         .map_err(|e| CliError::ipc("node 'arm-supervisor'", e))?;
     let mut rt_warnings = Vec::new();
+    // `arm set` / `arm switch` may ask from now on; requests wait until the run is supervised.
+    let mut relay = crate::tuning_relay::TuningRelay::open(&node, *sup.key())?;
 
     let started = start_all(plan, &mut sup, &vars, stop, &mut rt_warnings, &node);
     if let Err(e) = started {
         let order = plan.profile.stop_order.clone();
         sup.stop(&order, Duration::from_millis(500));
+        drop(relay);
         drop(node);
         domain.remove_leftovers();
         return Err(e);
@@ -405,7 +408,8 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
         );
     }
 
-    let result = supervise(plan, &mut sup, stop, &node);
+    let result = supervise(plan, &mut sup, stop, &node, &mut relay);
+    drop(relay);
     if result.is_ok() && plan.mode != Mode::Lockstep {
         // The job is done: power the loop down while the controller still answers, so that
         // stopping the controller is not a command timeout (a latched fault at every end).
@@ -572,6 +576,7 @@ fn supervise(
     sup: &mut Supervisor,
     stop: &StopFlag,
     node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    relay: &mut crate::tuning_relay::TuningRelay,
 ) -> Result<Verdict, CliError> {
     let status_sub = services::planner_status(node)
         .ok()
@@ -650,6 +655,7 @@ fn supervise(
             enable_pending = false;
             send_operator(node, sup.key(), OperatorCommand::Enable)?;
         }
+        relay.poll(node);
         if plan.progress && last_print.elapsed() > Duration::from_millis(100) {
             last_print = Instant::now();
             if let Some(s) = &last_status {

@@ -7,6 +7,8 @@ pub mod launch;
 pub mod model;
 pub mod plan;
 pub mod report;
+pub mod set;
+pub mod switch;
 pub mod top;
 
 use crate::cli::{Cli, Command};
@@ -24,5 +26,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Report(a) => report::run(a),
         Command::Compare(a) => compare::run(*a),
         Command::Doctor(a) => doctor::run(*a),
+        Command::Set(a) => set::run(a),
+        Command::Switch(a) => switch::run(a),
     }
 }

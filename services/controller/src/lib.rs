@@ -14,7 +14,8 @@
 //! - [`network`]: [`network::RbfNetwork`], the Gaussian network and its exactly integrated
 //!   adaptive law.
 //! - [`estimator`]: the implementable environment-torque estimator (eqs. 8–11).
-//! - [`service`]: the process shell (iceoryx2 ports, stale-state watchdog, diagnostics).
+//! - [`service`]: the process shell (iceoryx2 ports, stale-state watchdog, diagnostics);
+//!   [`live`]: its live-tuning server (the rules are in [`controller::tuning`]).
 //!
 //! ## The default network (and why)
 //! m nodes with centres on the planned trajectory: the scaled [0, 0, q_d, q̇_d, q̈_d] every
@@ -46,6 +47,7 @@ pub mod config;
 pub mod controller;
 pub mod estimator;
 pub mod laws;
+pub mod live;
 pub mod network;
 pub mod service;
 

@@ -125,6 +125,13 @@ impl RbfNetwork {
         }
     }
 
+    /// Sets the Gaussian width σ (scaled units, > 0); centres and Ŵ are kept (live tuning).
+    pub fn set_sigma(&mut self, sigma: f64) {
+        assert!(sigma > 0.0, "sigma must be > 0");
+        self.sigma = sigma;
+        self.neg_inv_two_sigma_sq = -1.0 / (2.0 * sigma * sigma);
+    }
+
     /// Sets the bound on ‖Ŵ‖_F (N·m).
     pub fn set_weight_bound(&mut self, bound: f64) {
         self.weight_bound = bound;

@@ -22,6 +22,9 @@
 //!   [`StopFlag`]) end the loop cleanly.
 //! - With `delay_cycles` > 0 the trajectory is sampled d cycles after the state's stamp
 //!   ([`Controller::setpoint_stamp_ns`]).
+//! - Live tuning (`arm set`, `arm switch`): after the cycle's command and learning step, the
+//!   tuning server is looked at and a due request decided ([`crate::live`]); the command
+//!   path never waits for it.
 
 use crate::config::ControllerConfig;
 use crate::controller::{Controller, MeasuredState};
@@ -161,6 +164,8 @@ pub struct RunCounters {
     pub stale_episodes: u64,
     /// Cycles whose compute time exceeded the control period.
     pub overruns: u64,
+    /// Live-tuning requests decided (applied or refused).
+    pub tuning_decided: u64,
 }
 
 /// Runs the controller process until `stop` is set. Returns the counters of the run.
@@ -210,13 +215,14 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         .default_event_id(services::EVENT_NEW_SAMPLE)
         .create()
         .map_err(|e| open_err(services::JOINT_COMMAND)(&e))?;
+    let mut tuning = crate::live::TuningPort::open(&node, key)?;
     let mut reporter = DiagnosticsReporter::new(
         &node,
         Diagnostics::new(ProcessRole::Controller, "controller"),
         1_000_000_000,
     )?;
 
-    let law = setup.config.law;
+    let mut law = setup.config.law;
     let n = setup.robot.n();
     let mut controller = Controller::new(&setup.config, &setup.robot, setup.rate_hz)?;
     let period_s = 1.0 / setup.rate_hz;
@@ -362,6 +368,12 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                     &mut counters,
                     n,
                 );
+                // A cycle boundary, the command sent: the place for a live change.
+                if let Some(d) = tuning.after_command(&mut controller, &state, trajectory.as_ref())
+                {
+                    law = d.law;
+                    counters.tuning_decided += 1;
+                }
             }
         }
 

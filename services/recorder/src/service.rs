@@ -20,8 +20,8 @@
 use crate::loss::SeqTracker;
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{
-    services, Diagnostics, Domain, JointCommand, JointState, OperatorRequest, PlannerStatus,
-    ProcessRole, RecorderProgress, Trajectory,
+    services, Diagnostics, Domain, JointCommand, JointState, OperatorRequest, ParameterEvent,
+    PlannerStatus, ProcessRole, RecorderProgress, Trajectory,
 };
 use arm_recording::{Recordable, RunWriteError, RunWriter};
 use arm_runtime::{exit, DiagnosticsReporter, StopFlag};
@@ -190,6 +190,7 @@ struct Channels {
     status: Channel<PlannerStatus>,
     diagnostics: Channel<Diagnostics>,
     operator: Channel<OperatorRequest>,
+    parameter: Channel<ParameterEvent>,
 }
 
 impl Channels {
@@ -201,6 +202,7 @@ impl Channels {
             status: Channel::open(services::planner_status(node), 256)?,
             diagnostics: Channel::open(services::diagnostics(node), 256)?,
             operator: Channel::open(services::operator(node), 16)?,
+            parameter: Channel::open(services::parameter_event(node), 64)?,
         })
     }
 
@@ -211,7 +213,8 @@ impl Channels {
             + self.command.drain(w, DRAIN_BATCH)?
             + self.status.drain(w, DRAIN_BATCH)?
             + self.diagnostics.drain(w, DRAIN_BATCH)?
-            + self.operator.drain(w, DRAIN_BATCH)?)
+            + self.operator.drain(w, DRAIN_BATCH)?
+            + self.parameter.drain(w, DRAIN_BATCH)?)
     }
 
     fn lost(&self) -> BTreeMap<&'static str, u64> {
@@ -222,6 +225,7 @@ impl Channels {
             (PlannerStatus::TOPIC, self.status.seq.lost()),
             (Diagnostics::TOPIC, self.diagnostics.seq.lost()),
             (OperatorRequest::TOPIC, self.operator.seq.lost()),
+            (ParameterEvent::TOPIC, self.parameter.seq.lost()),
         ])
     }
 }

@@ -52,6 +52,11 @@ impl SlewHedge {
         }
     }
 
+    /// Sets the return rate per joint, rad/s, keeping the offset (live tuning of Λ).
+    pub fn set_omega(&mut self, omega: &[f64]) {
+        self.omega[..self.n].copy_from_slice(&omega[..self.n]);
+    }
+
     /// `sp` moved by the hedge offset.
     #[inline]
     pub fn hedged(&self, sp: &Setpoint) -> Setpoint {

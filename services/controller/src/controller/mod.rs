@@ -44,6 +44,7 @@
 pub mod gains;
 pub mod hedge;
 pub mod predictor;
+pub mod tuning;
 mod types;
 
 pub use gains::nominal_model;
@@ -83,6 +84,12 @@ pub struct Controller {
     /// no large copy per cycle), valid while `pending`, until [`Controller::learn`] applies it.
     step: PendingLearning,
     pending: bool,
+    /// The torque of the last command, N·m, and whether one was sent (live tuning starts a
+    /// new law from it).
+    last_sent: JointVector,
+    commanded: bool,
+    /// The bumpless-transfer offset after a live change ([`tuning`]).
+    transfer: tuning::Transfer,
 }
 
 /// The inputs of one adaptation step (the law's and the τ_e estimator's), kept from
@@ -186,6 +193,9 @@ impl Controller {
                 tau_env: JointVector::zeros(),
             },
             pending: false,
+            last_sent: JointVector::zeros(),
+            commanded: false,
+            transfer: tuning::Transfer::default(),
         };
         sut.set_inertia_estimate(None);
         let slewed = (0..n).any(|i| cfg.actuator.slew_nm_per_cycle[i].is_finite());
@@ -414,6 +424,8 @@ impl Controller {
                 return Err(ControlUpdateError::NonFiniteOutput { joint: i });
             }
         }
+        // After a live change: start from the last torque sent (bumpless, see `tuning`).
+        self.transfer.apply(&mut tau, &self.last_sent, dt, n);
         let mut sent = tau;
         let saturated = shared::saturate(&mut sent, &self.tau_max, n);
         let mut limited = saturated;
@@ -443,6 +455,8 @@ impl Controller {
             }
             h.update(&self.nominal, &acting.q, &wanted, &sent, dt);
         }
+        self.last_sent = sent;
+        self.commanded = true;
         let out = ControlOutput {
             tau: sent,
             tau_unsaturated: tau,

@@ -127,6 +127,12 @@ pub trait Law: std::fmt::Debug + Send {
     /// Forgets what the law learned (Ŵ = 0, integral = 0).
     fn reset(&mut self) {}
 
+    /// Takes the live-tunable parameters the law keeps of its own from `cfg` (already
+    /// validated), keeping what it learned (live tuning, [`crate::controller::tuning`]).
+    fn retune(&mut self, cfg: &ControllerConfig) {
+        let _ = cfg;
+    }
+
     /// The law's RBF network, if it has one.
     fn network(&self) -> Option<&RbfNetwork> {
         None

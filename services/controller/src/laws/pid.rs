@@ -84,6 +84,10 @@ impl Law for Pid {
         self.z = [0.0; MAX_JOINTS];
     }
 
+    fn retune(&mut self, cfg: &crate::ControllerConfig) {
+        self.ki_factor = cfg.pid.ki_factor;
+    }
+
     fn clone_box(&self) -> Box<dyn Law> {
         Box::new(self.clone())
     }

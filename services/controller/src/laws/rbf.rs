@@ -128,6 +128,15 @@ impl Law for RbfLaw {
         self.net.reset_weights();
     }
 
+    fn retune(&mut self, cfg: &crate::ControllerConfig) {
+        // Only the live keys (leakage, σ, the bound on Ŵ): centres and nodes stay as placed.
+        self.cfg.leakage = cfg.rbf.leakage;
+        self.cfg.sigma = cfg.rbf.sigma;
+        self.cfg.weight_bound = cfg.rbf.weight_bound;
+        self.net.set_sigma(cfg.rbf.sigma);
+        self.net.set_weight_bound(cfg.rbf.weight_bound);
+    }
+
     fn network(&self) -> Option<&RbfNetwork> {
         Some(&self.net)
     }
