@@ -514,14 +514,16 @@ fn held_after_enable(states: &[JointState]) -> Option<usize> {
         .map(|i| i + enabled)
 }
 
-/// The floors of sim-to-real (the sim-to-real issue), on `emulated.toml`: the paper scenario
-/// through the bridge in real time is healthy (exit 0), approaches within 0.2 s, holds the
-/// steady state within 0.5 mrad, needs at most 1.15× the lockstep simulator's torque RMS and
-/// 5× its chattering on every joint, and no limiter acts on more than 1 % of the cycles; and the
-/// cabinet's own simulator (`sim --cabinet`, lockstep) predicts it: torque RMS within 10 % per
-/// joint, steady-state maximum within 25 %. The realtime run has the machine to itself
-/// ([`World::alone`]); on this shared VM one run in about ten meets a controller answer that
-/// comes after its cycle and a steady-state peak after it, so one more run is allowed.
+/// The floors of sim-to-real (the sim-to-real issue), on `emulated.toml` and on
+/// `ethercat-emulated.toml` (the real EtherCAT MainDevice over the SubDevice emulator): the
+/// paper scenario through the bridge in real time is healthy (exit 0), approaches within 0.2 s,
+/// holds the steady state within 0.5 mrad, needs at most 1.15× the lockstep simulator's torque
+/// RMS and 5× its chattering on every joint, and no limiter acts on more than 1 % of the cycles;
+/// and `emulated.toml`'s own simulator (`sim --cabinet`, lockstep) predicts it: torque RMS within
+/// 10 % per joint, steady-state maximum within 25 %. The realtime runs have the machine to
+/// themselves ([`World::alone`]); on this shared VM one run in about ten meets a controller
+/// answer that comes after its cycle and a steady-state peak after it, so one more run is
+/// allowed per cabinet.
 #[test]
 fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors() {
     let w = World::alone("floors");
@@ -550,7 +552,11 @@ fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors(
     let cab = cabinet.display().to_string();
     let (code, msg, simcab) = launch(&["sim", "--cabinet", &cab]);
     assert_eq!(code, Some(0), "{msg}");
-    let misses = |code: Option<i32>, hw: &serde_json::Value| -> Vec<String> {
+    // `simcab`: the cabinet's own simulator's run, to compare with where there is one.
+    let misses = |code: Option<i32>,
+                  hw: &serde_json::Value,
+                  simcab: Option<&serde_json::Value>|
+     -> Vec<String> {
         let mut miss = vec![];
         let mut check = |ok: bool, what: String| {
             if !ok {
@@ -562,25 +568,30 @@ fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors(
             hw["reached"] == serde_json::Value::Bool(true),
             "not reached".into(),
         );
-        let approach = metric(hw, "approach_time_s");
+        let Some(approach) = hw["approach_time_s"].as_f64() else {
+            check(false, "no approach".into());
+            return miss;
+        };
         check(approach <= 0.2, format!("approach {approach} s"));
         let ss = metric(hw, "steady_state_max_error_rad");
         check(ss <= 0.5e-3, format!("steady-state {ss} rad"));
-        let ss_sim = metric(&simcab, "steady_state_max_error_rad");
-        check(
-            (ss - ss_sim).abs() <= 0.25 * ss_sim,
-            format!("steady-state {ss} rad against the cabinet simulator's {ss_sim}"),
-        );
+        if let Some(simcab) = simcab {
+            let ss_sim = metric(simcab, "steady_state_max_error_rad");
+            check(
+                (ss - ss_sim).abs() <= 0.25 * ss_sim,
+                format!("steady-state {ss} rad against the cabinet simulator's {ss_sim}"),
+            );
+        }
         let (rms, chat, lim) = (
             per_joint(hw, "torque_rms_nm"),
             per_joint(hw, "chattering_nm_per_s"),
             per_joint(hw, "limiter_active_fraction"),
         );
-        let (rms_s, chat_s, rms_c) = (
+        let (rms_s, chat_s) = (
             per_joint(&sim, "torque_rms_nm"),
             per_joint(&sim, "chattering_nm_per_s"),
-            per_joint(&simcab, "torque_rms_nm"),
         );
+        let rms_c = simcab.map(|m| per_joint(m, "torque_rms_nm"));
         for j in 0..6 {
             let k = j + 1;
             check(
@@ -592,29 +603,39 @@ fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors(
                 format!("joint {k}: chattering {} against {}", chat[j], chat_s[j]),
             );
             check(lim[j] <= 0.01, format!("joint {k}: limiters {}", lim[j]));
-            check(
-                (rms[j] - rms_c[j]).abs() <= 0.10 * rms_c[j],
-                format!(
-                    "joint {k}: torque RMS {} against the cabinet simulator's {}",
-                    rms[j], rms_c[j]
-                ),
-            );
+            if let Some(rms_c) = &rms_c {
+                check(
+                    (rms[j] - rms_c[j]).abs() <= 0.10 * rms_c[j],
+                    format!(
+                        "joint {k}: torque RMS {} against the cabinet simulator's {}",
+                        rms[j], rms_c[j]
+                    ),
+                );
+            }
         }
         miss
     };
-    let mut seen = vec![];
-    for attempt in 1..=2 {
-        let (code, msg, hw) = launch(&["hardware", "--cabinet", &cab]);
-        let miss = misses(code, &hw);
-        if miss.is_empty() {
-            if attempt > 1 {
-                eprintln!("floors met on run {attempt}; before: {seen:?}");
+    let ethercat = workspace_root().join("launch/cabinets/ethercat-emulated.toml");
+    let ethercat = ethercat.display().to_string();
+    for (cab, simcab) in [(&cab, Some(&simcab)), (&ethercat, None)] {
+        let mut seen = vec![];
+        for attempt in 1..=2 {
+            let (code, msg, hw) = launch(&["hardware", "--cabinet", cab]);
+            let miss = misses(code, &hw, simcab);
+            if miss.is_empty() {
+                if attempt > 1 {
+                    eprintln!("{cab}: floors met on run {attempt}; before: {seen:?}");
+                }
+                break;
             }
-            return;
+            seen.push(format!("run {attempt}: {miss:?}\n{msg}"));
+            assert!(
+                attempt < 2,
+                "{cab}: the floors were missed twice:\n{}",
+                seen.join("\n")
+            );
         }
-        seen.push(format!("run {attempt}: {miss:?}\n{msg}"));
     }
-    panic!("the floors were missed twice:\n{}", seen.join("\n"));
 }
 
 /// Start-up and run on a busy machine, busy as a compile makes it: two CPU hogs at the normal
