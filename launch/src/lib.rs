@@ -12,6 +12,7 @@ pub mod domain_lock;
 pub mod error;
 pub mod paths;
 pub mod profile;
+pub mod progress;
 pub mod scenario_file;
 pub mod supervisor;
 pub mod tuning_relay;

@@ -333,7 +333,7 @@ fn stream<R: std::io::Read + Send + 'static>(
                 let _ = writeln!(f, "{line}");
             }
             if echo {
-                eprintln!("{name:>10} | {line}");
+                crate::progress::echo_named(&name, &line);
             }
             if let Ok(mut t) = tail.lock() {
                 if t.len() == TAIL_LINES {

@@ -1,6 +1,11 @@
 //! Process start-up: `tracing` to stderr (`RUST_LOG` filters, default `info`), and the
 //! real-time settings the supervisor asked for through the environment.
 //!
+//! Every line starts with the wall-clock time in UTC (RFC 3339, microseconds:
+//! `2026-12-17T16:40:05.123456Z`), so the logs of several processes, of the supervisor and of
+//! other machines line up; the recording keeps `CLOCK_MONOTONIC` (and plant time) for every
+//! message. `arm launch` prefixes each child's line with the child's name.
+//!
 //! Lines go to stderr through a non-blocking queue (`tracing-appender`, lossy) drained by a
 //! thread of their own: stderr is a pipe to the supervisor, and a cycle thread that logs a
 //! state transition must never wait on a full pipe (a supervisor that stops reading, a
@@ -35,7 +40,7 @@ pub fn init() -> LogGuard {
         .with_writer(writer)
         .with_ansi(ansi)
         .with_target(false)
-        .without_time()
+        .with_timer(tracing_subscriber::fmt::time::SystemTime)
         .try_init()
         .is_ok();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);

@@ -259,6 +259,12 @@ fn skip_reason(e: &BenchRunError) -> String {
     }
 }
 
+/// How many paths [`run_latency`] measures (each announced by one `progress` line): the four
+/// transport baselines, one loop per law, one per realtime rate, the fan-out and the full stack.
+pub fn path_count(opts: &BenchOptions) -> usize {
+    4 + opts.laws.len() + opts.rates_hz.len() + 2
+}
+
 /// Measures every path in turn; `progress` gets one line per path as it starts.
 pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport {
     let mut rep = BenchReport::default();

@@ -143,7 +143,15 @@ fn latency(a: &LatencyArgs) -> Result<(), CliError> {
     for d in bench::reclaim_stale_domains() {
         eprintln!("arm bench: removed domain '{d}' left by a benchmark that was killed");
     }
-    let report = bench::run_latency(&opts, &|line| eprintln!("arm bench: {line}"));
+    // A bar over the paths on a terminal; the same lines as always otherwise.
+    let progress = crate::progress::Progress::new(
+        "arm bench",
+        bench::path_count(&opts) as u64,
+        crate::progress::stderr_is_terminal(),
+        true,
+    );
+    let report = bench::run_latency(&opts, &|line| progress.step(line));
+    progress.finish();
     if report.interrupted {
         return Err(CliError::Interrupted(
             "arm bench stopped before every path ran; its processes and domains are removed".into(),

@@ -180,13 +180,20 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
     let plans = plans(&args, &out)?;
     let mut runs = Vec::new();
     let mut failures = Vec::new();
+    // A bar over the laws on a terminal; the same lines as always otherwise.
+    let progress = crate::progress::Progress::new(
+        "arm compare",
+        plans.len() as u64,
+        crate::progress::stderr_is_terminal(),
+        true,
+    );
     for plan in &plans {
         if stop.is_set() {
             return Err(CliError::Interrupted(
                 "arm compare stopped before every law ran".into(),
             ));
         }
-        eprintln!("arm compare: running {} ...", plan.law);
+        progress.step(&format!("running {} ...", plan.law));
         match launch::launch_run(plan, &stop) {
             Ok(outcome) => match report_one(plan.law, &outcome.run_dir) {
                 Ok(mut r) => {
@@ -203,6 +210,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         // Let the domain's files go before the next run opens it again.
         std::thread::sleep(Duration::from_millis(50));
     }
+    progress.finish();
     let scenario = scenario_for(&args);
     let title = format!(
         "scenario {} on {}: {} laws in lockstep",

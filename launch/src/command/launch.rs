@@ -589,22 +589,20 @@ fn supervise(
     let mut enable_pending = plan.profile.enable_after.is_some() && plan.mode != Mode::Lockstep;
     let mut last_print = Instant::now();
     let job = plan.profile.job.clone();
+    // On a terminal, an indicatif bar over the trajectory (per mille), the line below it.
+    let bar = crate::progress::Progress::new("arm launch", 1000, plan.progress, false);
     // Processes whose exit the run survives (the viewer).
     let mut survived: Vec<String> = Vec::new();
     loop {
         if stop.is_set() {
-            if plan.progress {
-                eprintln!();
-            }
+            bar.finish();
             return Err(CliError::Interrupted(
                 "stopped on request; every process was stopped in order and the recording kept"
                     .into(),
             ));
         }
         if let Some((name, status, tail)) = sup.next_exit(&survived) {
-            if plan.progress {
-                eprintln!();
-            }
+            bar.finish();
             if is_viewer(&name) {
                 eprintln!(
                     "arm: warning: the viewer exited ({}); the run goes on without the live view; last lines of its log:\n{}",
@@ -659,7 +657,10 @@ fn supervise(
         if plan.progress && last_print.elapsed() > Duration::from_millis(100) {
             last_print = Instant::now();
             if let Some(s) = &last_status {
-                eprint!("\r{}", progress_line(s, last_state.as_ref()));
+                bar.set(
+                    (s.progress.clamp(0.0, 1.0) * 1000.0) as u64,
+                    progress_line(s, last_state.as_ref()),
+                );
             }
         }
         std::thread::sleep(Duration::from_millis(10));
