@@ -92,7 +92,7 @@ pub const LOSSLESS_BUFFER: usize = 8192;
 
 /// A service could not be opened or created.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("cannot open service '{service}': {reason}")]
+#[error("cannot open service '{service}' in iceoryx2's shared memory: {reason}")]
 pub struct ServiceOpenError {
     /// The service name.
     pub service: &'static str,

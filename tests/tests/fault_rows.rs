@@ -381,8 +381,8 @@ fn launch_ends(w: &mut World, log: &std::path::Path) -> (Option<i32>, String) {
 }
 
 /// SIGSTOP of the realtime loop closer `node_name` for 0.8 s mid-run, then SIGCONT: it latches
-/// `loop-stalled` (quick stop, then disabled, never running again), and the run ends non-zero
-/// naming it; nothing is left.
+/// `loop-stalled` (quick stop, then disabled, never running again), and the run ends with
+/// exit 4 (fault) naming it; nothing is left.
 fn a_frozen_clock_master(w: &mut World, args: &[&str], node_name: &str) {
     let log = spawn_launch(w, args);
     let (pid, _observer, sub) = wait_running(w, &log, node_name);
@@ -420,7 +420,12 @@ fn a_frozen_clock_master(w: &mut World, args: &[&str], node_name: &str) {
         states[first].seq,
         states.len() - first
     );
-    assert!(code.is_some_and(|c| c != 0), "exit {code:?}: {out}");
+    // A latched fault is exit 4 (fault), named in the summary's error line.
+    assert_eq!(code, Some(4), "{out}");
+    assert!(
+        out.contains("latched fault 'loop-stalled'"),
+        "{out}"
+    );
     assert!(out.contains("reason=loop-stalled"), "{out}");
     assert!(
         out.contains(&format!("{node_name}: the loop did not run for")),
@@ -537,7 +542,8 @@ fn the_e_stop_through_the_bridge_latches_and_forged_requests_cannot_release_it()
         );
     }
     let (code, out) = launch_ends(&mut w, &log);
-    assert!(code.is_some_and(|c| c != 0), "exit {code:?}: {out}");
+    assert_eq!(code, Some(4), "{out}");
+    assert!(out.contains("the bridge latched fault 'e-stop'"), "{out}");
     assert!(out.contains("bridge fault latched"), "{out}");
     assert!(out.contains("reason=e-stop"), "{out}");
     assert!(out.contains("foreign operator request refused"), "{out}");

@@ -134,6 +134,8 @@ pub struct RunOutcome {
     pub verdict: Verdict,
     /// Metrics computed from the recording (if the report ran).
     pub metrics: Option<arm_analysis::metrics::Metrics>,
+    /// The fault the loop latched while the job ran, described (`None`: none latched).
+    pub latched: Option<String>,
 }
 
 /// Runs `arm launch`.
@@ -146,6 +148,15 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     }
     eprintln!("run directory: {}", outcome.run_dir.display());
     let unhealthy = outcome.metrics.as_ref().map(|m| m.unhealthy.clone());
+    if let Some(fault) = &outcome.latched {
+        let goal = match outcome.verdict {
+            Verdict::Reached => "reached",
+            Verdict::NotReached => "NOT reached",
+        };
+        return Err(CliError::Fault(format!(
+            "{fault}; the arm was stopped safely (quick stop, then disable); goal {goal}"
+        )));
+    }
     match outcome.verdict {
         Verdict::Reached if unhealthy.as_ref().is_some_and(|u| !u.is_empty()) => {
             Err(CliError::Unhealthy(format!(
@@ -428,7 +439,7 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
     drop(node);
     domain.remove_leftovers();
 
-    let verdict = result?;
+    let (verdict, latched) = result?;
     for (name, s) in statuses.iter().filter(|(_, s)| !s.success()) {
         tracing::debug!("{name} ended with {}", describe_status(s));
     }
@@ -456,6 +467,7 @@ pub fn launch_run(plan: &LaunchPlan, stop: &StopFlag) -> Result<RunOutcome, CliE
         run_dir: plan.run_dir.clone(),
         verdict,
         metrics,
+        latched,
     })
 }
 
@@ -570,14 +582,29 @@ fn disable_loop(
     tracing::warn!("the loop did not leave the running phase within {bound:?} of the disable");
 }
 
-/// Watches the run until the job ends, a child dies, or a stop is requested.
+/// What a latched fault in `s` says, naming the loop closer (`plant` or `bridge`).
+fn describe_latch(s: &JointState, closer: &str) -> String {
+    let name = s.fault().map(|f| f.name()).unwrap_or("unknown fault");
+    let joint = match s.fault_axis {
+        u32::MAX => String::new(),
+        a => format!(" on joint {}", u64::from(a) + 1),
+    };
+    format!(
+        "the {closer} latched fault '{name}'{joint} at state {} (t = {:.3} s)",
+        s.seq,
+        s.time_s()
+    )
+}
+
+/// Watches the run until the job ends, a child dies, or a stop is requested; the job's
+/// verdict, and the first fault the loop latched meanwhile.
 fn supervise(
     plan: &LaunchPlan,
     sup: &mut Supervisor,
     stop: &StopFlag,
     node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
     relay: &mut crate::tuning_relay::TuningRelay,
-) -> Result<Verdict, CliError> {
+) -> Result<(Verdict, Option<String>), CliError> {
     let status_sub = services::planner_status(node)
         .ok()
         .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
@@ -586,6 +613,12 @@ fn supervise(
         .and_then(|s| s.subscriber_builder().buffer_size(1).create().ok());
     let mut last_status: Option<PlannerStatus> = None;
     let mut last_state: Option<JointState> = None;
+    let mut latched: Option<String> = None;
+    let closer = if plan.profile.can_lockstep() {
+        "plant"
+    } else {
+        "bridge"
+    };
     let mut enable_pending = plan.profile.enable_after.is_some() && plan.mode != Mode::Lockstep;
     let mut last_print = Instant::now();
     let job = plan.profile.job.clone();
@@ -613,9 +646,15 @@ fn supervise(
                 continue;
             }
             if name == job {
+                // The planner may end before the last state was read here.
+                if let Some(sub) = &state_sub {
+                    while let Ok(Some(s)) = sub.receive() {
+                        note_latch(&mut latched, &s, closer);
+                    }
+                }
                 return match status.code() {
-                    Some(0) => Ok(Verdict::Reached),
-                    Some(c) if c == exit::FAILED as i32 => Ok(Verdict::NotReached),
+                    Some(0) => Ok((Verdict::Reached, latched)),
+                    Some(c) if c == exit::FAILED as i32 => Ok((Verdict::NotReached, latched)),
                     _ => Err(CliError::Failed(format!(
                         "process '{name}' failed ({}); last lines of its log:\n{}",
                         describe_status(&status),
@@ -645,6 +684,7 @@ fn supervise(
         }
         if let Some(sub) = &state_sub {
             while let Ok(Some(s)) = sub.receive() {
+                note_latch(&mut latched, &s, closer);
                 last_state = Some(*s);
             }
         }
@@ -664,6 +704,13 @@ fn supervise(
             }
         }
         std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Keeps the first latched fault seen.
+fn note_latch(latched: &mut Option<String>, s: &JointState, closer: &str) {
+    if latched.is_none() && s.status_bits().has(StatusBits::FAULT) {
+        *latched = Some(describe_latch(s, closer));
     }
 }
 
