@@ -260,9 +260,10 @@ fn skip_reason(e: &BenchRunError) -> String {
 }
 
 /// How many paths [`run_latency`] measures (each announced by one `progress` line): the four
-/// transport baselines, one loop per law, one per realtime rate, the fan-out and the full stack.
+/// transport baselines, one loop per law, one per realtime rate, the viewer, the fan-out and the
+/// full stack.
 pub fn path_count(opts: &BenchOptions) -> usize {
-    4 + opts.laws.len() + opts.rates_hz.len() + 2
+    4 + opts.laws.len() + opts.rates_hz.len() + 3
 }
 
 /// Measures every path in turn; `progress` gets one line per path as it starts.
@@ -333,6 +334,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             mode,
             spin: opts.wait == Wait::Spin,
             readers,
+            viewer: false,
             samples: opts.samples,
             warmup,
             lockstep_rate_hz: lockstep_rate,
@@ -418,6 +420,43 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             }
             Err(e) => rep.push(
                 PathResult::skipped(&path, wait, skip_reason(&e)).with_baseline(base),
+                None,
+            ),
+        }
+    }
+
+    // The first realtime loop again with a viewer connected and streaming: its cost.
+    if let Some(&hz) = opts.rates_hz.first() {
+        let base_path = format!("loop/realtime-{hz:.0}hz/rbf");
+        let path = format!("viewer/realtime-{hz:.0}hz/rbf");
+        stop_here!();
+        progress(&format!(
+            "measuring {path} (arm-viewer and a Foxglove client streaming)"
+        ));
+        let mut s = spec(
+            ControlLaw::Rbf,
+            system::LoopMode::Realtime(hz),
+            false,
+            path.clone(),
+        );
+        s.viewer = true;
+        s.samples = s.samples.min((hz * 20.0) as usize).max(1);
+        match system::run_loop(&s) {
+            Ok(m) => {
+                let mut row = PathResult::from_latency(&path, wait, &m.latency)
+                    .with_baseline(&base_path)
+                    .with_note(format!(
+                        "the loop of {base_path} with arm-viewer forwarding every channel to a connected Foxglove client ({} messages received); ratio = p50 / p50 without it (goal <= 1.05)",
+                        m.viewer_messages
+                    ));
+                row.extra
+                    .insert("viewer_messages".into(), m.viewer_messages as f64);
+                row.extra
+                    .insert("deadline_misses".into(), m.deadline_misses as f64);
+                rep.push(row, Some(m.latency));
+            }
+            Err(e) => rep.push(
+                PathResult::skipped(&path, wait, skip_reason(&e)).with_baseline(&base_path),
                 None,
             ),
         }

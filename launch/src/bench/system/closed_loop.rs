@@ -25,6 +25,8 @@ pub struct LoopSpec {
     pub spin: bool,
     /// Also start the recorder and the planner (fan-out).
     pub readers: bool,
+    /// Also start `arm-viewer` with a Foxglove client connected and streaming every channel.
+    pub viewer: bool,
     /// Measured loop latencies.
     pub samples: usize,
     /// Commands ignored first.
@@ -64,6 +66,8 @@ pub struct LoopMeasurement {
     pub late_wakeups: u64,
     /// The extra readers that ran (fan-out), or why one did not.
     pub readers: Vec<String>,
+    /// With the viewer: the data messages its client received.
+    pub viewer_messages: u64,
 }
 
 /// Runs one loop and measures it. Missing binaries come back as `Err(Skipped)`.
@@ -204,6 +208,19 @@ fn run_loop_in(
             (_, None) => m.readers.push("no planner: task file missing".into()),
         }
     }
+    let viewer = if spec.viewer {
+        let exe = find_binary("arm-viewer").map_err(BenchRunError::Skipped)?;
+        m.readers.push("viewer with a Foxglove client".into());
+        Some(super::viewer_client::ViewerClient::start(
+            &exe,
+            &d,
+            &spec.log_dir,
+            &spec.tag,
+            &mut procs,
+        )?)
+    } else {
+        None
+    };
     let traj_pub = if planner_runs {
         None
     } else {
@@ -390,6 +407,9 @@ fn run_loop_in(
     }
     for p in procs.iter_mut().rev() {
         p.stop();
+    }
+    if let Some(v) = viewer {
+        m.viewer_messages = v.finish();
     }
     Ok(m)
 }

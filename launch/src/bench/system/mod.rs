@@ -30,6 +30,7 @@
 
 mod closed_loop;
 mod full_stack;
+mod viewer_client;
 
 pub use closed_loop::{run_loop, LoopMeasurement, LoopMode, LoopSpec};
 pub use full_stack::{run_full_stack, StackMeasurement};
