@@ -138,11 +138,11 @@ fn a_full_dev_shm_at_start_is_refused_with_exit_5() {
 }
 
 /// `/dev/shm` filled up during a run (by a file written into the run's own tmpfs once the loop
-/// runs): the run ends — by itself, or with the failing process named — no panic, and no
-/// process is left.
+/// runs): every segment exists before the loop runs and the loop's processes lock their pages
+/// (`mlockall`), so the run goes on to its end; a process that does fault on a page the full
+/// tmpfs cannot give (SIGBUS) is a peer lost, named. Either way no panic, no silent failure, and
+/// no process left.
 #[test]
-#[ignore = "found by this test, not fixed yet: when /dev/shm fills during a run, `arm launch` \
-            ends without a word (a process touching a new page of a segment gets SIGBUS)"]
 fn a_dev_shm_that_fills_during_a_run_ends_the_run_cleanly() {
     let w = World::new("shmfull1");
     let mark = w.domain.name().to_string();
