@@ -5,6 +5,7 @@
 
 mod bad_input;
 mod cabinet_readback;
+mod determinism;
 mod doctor;
 mod fault_rows;
 mod faults;

@@ -4,7 +4,8 @@
 //!
 //! Phases by the state's time `t` (plant time base): before `start` *published*, until the end
 //! *running*, then *settling* for `settle_s`, then the verdict on the first state at or after
-//! `end + settle_s`: *reached* if the end-effector position error ‖p(q_d) − p(q)‖ is within
+//! `end + settle_s` (less [`VERDICT_SLACK_NS`], so that a lockstep plant told to stop at that
+//! time in seconds, rounded to ns on its side, always publishes the verdict's state): *reached* if the end-effector position error ‖p(q_d) − p(q)‖ is within
 //! `tolerance_mm` and every |q_d − q| within `joint_tolerance_rad`, *not reached* otherwise.
 //!
 //! # Examples
@@ -22,6 +23,10 @@ use crate::config::PlannerConfig;
 use arm_interfaces::clock::s_to_ns;
 use arm_interfaces::{JointState, PlannerPhase, PlannerStatus, Trajectory};
 use arm_model::{JointVector, Robot};
+
+/// How much earlier than `end + settle_s` a state may be and still take the verdict, ns (1 µs:
+/// far below any tick period, far above the rounding of the supervisor's `--end-s` in s).
+pub const VERDICT_SLACK_NS: u64 = 1_000;
 
 /// What one observed state produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,7 +74,8 @@ impl Monitor {
         &self.status
     }
 
-    /// Plant time of the verdict, ns: the trajectory's end plus the settle time.
+    /// Plant time of the verdict, ns: the trajectory's end plus the settle time; the first
+    /// state within [`VERDICT_SLACK_NS`] before it or later takes it.
     pub fn verdict_ns(&self) -> u64 {
         self.trajectory.end_ns() + self.settle_ns
     }
@@ -103,7 +109,8 @@ impl Monitor {
         s.max_joint_error = s.max_joint_error.max(worst);
         s.ee_max_error_m = s.ee_max_error_m.max(ee);
         let t = state.stamp_ns;
-        let verdict_ns = self.trajectory.end_ns() + self.settle_ns;
+        let verdict_ns =
+            (self.trajectory.end_ns() + self.settle_ns).saturating_sub(VERDICT_SLACK_NS);
         let phase = if t < self.trajectory.start_ns {
             PlannerPhase::Published
         } else if t < self.trajectory.end_ns() {
@@ -194,6 +201,20 @@ mod tests {
         assert!(last.done);
         assert_eq!(phase(last), PlannerPhase::Reached);
         assert_eq!(sut.status().trajectory_id, 7);
+    }
+
+    #[test]
+    fn the_verdict_comes_on_a_state_a_few_ns_before_its_time_not_earlier() {
+        let (mut sut, traj) = sut(20.0);
+        let verdict = sut.verdict_ns();
+        // A plant stopping at `end_s` in seconds rounds it to ns on its side: 1 ns short.
+        assert!(
+            !sut.observe(&at(verdict - 2 * VERDICT_SLACK_NS, &traj, 0.0))
+                .done
+        );
+        let o = sut.observe(&at(verdict - 1, &traj, 0.0));
+        assert!(o.done);
+        assert_eq!(o.report.unwrap().phase(), Some(PlannerPhase::Reached));
     }
 
     #[test]

@@ -12,10 +12,11 @@
 //! 3. wait [`POLL`] when nothing arrived (no per-sample wake-ups: the recorder stays off the
 //!    control loop's CPU budget).
 //!
-//! On stop it drains once more, writes its counts as an MCAP metadata record
-//! (`rbf-arm.recorder`), finishes the file (summary, footer, fsync) and returns. A write error
-//! returns at once with [`RecorderError::Write`]; the control loop never notices, because every
-//! channel has safe overflow.
+//! On stop it drains until every subscriber is empty (at most [`FINAL_DRAIN_PASSES`] more
+//! passes), so the last states of a lockstep run are in the file, then writes its counts as an
+//! MCAP metadata record (`rbf-arm.recorder`), finishes the file (summary, footer, fsync) and
+//! returns. A write error returns at once with [`RecorderError::Write`]; the control loop never
+//! notices, because every channel has safe overflow.
 
 use crate::loss::SeqTracker;
 use arm_interfaces::clock::monotonic_ns;
@@ -40,6 +41,9 @@ pub const MAX_SYNC_MS: u64 = 60_000;
 pub const POLL: Duration = Duration::from_millis(2);
 /// Samples taken from one subscriber per pass, so that flushes stay on time under load.
 pub const DRAIN_BATCH: usize = 2048;
+/// Passes of [`DRAIN_BATCH`] at most after a stop request, until the buffers are empty: more
+/// than a full lossless buffer, and a bound if a publisher kept sending meanwhile.
+pub const FINAL_DRAIN_PASSES: usize = 64;
 
 /// The command line of `arm-recorder`.
 #[derive(Debug, Clone, clap::Parser)]
@@ -278,7 +282,19 @@ pub fn run(args: &Args, stop: &StopFlag) -> Result<RecordSummary, RecorderError>
     loop {
         let stopping = stop.is_set();
         let started = monotonic_ns();
-        let n = channels.drain(&mut writer)?;
+        let mut n = channels.drain(&mut writer)?;
+        if stopping {
+            // Everything published before the stop is in the subscribers' buffers: take it
+            // all, not one batch, so a lockstep run ends in the file at its last state.
+            let mut extra = n;
+            for _ in 0..FINAL_DRAIN_PASSES {
+                if extra == 0 {
+                    break;
+                }
+                extra = channels.drain(&mut writer)?;
+                n += extra;
+            }
+        }
         if channels.state.last_seq != reported_state {
             if let Some(state_seq) = channels.state.last_seq {
                 progress_seq += 1;
