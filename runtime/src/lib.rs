@@ -15,6 +15,7 @@
 #![warn(missing_docs)]
 
 pub mod exit;
+pub mod log_queue;
 pub mod logging;
 pub mod process;
 pub mod realtime;

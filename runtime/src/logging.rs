@@ -6,21 +6,22 @@
 //! other machines line up; the recording keeps `CLOCK_MONOTONIC` (and plant time) for every
 //! message. `arm launch` prefixes each child's line with the child's name.
 //!
-//! Lines go to stderr through a non-blocking queue (`tracing-appender`, lossy) drained by a
-//! thread of their own: stderr is a pipe to the supervisor, and a cycle thread that logs a
-//! state transition must never wait on a full pipe (a supervisor that stops reading, a
-//! terminal that is paused). When the queue is full a line is dropped, not waited for. The
-//! [`LogGuard`] that [`init`] returns writes what is queued when it is dropped: hold it in
-//! `main` so that the last lines (a stop sequence's) reach the log.
+//! Lines go to stderr through a non-blocking, allocation-free queue
+//! ([`crate::log_queue`], lossy) drained by a thread of their own: stderr is a pipe to the
+//! supervisor, and a cycle thread that logs a state transition must never wait on a full pipe
+//! (a supervisor that stops reading, a terminal that is paused) nor allocate. When the queue is
+//! full a line is dropped and counted, not waited for. The [`LogGuard`] that [`init`] returns
+//! writes what is queued when it is dropped: hold it in `main` so that the last lines (a stop
+//! sequence's) reach the log.
 
 /// Keeps the log's writer thread; dropping it flushes every queued line.
 #[must_use = "the last log lines are written when the guard is dropped: hold it in main"]
 pub struct LogGuard {
-    _worker: Option<tracing_appender::non_blocking::WorkerGuard>,
+    _worker: Option<crate::log_queue::QueueWriter>,
 }
 
-/// Lines the queue holds before it drops new ones.
-pub const QUEUED_LINES: usize = 16_384;
+/// Bytes the queue holds before it drops new lines (some 10 000 lines).
+pub const QUEUE_BYTES: usize = 1 << 20;
 
 /// Initialises the global subscriber once (later calls only re-apply the environment's
 /// real-time requests and return an empty guard). iceoryx2's own records (target
@@ -30,11 +31,8 @@ pub fn init() -> LogGuard {
     let filter = EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| EnvFilter::new("info,iceoryx2_bb_loggers=warn"));
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let (writer, worker) = tracing_appender::non_blocking::NonBlockingBuilder::default()
-        .lossy(true)
-        .buffered_lines_limit(QUEUED_LINES)
-        .thread_name("log-writer")
-        .finish(std::io::stderr());
+    let (writer, worker) = crate::log_queue::spawn(QUEUE_BYTES, "log-writer", std::io::stderr())
+        .expect("the log's writer thread could not be started");
     let installed = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(writer)
