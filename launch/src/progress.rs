@@ -49,7 +49,17 @@ pub struct Progress {
 impl Progress {
     /// A bar of `total` steps labelled `prefix` when `bar` (a terminal); otherwise
     /// [`Self::step`] prints `prefix: line` when `plain_lines`, and nothing else is printed.
+    /// While another bar is drawn (`arm compare --verbose` around each run's `arm launch`)
+    /// no second one is: the outer bar stays, the inner progress is silent.
     pub fn new(prefix: &'static str, total: u64, bar: bool, plain_lines: bool) -> Self {
+        let outer = ACTIVE.lock().map(|a| a.is_some()).unwrap_or(false);
+        if bar && outer {
+            return Progress {
+                bar: None,
+                prefix,
+                plain: false,
+            };
+        }
         let bar = bar.then(|| {
             let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
             let style = ProgressStyle::with_template(
@@ -132,12 +142,19 @@ mod tests {
     }
 
     #[test]
-    fn a_bar_counts_its_steps_from_the_first() {
+    fn a_bar_counts_its_steps_from_the_first_and_an_inner_one_is_not_drawn() {
         let p = Progress::new("arm test", 3, true, false);
         assert!(p.is_bar());
         p.step("one");
         p.step("two");
         assert_eq!(p.bar.as_ref().unwrap().position(), 1);
+        let inner = Progress::new("arm inner", 10, true, true);
+        assert!(!inner.is_bar());
+        inner.finish();
+        assert!(
+            ACTIVE.lock().unwrap().is_some(),
+            "the outer bar is still the one"
+        );
         p.finish();
         assert!(ACTIVE.lock().unwrap().is_none());
     }
