@@ -231,3 +231,65 @@ fn tuning_times_are_range_checked() {
         }
     }
 }
+
+/// Another process of the same user that talks to the controller's tuning service directly
+/// (not through the launch, so without the launch's key) is refused: the answer says so, the
+/// law never changes, and nothing is recorded as applied.
+#[test]
+fn a_request_without_the_launch_key_is_refused_by_the_controller() {
+    use arm_interfaces::{services, TuningRequest};
+    use iceoryx2::prelude::{ipc, MessagingPattern, ServiceName};
+    use iceoryx2::service::Service;
+    let mut w = World::new("tune-forged");
+    let scenario = paper_scenario(&w, "long.toml", "", "");
+    let text_s = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("settle_s = 0.5", "settle_s = 30.0");
+    std::fs::write(&scenario, text_s).unwrap();
+    start_launch(&mut w, "pd", &scenario);
+    // The launch serves once it has checked the domain; the controller's service follows.
+    let name = ServiceName::new(services::CONTROLLER_TUNING).unwrap();
+    let t0 = std::time::Instant::now();
+    while !ipc::Service::does_exist(&name, w.domain.config(), MessagingPattern::RequestResponse)
+        .unwrap_or(false)
+    {
+        assert!(t0.elapsed().as_secs() < 60, "no controller tuning service");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let node = w.domain.node("rogue").unwrap();
+    let client = services::controller_tuning(&node)
+        .unwrap()
+        .client_builder()
+        .create()
+        .unwrap();
+    let mut req = TuningRequest::new(TuningKind::Switch, "rbf", 0).unwrap();
+    req.seq = 1_000;
+    let pending = client.send_copy(req).unwrap();
+    let answer = loop {
+        if let Some(a) = pending.receive().unwrap() {
+            break *a.payload();
+        }
+        assert!(t0.elapsed().as_secs() < 60, "no answer");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    assert_eq!(
+        answer.outcome(),
+        Some(TuningOutcome::Refused),
+        "{}",
+        answer.text()
+    );
+    assert!(answer.text().contains("not signed"), "{}", answer.text());
+    drop(pending);
+    drop(client);
+    drop(node);
+    let (out, run) = finish(&mut w);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(run
+        .parameter_events
+        .iter()
+        .all(|e| e.msg.outcome != TuningOutcome::Applied as u32));
+    assert!(run
+        .commands
+        .iter()
+        .all(|c| c.msg.law == ControlLaw::Pd as u32));
+}
