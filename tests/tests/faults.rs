@@ -345,3 +345,133 @@ fn a_rogue_command_publisher_moves_nothing() {
         last.commands_rejected
     );
 }
+
+/// A forger racing `arm launch` for the command channel: it opens the service as soon as the
+/// loop closer (`closer`: the plant, or the bridge) has made it and tries to take its one
+/// publisher slot before the controller does, then sends a valid-looking stream (consecutive
+/// `seq`, the latest state's `seq` and stamp, finite torques that would hold the arm against
+/// gravity). Either the controller has the slot and the forger is refused one, or the forger
+/// has it and its stream, unsigned, is never applied: the loop is never enabled and the arm
+/// does not move, the stream latches `foreign-commands`, the launch fails naming the
+/// controller and the channel, and nothing is left. Both ends are checked; the test says which
+/// one it saw.
+fn a_forger_races_for_the_command_channel(tag: &str, args: &[&str], closer: &str) {
+    let mut w = World::new(tag);
+    let mut cmd = w.arm();
+    cmd.arg("launch")
+        .args(args)
+        .args(["--quiet", "--no-report"])
+        .args(w.launch_args())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    w.spawn(cmd);
+    // Join the domain once the loop closer is up (earlier, the supervisor would refuse to start
+    // in a domain with a live node), and take the slot at once.
+    let t0 = Instant::now();
+    let (node, cmd_svc, forged) = loop {
+        if w.domain.nodes().iter().any(|n| n.name == closer && n.alive) {
+            let node = w.domain.node("forger").unwrap();
+            let svc = services::joint_command(&node).unwrap();
+            let publisher = svc.publisher_builder().create();
+            break (node, svc, publisher.ok());
+        }
+        let child = w.children_mut().last_mut().unwrap();
+        if child.try_wait().unwrap().is_some() {
+            panic!(
+                "the run ended before the plant: {}",
+                text(&wait_output(child))
+            );
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "no {closer}");
+        std::thread::sleep(Duration::from_micros(200));
+    };
+    let sub = state_subscriber(&node);
+    let Some(forged) = forged else {
+        // The controller was first: the channel has no slot for anyone else, for the whole run.
+        eprintln!("the controller had the command channel first: the forger got no publisher");
+        let out = wait_output(w.children_mut().last_mut().unwrap());
+        assert!(out.status.success(), "{}", text(&out));
+        assert!(cmd_svc.publisher_builder().create().is_err());
+        return;
+    };
+    eprintln!("the forger had the command channel first");
+    let first = watch(&sub, Duration::from_secs(10), |v| !v.is_empty())[0];
+    let n = first.n();
+    let mut states = vec![first];
+    let mut seq = 0;
+    // 1 kHz for as long as the launch lives (it must end by itself).
+    let status = loop {
+        let fresh = watch(&sub, Duration::from_millis(1), |v| !v.is_empty());
+        states.extend_from_slice(&fresh);
+        let s = *states.last().unwrap();
+        seq += 1;
+        let mut c = JointCommand::zeroed(n, ControlLaw::Rbf);
+        c.seq = seq;
+        c.state_seq = s.seq;
+        c.state_stamp_ns = s.stamp_ns;
+        c.tau[1] = 40.0;
+        c.tau[2] = 10.0;
+        let _ = forged.send_copy(c);
+        if let Some(status) = w.children_mut().last_mut().unwrap().try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            seq < 120_000,
+            "the launch never ended with the forger on its channel"
+        );
+    };
+    let out = wait_output(w.children_mut().last_mut().unwrap());
+    let msg = text(&out);
+    assert!(
+        !status.success(),
+        "the launch succeeded without its controller: {msg}"
+    );
+    // The controller could not publish on the channel, and says which one.
+    assert!(msg.contains("process 'controller' died"), "{msg}");
+    assert!(msg.contains(services::JOINT_COMMAND), "{msg}");
+    assert!(!msg.contains("panicked"), "{msg}");
+    assert!(seq > 3, "the forger sent {seq} commands");
+    for s in &states {
+        assert!(
+            !s.status_bits().has(StatusBits::ENABLED),
+            "the {closer} was enabled at state {}: {}",
+            s.seq,
+            s.status_bits().describe()
+        );
+        assert_eq!(&s.q[..n], &first.q[..n], "the arm moved at state {}", s.seq);
+    }
+    let last = states.last().unwrap();
+    assert!(
+        last.commands_rejected > 0,
+        "the {closer} rejected none of {seq} forged commands"
+    );
+    // A stream of unsigned commands is a latched fault of its own.
+    assert_eq!(last.fault(), Some(FaultCode::ForeignCommands), "{msg}");
+    eprintln!(
+        "{seq} forged commands, {} rejected, {} states, last: {} ({:?}), exit {:?}: {}",
+        last.commands_rejected,
+        states.len(),
+        last.status_bits().describe(),
+        last.fault(),
+        status.code(),
+        msg.lines().find(|l| l.contains("arm: error")).unwrap_or("")
+    );
+}
+
+/// [`a_forger_races_for_the_command_channel`] on the simulator (realtime).
+#[test]
+fn a_forger_that_takes_the_command_channel_first_moves_nothing_on_the_simulator() {
+    a_forger_races_for_the_command_channel("squat", &["sim", "--mode", "realtime"], "plant");
+}
+
+/// [`a_forger_races_for_the_command_channel`] on the emulated cabinet, through the bridge.
+#[test]
+fn a_forger_that_takes_the_command_channel_first_moves_nothing_on_the_emulated_cabinet() {
+    let cabinet = workspace_root().join("launch/cabinets/emulated.toml");
+    let cabinet = cabinet.display().to_string();
+    a_forger_races_for_the_command_channel(
+        "squathw",
+        &["hardware", "--cabinet", &cabinet],
+        "bridge",
+    );
+}
