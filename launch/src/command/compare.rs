@@ -200,6 +200,8 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
                     // The supervisor saw the planner's verdict for sure; the recording may miss
                     // it when the planner exits before the recorder drains its last report.
                     r.metrics.reached = Some(outcome.verdict == launch::Verdict::Reached);
+                    // A fault the loop latched is never a plain "yes".
+                    r.metrics.unhealthy.extend(outcome.latched);
                     runs.push(r)
                 }
                 Err(e) => failures.push(format!("{}: report failed: {e}", plan.law)),
