@@ -422,10 +422,7 @@ fn a_frozen_clock_master(w: &mut World, args: &[&str], node_name: &str) {
     );
     // A latched fault is exit 4 (fault), named in the summary's error line.
     assert_eq!(code, Some(4), "{out}");
-    assert!(
-        out.contains("latched fault 'loop-stalled'"),
-        "{out}"
-    );
+    assert!(out.contains("latched fault 'loop-stalled'"), "{out}");
     assert!(out.contains("reason=loop-stalled"), "{out}");
     assert!(
         out.contains(&format!("{node_name}: the loop did not run for")),
