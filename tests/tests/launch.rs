@@ -358,8 +358,8 @@ fn a_weak_cabinet_is_reached_unhealthy_with_its_joint_named_and_exit_4() {
 
 /// A cabinet whose torque slew limits are a fifth of the shipped emulated cabinet's: the
 /// controller fights them in a torque limit cycle. The run may reach its goal, but it never ends
-/// in a plain "reached" with exit 0: "reached, unhealthy" (exit 4, the joint and the reason
-/// named) or "not reached" (exit 1).
+/// in a plain "reached" with exit 0: "reached, unhealthy" or a latched fault (exit 4, the joint
+/// and the reason named) or "not reached" (exit 1).
 #[test]
 fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
     let w = World::new("starved");
@@ -367,10 +367,12 @@ fn a_slew_starved_cabinet_never_ends_in_a_silent_reached() {
     let out = launch_with_cabinet(&w, "hardware", "starved", &starved);
     let msg = text(&out);
     match out.status.code() {
+        // Unhealthy, or stopped by a fault the starved torque let happen (over-speed).
         Some(4) => assert!(
-            msg.contains("unhealthy")
+            (msg.contains("unhealthy")
                 && msg.contains("joint ")
-                && (msg.contains("limit cycle") || msg.contains("limiters changed")),
+                && (msg.contains("limit cycle") || msg.contains("limiters changed")))
+                || (msg.contains("latched fault '") && msg.contains("stopped safely")),
             "{msg}"
         ),
         Some(1) => assert!(msg.contains("NOT reached"), "{msg}"),
