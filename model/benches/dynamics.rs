@@ -7,10 +7,11 @@
 //! ```
 //!
 //! The fixture (robot, random q, q̇, q̈, τ from a fixed seed) is built outside the timed loop;
-//! every input and result goes through `black_box`. Reference, Pinocchio 4.1 (C++, -O3) on
-//! this kind of machine, UR5, per call: FK 0.14–0.26 µs, RNEA ~0.7 µs, CRBA 0.31–0.42 µs,
-//! ABA 1.4–1.6 µs. Pin the CPU (`taskset -c 1`) for steadier figures; on a shared, loaded
-//! machine `cargo run --release -p arm-model --example timing` (minimum of batches) is steadier.
+//! every input and result goes through `black_box`. Pinocchio's side, its command and the
+//! figures of both with their dates: docs/benchmarks.md (*Dynamics against Pinocchio*,
+//! `model/benches/pinocchio/run.sh`). Pin the CPU (`taskset -c 1`) for steadier figures; on a
+//! shared, loaded machine `cargo run --release -p arm-model --example timing` (minimum of
+//! batches) is steadier.
 
 use arm_model::rnea::{rnea, Terms};
 use arm_model::{crba, dynamics, jacobian, kinematics, JointVector, Robot};

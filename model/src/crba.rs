@@ -3,7 +3,10 @@
 //! Composite inertias (mass, first moment and rotational inertia about the link-frame origin)
 //! are accumulated from the tip, and each column is the composite's reaction to a unit motion
 //! of its joint, carried back to the base. Equivalent to `n` calls of
-//! `rnea_with(q, 0, e_i, Terms::INERTIAL)`, about ten times cheaper.
+//! `rnea_with(q, 0, e_i, Terms::INERTIAL)`, about ten times cheaper. In the D-H forms the turns
+//! through a twist of 0 or ±90° are signed permutations and the dot with a joint's motion skips
+//! its zero components: the same numbers as full products (`reference`, the tests), fewer
+//! operations on the column recursion.
 //!
 //! # Examples
 //!
@@ -19,6 +22,9 @@
 
 use crate::kinematics::{trig_table, JointTrig};
 use crate::{DhConvention, JointMatrix, JointVector, Mat3, Robot, Vec3, MAX_JOINTS};
+
+#[cfg(test)]
+mod reference;
 
 /// M(q) with armature on the diagonal, kg·m². The block past `n` is the identity.
 pub fn mass_matrix(robot: &Robot, q: &JointVector) -> JointMatrix {
@@ -80,11 +86,23 @@ impl Sym3 {
         }
     }
 
-    /// Rx(c, s) · self · Rxᵀ (exact and cheap for the usual twists 0 and ±90°).
+    /// Rx(c, s) · self · Rxᵀ (exact and cheap for the usual twists 0 and ±90°, whose sine and
+    /// cosine `sin_cos_exact` gives as exact 0 and ±1).
     #[inline(always)]
     fn rot_x(&self, c: f64, s: f64) -> Sym3 {
         if s == 0.0 && c == 1.0 {
             return *self;
+        }
+        if c == 0.0 {
+            // α = ±90°: s = ±1, a signed permutation
+            return Sym3 {
+                xx: self.xx,
+                yy: self.zz,
+                zz: self.yy,
+                xy: -s * self.xz,
+                xz: s * self.xy,
+                yz: -self.yz,
+            };
         }
         let (cc, ss, cs) = (c * c, s * s, c * s);
         Sym3 {
@@ -135,6 +153,49 @@ impl Sym3 {
     }
 }
 
+/// Rx(α) applied to (y, z), by the twist: a D-H twist of 0, ±90° or 180° has an exact 0 in
+/// its sine or cosine (`sin_cos_exact`), so the turn is a signed permutation or a scaling. The
+/// same numbers as the full product (whose extra terms are exact zeros), in fewer operations on
+/// the column recursion's critical path.
+#[inline(always)]
+fn rx(t: &JointTrig, y: f64, z: f64) -> (f64, f64) {
+    if t.sa == 0.0 {
+        (t.ca * y, t.ca * z)
+    } else if t.ca == 0.0 {
+        (-t.sa * z, t.sa * y)
+    } else {
+        (t.ca * y - t.sa * z, t.sa * y + t.ca * z)
+    }
+}
+
+/// Standard D-H: R v with R = Rz(θ) Rx(α) ([`JointTrig::mul_std`] with [`rx`]).
+#[inline(always)]
+fn mul_std(t: &JointTrig, v: &Vec3) -> Vec3 {
+    let (y, z) = rx(t, v.y, v.z);
+    Vec3::new(t.c * v.x - t.s * y, t.s * v.x + t.c * y, z)
+}
+
+/// Modified D-H: R v with R = Rx(α) Rz(θ) ([`JointTrig::mul_mod`] with [`rx`]).
+#[inline(always)]
+fn mul_mod(t: &JointTrig, v: &Vec3) -> Vec3 {
+    let x = t.c * v.x - t.s * v.y;
+    let y = t.s * v.x + t.c * v.y;
+    let (y, z) = rx(t, y, v.z);
+    Vec3::new(x, y, z)
+}
+
+/// Sᵀ F for a D-H joint's motion (w, v) in its own frame: modified, w = z and v = 0, so the
+/// moment's z; standard, w = (0, sin α, cos α) and v = w × (a, d sin α, d cos α), whose first
+/// components are zero (exactly so for the usual twists), so four products instead of six.
+#[inline(always)]
+fn motion_dot<const MODIFIED: bool>(w: &Vec3, v: &Vec3, f: &Vec3, nn: &Vec3) -> f64 {
+    if MODIFIED {
+        nn.z
+    } else {
+        (w.y * nn.y + w.z * nn.z) + (v.y * f.y + v.z * f.z)
+    }
+}
+
 #[inline(always)]
 fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
     let n = robot.n();
@@ -154,9 +215,9 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
             s_lin[i] = Vec3::zeros();
         } else {
             origin[i] = Vec3::new(a * t.c, a * t.s, d);
-            let z = Vec3::new(0.0, t.sa, t.ca);
-            s_ang[i] = z;
-            s_lin[i] = z.cross(&Vec3::new(a, d * t.sa, d * t.ca));
+            // w = (0, sin α, cos α); v = w × (a, d sin α, d cos α) = (0, a cos α, −a sin α)
+            s_ang[i] = Vec3::new(0.0, t.sa, t.ca);
+            s_lin[i] = Vec3::new(0.0, a * t.ca, -(a * t.sa));
         }
         let link = &joint.inertial;
         let c = link.com;
@@ -169,19 +230,30 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
     let mut m = JointMatrix::identity();
     for i in (0..n).rev() {
         let (w, v) = (s_ang[i], s_lin[i]);
-        let mut f = v * mass[i] + w.cross(&first[i]);
-        let mut nn = rot_inertia[i].mul(&w) + first[i].cross(&v);
-        m[(i, i)] = w.dot(&nn) + v.dot(&f) + robot.joints[i].armature;
+        let (mut f, mut nn) = if MODIFIED {
+            // w = z, v = 0
+            let r = &rot_inertia[i];
+            (
+                Vec3::new(-first[i].y, first[i].x, 0.0),
+                Vec3::new(r.xz, r.yz, r.zz),
+            )
+        } else {
+            (
+                v * mass[i] + w.cross(&first[i]),
+                rot_inertia[i].mul(&w) + first[i].cross(&v),
+            )
+        };
+        m[(i, i)] = motion_dot::<MODIFIED>(&w, &v, &f, &nn) + robot.joints[i].armature;
         for j in (0..i).rev() {
             let t = &trig[j + 1];
             let (fr, nr) = if MODIFIED {
-                (t.mul_mod(&f), t.mul_mod(&nn))
+                (mul_mod(t, &f), mul_mod(t, &nn))
             } else {
-                (t.mul_std(&f), t.mul_std(&nn))
+                (mul_std(t, &f), mul_std(t, &nn))
             };
             f = fr;
             nn = nr + origin[j + 1].cross(&fr);
-            let mji = s_ang[j].dot(&nn) + s_lin[j].dot(&f);
+            let mji = motion_dot::<MODIFIED>(&s_ang[j], &s_lin[j], &f, &nn);
             m[(j, i)] = mji;
             m[(i, j)] = mji;
         }
@@ -189,12 +261,12 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
             let t = &trig[i];
             let (h, rotated) = if MODIFIED {
                 (
-                    t.mul_mod(&first[i]),
+                    mul_mod(t, &first[i]),
                     rot_inertia[i].rot_z(t.c, t.s).rot_x(t.ca, t.sa),
                 )
             } else {
                 (
-                    t.mul_std(&first[i]),
+                    mul_std(t, &first[i]),
                     rot_inertia[i].rot_x(t.ca, t.sa).rot_z(t.c, t.s),
                 )
             };
@@ -251,4 +323,44 @@ fn crba_general(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
         }
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The mass matrix equals the reference recursion (full rotations everywhere) to 1e-12 of
+    /// the matrix's largest entry, on random states of every built-in robot and the UR5 from
+    /// URDF.
+    #[test]
+    fn the_mass_matrix_equals_the_reference_recursion_on_random_states() {
+        let mut robots: Vec<Robot> = Robot::BUILTINS
+            .iter()
+            .map(|name| Robot::builtin(name).unwrap())
+            .collect();
+        robots.push(Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/ur5.urdf")).unwrap());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+        let mut worst: f64 = 0.0;
+        for robot in &robots {
+            for _ in 0..500 {
+                let mut q = JointVector::zeros();
+                for j in 0..robot.n() {
+                    q[j] = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+                }
+                let trig = trig_table(robot, &q);
+                let got = mass_matrix_with_trig(robot, &trig);
+                let want = reference::mass_matrix(robot, &trig);
+                let err = (got - want).abs().max() / want.abs().max();
+                worst = worst.max(err);
+                assert!(
+                    err <= 1e-12,
+                    "{}: relative error {err:e} at q = {:?}",
+                    robot.name,
+                    &q.as_slice()[..robot.n()]
+                );
+            }
+        }
+        eprintln!("largest relative difference {worst:e}");
+    }
 }
