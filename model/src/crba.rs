@@ -3,10 +3,11 @@
 //! Composite inertias (mass, first moment and rotational inertia about the link-frame origin)
 //! are accumulated from the tip, and each column is the composite's reaction to a unit motion
 //! of its joint, carried back to the base. Equivalent to `n` calls of
-//! `rnea_with(q, 0, e_i, Terms::INERTIAL)`, about ten times cheaper. In the D-H forms the turns
-//! through a twist of 0 or ±90° are signed permutations and the dot with a joint's motion skips
-//! its zero components: the same numbers as full products (`reference`, the tests), fewer
-//! operations on the column recursion.
+//! `rnea_with(q, 0, e_i, Terms::INERTIAL)`, about ten times cheaper. In the D-H forms the
+//! composites come first, then every column is carried back one frame at a time (the columns
+//! of one frame change are independent and can overlap in the CPU), the turns through a twist
+//! of 0 or ±90° are signed permutations and the dot with a joint's motion skips its zero
+//! components: the same numbers as full products in the old order (`reference`, the tests).
 //!
 //! # Examples
 //!
@@ -227,10 +228,34 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
         rot_inertia[i] = Sym3::from_mat(&link.inertia).shifted(link.mass, &Vec3::zeros(), &c);
     }
 
+    // Composites, tip to base (each complete once the links beyond it are in).
+    for i in (1..n).rev() {
+        let t = &trig[i];
+        let (h, rotated) = if MODIFIED {
+            (
+                mul_mod(t, &first[i]),
+                rot_inertia[i].rot_z(t.c, t.s).rot_x(t.ca, t.sa),
+            )
+        } else {
+            (
+                mul_std(t, &first[i]),
+                rot_inertia[i].rot_x(t.ca, t.sa).rot_z(t.c, t.s),
+            )
+        };
+        let p = origin[i];
+        let mi = mass[i];
+        mass[i - 1] += mi;
+        first[i - 1] += h + p * mi;
+        rot_inertia[i - 1] = rot_inertia[i - 1].add(&rotated.shifted(mi, &h, &p));
+    }
+    // Each column's force in its own frame, then every column carried back one frame at a
+    // time: the columns of one frame change are independent of each other.
     let mut m = JointMatrix::identity();
-    for i in (0..n).rev() {
+    let mut f = [Vec3::zeros(); MAX_JOINTS];
+    let mut nn = [Vec3::zeros(); MAX_JOINTS];
+    for i in 0..n {
         let (w, v) = (s_ang[i], s_lin[i]);
-        let (mut f, mut nn) = if MODIFIED {
+        (f[i], nn[i]) = if MODIFIED {
             // w = z, v = 0
             let r = &rot_inertia[i];
             (
@@ -243,38 +268,22 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
                 rot_inertia[i].mul(&w) + first[i].cross(&v),
             )
         };
-        m[(i, i)] = motion_dot::<MODIFIED>(&w, &v, &f, &nn) + robot.joints[i].armature;
-        for j in (0..i).rev() {
-            let t = &trig[j + 1];
+        m[(i, i)] = motion_dot::<MODIFIED>(&w, &v, &f[i], &nn[i]) + robot.joints[i].armature;
+    }
+    for j in (0..n.saturating_sub(1)).rev() {
+        let t = &trig[j + 1];
+        let o = origin[j + 1];
+        for i in j + 1..n {
             let (fr, nr) = if MODIFIED {
-                (mul_mod(t, &f), mul_mod(t, &nn))
+                (mul_mod(t, &f[i]), mul_mod(t, &nn[i]))
             } else {
-                (mul_std(t, &f), mul_std(t, &nn))
+                (mul_std(t, &f[i]), mul_std(t, &nn[i]))
             };
-            f = fr;
-            nn = nr + origin[j + 1].cross(&fr);
-            let mji = motion_dot::<MODIFIED>(&s_ang[j], &s_lin[j], &f, &nn);
+            f[i] = fr;
+            nn[i] = nr + o.cross(&fr);
+            let mji = motion_dot::<MODIFIED>(&s_ang[j], &s_lin[j], &fr, &nn[i]);
             m[(j, i)] = mji;
             m[(i, j)] = mji;
-        }
-        if i > 0 {
-            let t = &trig[i];
-            let (h, rotated) = if MODIFIED {
-                (
-                    mul_mod(t, &first[i]),
-                    rot_inertia[i].rot_z(t.c, t.s).rot_x(t.ca, t.sa),
-                )
-            } else {
-                (
-                    mul_std(t, &first[i]),
-                    rot_inertia[i].rot_x(t.ca, t.sa).rot_z(t.c, t.s),
-                )
-            };
-            let p = origin[i];
-            let mi = mass[i];
-            mass[i - 1] += mi;
-            first[i - 1] += h + p * mi;
-            rot_inertia[i - 1] = rot_inertia[i - 1].add(&rotated.shifted(mi, &h, &p));
         }
     }
     m
