@@ -286,6 +286,23 @@ pub fn apply_cycle_thread_from_env(thread: &str) -> Result<(), RtRequiredError> 
     }
 }
 
+/// The nice value of processes that serve people, not the loop (the live viewer): on a
+/// shared core the loop's processes, at the normal priority or above, always run first.
+pub const BACKGROUND_NICE: i32 = 10;
+
+/// Lowers the calling thread's scheduling priority to nice `nice` (on Linux a thread's own;
+/// threads it creates afterwards inherit it, so call it first in `main`). Lowering needs no
+/// privilege.
+pub fn lower_priority(nice: i32) -> std::io::Result<()> {
+    // SAFETY: plain syscall on the calling thread (who = 0).
+    let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -358,5 +375,22 @@ mod tests {
             .unwrap_err();
         assert_eq!(e.thread, "bridge");
         assert!(e.to_string().contains("CPU affinity"), "{e}");
+    }
+
+    #[test]
+    fn a_thread_lowered_to_the_background_keeps_that_nice_and_its_threads_inherit_it() {
+        let (own, child) = std::thread::spawn(|| {
+            lower_priority(BACKGROUND_NICE).unwrap();
+            // SAFETY: reads the calling thread's nice value.
+            let own = unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) };
+            let child = std::thread::spawn(|| unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) })
+                .join()
+                .unwrap();
+            (own, child)
+        })
+        .join()
+        .unwrap();
+        assert_eq!(own, BACKGROUND_NICE);
+        assert_eq!(child, BACKGROUND_NICE);
     }
 }

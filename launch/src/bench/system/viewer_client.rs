@@ -74,7 +74,13 @@ impl ViewerClient {
         let (d, r) = (done.clone(), received.clone());
         let thread = std::thread::Builder::new()
             .name("bench-viewer-client".into())
-            .spawn(move || stream(ws, &d, &r))
+            .spawn(move || {
+                // A client on the cabinet PC itself (here: the bench's) yields to the loop, as
+                // the viewer does.
+                let _ =
+                    arm_runtime::realtime::lower_priority(arm_runtime::realtime::BACKGROUND_NICE);
+                stream(ws, &d, &r)
+            })
             .map_err(|e| BenchRunError::Io(format!("viewer client thread: {e}")))?;
         Ok(ViewerClient {
             done,
