@@ -212,6 +212,9 @@ fn fuzz_arm_command_line_never_panics() {
         "--cpu",
         "--transport",
         "--addr",
+        "--at",
+        "--wait-s",
+        "--timeout-s",
     ];
     let heads = prop::sample::select(vec![
         vec!["launch", "sim"],
@@ -225,6 +228,8 @@ fn fuzz_arm_command_line_never_panics() {
         vec!["model", "ik", "--robot", "puma560"],
         vec!["plan"],
         vec!["report"],
+        vec!["set", "lambda=30"],
+        vec!["switch", "pd"],
     ]);
     runner()
         .run(&(heads, argv(FLAGS)), |(head, rest)| {
