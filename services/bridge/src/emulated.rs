@@ -60,7 +60,7 @@
 //! # Ok(()) }
 //! ```
 
-use crate::cabinet::{Cabinet, FaultInjection, MAX_EMULATED_DELAY_CYCLES};
+use crate::cabinet::{AxisConfig, Cabinet, FaultInjection, MAX_EMULATED_DELAY_CYCLES};
 use crate::drive::{DriveModel, DriveParams, ObjectValue, SdoAbortCode, ERROR_POWER_SECTION};
 use crate::transport::*;
 use arm_model::{JointVector, Robot};
@@ -270,6 +270,21 @@ impl InjectedFault {
     }
 }
 
+/// The emulated drive behind `axis` of `cabinet`: the axis's units, torque limit and ceiling,
+/// its velocity window and the cabinet's drive watchdog, with a brake that opens in
+/// `brake_release_s` (s). One description for both emulated paths (the emulated bus and the
+/// SubDevices of the EtherCAT emulator).
+pub fn drive_params(cabinet: &Cabinet, axis: &AxisConfig, brake_release_s: f64) -> DriveParams {
+    let mut p = DriveParams::new(axis.emulated_units(), axis.torque_limit_nm);
+    if let Some(ceiling) = axis.emulated_max_torque_permille {
+        p.max_torque_ceiling_permille = ceiling;
+    }
+    p.brake_release_s = brake_release_s;
+    p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
+    p.velocity_window_cycles = axis.velocity_window_cycles;
+    p
+}
+
 /// Emulated drives and mechanics behind the [`Transport`] trait; see the module doc.
 pub struct EmulatedBus {
     drives: Vec<DriveModel>,
@@ -328,19 +343,10 @@ impl EmulatedBus {
         let drives = cabinet
             .axes
             .iter()
-            .map(|a| {
-                let mut p = DriveParams::new(a.emulated_units(), a.torque_limit_nm);
-                if let Some(ceiling) = a.emulated_max_torque_permille {
-                    p.max_torque_ceiling_permille = ceiling;
-                }
-                // The cabinet's brake-release delay is the brakes' opening time: the drive's
-                // brake opens as the bridge's wait ends (the drive counts from its own
-                // "operation enabled", a cycle before the bridge sees it).
-                p.brake_release_s = cabinet.enable.brake_release_s;
-                p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
-                p.velocity_window_cycles = a.velocity_window_cycles;
-                DriveModel::new(p)
-            })
+            // The cabinet's brake-release delay is the brakes' opening time: the drive's
+            // brake opens as the bridge's wait ends (the drive counts from its own
+            // "operation enabled", a cycle before the bridge sees it).
+            .map(|a| DriveModel::new(drive_params(cabinet, a, cabinet.enable.brake_release_s)))
             .collect();
         let mut bus = EmulatedBus::new(drives, mech, cabinet.cycle_ns())
             .with_command_delay(cabinet.transport.command_delay_cycles);

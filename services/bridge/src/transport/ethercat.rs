@@ -59,7 +59,7 @@ pub use config::{
 pub use drive_app::{EmulatedArm, EmulatedDrive, SharedArm};
 
 use crate::cabinet::Cabinet;
-use crate::drive::{DriveModel, DriveParams};
+use crate::drive::DriveModel;
 use crate::emulated::Mechanics;
 use crate::transport::*;
 use arm_ecat_emu::executor::block_on;
@@ -218,14 +218,10 @@ pub fn emulated_arm(cabinet: &Cabinet, mech: Box<dyn Mechanics>) -> SharedArm {
     let drives = cabinet
         .axes
         .iter()
+        // The same drives as the emulated bus's (and the cabinet simulator's).
         .map(|a| {
-            let mut p = DriveParams::new(a.emulated_units(), a.torque_limit_nm);
-            if let Some(ceiling) = a.emulated_max_torque_permille {
-                p.max_torque_ceiling_permille = ceiling;
-            }
-            p.brake_release_s = (cabinet.enable.brake_release_s * 0.5).min(0.05);
-            p.watchdog_cycles = cabinet.watchdog.drive_watchdog_cycles;
-            DriveModel::new(p)
+            let brake_s = cabinet.enable.brake_release_s;
+            DriveModel::new(crate::emulated::drive_params(cabinet, a, brake_s))
         })
         .collect();
     Arc::new(Mutex::new(EmulatedArm::new(
