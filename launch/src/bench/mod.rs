@@ -39,7 +39,7 @@ pub mod transport;
 
 use arm_interfaces::{ControlLaw, Domain};
 use arm_runtime::StopFlag;
-use stats::{fill_ratios, Latency, PathChange, PathResult};
+use stats::{fill_ratios, Latency, PathChange, PathResult, RoundRatios};
 use std::path::PathBuf;
 use std::time::Duration;
 use transport::{PingPongOptions, Transport};
@@ -117,6 +117,8 @@ pub struct BenchOptions {
     pub out: PathBuf,
     /// Control laws of the real loop.
     pub laws: Vec<ControlLaw>,
+    /// Rounds of the interleaved loop-against-baseline measurement (fewer than 2: none).
+    pub rounds: usize,
     /// The executable whose `bench-peer` subcommand is the ping-pong peer.
     pub peer_exe: PathBuf,
     /// Set on SIGINT/SIGTERM: the path under way stops (its processes and domain removed)
@@ -133,6 +135,7 @@ impl Default for BenchOptions {
             pin: Vec::new(),
             out: PathBuf::from("bench"),
             laws: ControlLaw::ALL.to_vec(),
+            rounds: 5,
             peer_exe: std::env::current_exe().unwrap_or_else(|_| PathBuf::from("arm")),
             stop: StopFlag::new(),
         }
@@ -164,6 +167,8 @@ pub struct BenchReport {
     pub distributions: Vec<(String, Latency)>,
     /// True if SIGINT/SIGTERM stopped the run before every path was measured.
     pub interrupted: bool,
+    /// The real loop against its baseline in interleaved rounds (`--rounds`).
+    pub interleaved: Option<RoundRatios>,
 }
 
 impl BenchReport {
@@ -263,7 +268,7 @@ fn skip_reason(e: &BenchRunError) -> String {
 /// transport baselines, one loop per law, one per realtime rate, the viewer, the fan-out and the
 /// full stack.
 pub fn path_count(opts: &BenchOptions) -> usize {
-    4 + opts.laws.len() + opts.rates_hz.len() + 3
+    4 + opts.laws.len() + usize::from(opts.rounds >= 2) + opts.rates_hz.len() + 3
 }
 
 /// Measures every path in turn; `progress` gets one line per path as it starts.
@@ -381,6 +386,69 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
                 rep.push(PathResult::skipped(&cpath, "-", why), None);
             }
         }
+    }
+
+    // 2b. The loop against its baseline, interleaved: one ratio of two sequential runs is at
+    // the mercy of the VM's minute-to-minute swings; rounds of both show the spread.
+    let law = opts
+        .laws
+        .iter()
+        .copied()
+        .find(|l| *l == ControlLaw::Rbf)
+        .or(opts.laws.first().copied());
+    if let (true, Some(law)) = (opts.rounds >= 2, law) {
+        let path = format!("loop/lockstep/{}", law.name());
+        stop_here!();
+        progress(&format!(
+            "measuring {path} against {base}, interleaved in {} rounds",
+            opts.rounds
+        ));
+        let per_round = (opts.samples / opts.rounds).max(100);
+        let baseline = match opts.wait {
+            Wait::Event => Transport::IoxEvent,
+            Wait::Spin => Transport::IoxSpin,
+        };
+        let mut rr = RoundRatios {
+            path: path.clone(),
+            baseline: base.to_string(),
+            samples_per_round: per_round,
+            rounds: Vec::new(),
+        };
+        for _ in 0..opts.rounds {
+            stop_here!();
+            let o = PingPongOptions {
+                samples: per_round,
+                warmup,
+                peer_exe: opts.peer_exe.clone(),
+                pin: pin_pair,
+                stop: opts.stop.clone(),
+            };
+            let Ok(b) = transport::ping_pong(baseline, &o) else {
+                break;
+            };
+            let mut s = spec(
+                law,
+                system::LoopMode::Lockstep,
+                false,
+                format!("{path}-rounds"),
+            );
+            s.samples = per_round;
+            let Ok(m) = system::run_loop(&s) else {
+                break;
+            };
+            rr.rounds
+                .push((m.latency.quantile_us(0.5), b.quantile_us(0.5)));
+        }
+        if let (Some((median, lo, hi)), Some(row)) =
+            (rr.spread(), rep.rows.iter_mut().find(|r| r.path == path))
+        {
+            row.extra.insert("interleaved_ratio_median".into(), median);
+            row.extra.insert("interleaved_ratio_min".into(), lo);
+            row.extra.insert("interleaved_ratio_max".into(), hi);
+            row.extra
+                .insert("interleaved_rounds".into(), rr.rounds.len() as f64);
+        }
+        rep.interleaved = Some(rr);
     }
 
     // Realtime ticks.

@@ -198,6 +198,66 @@ pub fn fill_ratios(rows: &mut [PathResult]) {
     }
 }
 
+/// A path's p50 against its baseline's, measured in interleaved rounds (baseline, path,
+/// baseline, path, …) so that a shared machine's minute-to-minute swings fall on both alike:
+/// one ratio per round, summarised by its median and range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoundRatios {
+    /// The path (`loop/lockstep/rbf`).
+    pub path: String,
+    /// Its baseline (`iox/event`).
+    pub baseline: String,
+    /// Samples per side and round.
+    pub samples_per_round: usize,
+    /// Per round: (path p50, baseline p50), µs.
+    pub rounds: Vec<(f64, f64)>,
+}
+
+impl RoundRatios {
+    /// The ratio of each round (path p50 / baseline p50).
+    pub fn ratios(&self) -> Vec<f64> {
+        self.rounds
+            .iter()
+            .filter(|(_, b)| *b > 0.0)
+            .map(|(p, b)| p / b)
+            .collect()
+    }
+
+    /// Median, smallest and largest ratio over the rounds; `None` without a round.
+    pub fn spread(&self) -> Option<(f64, f64, f64)> {
+        let mut r = self.ratios();
+        if r.is_empty() {
+            return None;
+        }
+        r.sort_by(f64::total_cmp);
+        let n = r.len();
+        let median = if n % 2 == 1 {
+            r[n / 2]
+        } else {
+            0.5 * (r[n / 2 - 1] + r[n / 2])
+        };
+        Some((median, r[0], r[n - 1]))
+    }
+
+    /// One line for the terminal.
+    pub fn render(&self) -> String {
+        match self.spread() {
+            Some((median, lo, hi)) => format!(
+                "interleaved: {} against {} in {} rounds of {} samples each (baseline, path, \
+                 baseline, …): p50 ratio median {median:.2}x, range {lo:.2}-{hi:.2}x",
+                self.path,
+                self.baseline,
+                self.rounds.len(),
+                self.samples_per_round
+            ),
+            None => format!(
+                "interleaved: {} against {}: no round measured",
+                self.path, self.baseline
+            ),
+        }
+    }
+}
+
 /// Why `latency.json` could not be written or read.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -419,5 +479,34 @@ mod tests {
         assert_eq!(sut[1].p50_us.0, None);
         assert_eq!(sut[2].p50_us.1, None);
         assert_eq!(sut[1].p50_change(), None);
+    }
+
+    #[test]
+    fn round_ratios_give_the_median_and_range_of_the_per_round_ratios() {
+        let mut r = RoundRatios {
+            path: "loop/lockstep/rbf".into(),
+            baseline: "iox/event".into(),
+            samples_per_round: 100,
+            rounds: vec![
+                (12.0, 10.0),
+                (9.0, 10.0),
+                (20.0, 20.0),
+                (30.0, 20.0),
+                (22.0, 20.0),
+            ],
+        };
+        // 1.2, 0.9, 1.0, 1.5, 1.1: median 1.1, range 0.9-1.5.
+        let (m, lo, hi) = r.spread().unwrap();
+        assert!((m - 1.1).abs() < 1e-12 && (lo - 0.9).abs() < 1e-12 && (hi - 1.5).abs() < 1e-12);
+        assert!(
+            r.render().contains("median 1.10x, range 0.90-1.50x"),
+            "{}",
+            r.render()
+        );
+        // An even count takes the mean of the middle two; a zero baseline is no round.
+        r.rounds = vec![(10.0, 10.0), (30.0, 10.0), (5.0, 0.0)];
+        assert_eq!(r.spread().unwrap().0, 2.0);
+        r.rounds.clear();
+        assert!(r.spread().is_none());
     }
 }

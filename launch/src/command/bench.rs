@@ -16,6 +16,9 @@ use std::path::PathBuf;
 /// anyway; ten million round trips of the fastest path take minutes).
 pub const MAX_SAMPLES: usize = 10_000_000;
 
+/// Most rounds `--rounds` takes.
+pub const MAX_ROUNDS: usize = 100;
+
 /// `arm bench …`
 #[derive(Debug, clap::Subcommand)]
 pub enum BenchCommand {
@@ -32,6 +35,11 @@ pub struct LatencyArgs {
     /// Samples per path.
     #[arg(long, default_value_t = 20_000)]
     pub samples: usize,
+    /// Rounds in which the real loop (rbf) and its iceoryx2 baseline are measured in turn
+    /// (baseline, loop, baseline, …; `--samples` split over them): the ratio's median and
+    /// range. 0 or 1: no interleaved measurement.
+    #[arg(long, default_value_t = 5)]
+    pub rounds: usize,
     /// Realtime tick rates, Hz, comma separated (the lockstep plant steps at the first).
     #[arg(long, value_delimiter = ',', default_values_t = [1000.0, 4000.0])]
     pub rate: Vec<f64>,
@@ -72,6 +80,12 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
             a.samples
         )));
     }
+    if a.rounds > MAX_ROUNDS {
+        return Err(CliError::BadInput(format!(
+            "--rounds {}: expected 0 to {MAX_ROUNDS}",
+            a.rounds
+        )));
+    }
     if let Some(r) = a
         .rate
         .iter()
@@ -94,6 +108,7 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
     let mut o = BenchOptions {
         wait: a.wait,
         samples: a.samples,
+        rounds: a.rounds,
         rates_hz: a.rate.clone(),
         pin: a.pin.clone(),
         out: a.out.clone(),
@@ -159,6 +174,9 @@ fn latency(a: &LatencyArgs) -> Result<(), CliError> {
     }
     println!("{}", bench::render_table(&report.rows));
     print!("{}", bench::render_floors(&report.rows, opts.wait));
+    if let Some(r) = &report.interleaved {
+        println!("{}", r.render());
+    }
     let json = opts.out.join("latency.json");
     stats::write_json(&json, &report.rows).map_err(|e| CliError::Io(e.to_string()))?;
     let png = opts.out.join("latency.png");
@@ -253,6 +271,10 @@ mod tests {
         assert!(e.to_string().contains("--samples 1000000000000"), "{e}");
         let e = options(&parse(&["arm", "bench", "latency", "--rate", "0"])).unwrap_err();
         assert!(e.to_string().contains("--rate 0"), "{e}");
+        let e = options(&parse(&["arm", "bench", "latency", "--rounds", "101"])).unwrap_err();
+        assert!(e.to_string().contains("--rounds 101"), "{e}");
+        let ok = options(&parse(&["arm", "bench", "latency", "--rounds", "0"])).unwrap();
+        assert_eq!(ok.rounds, 0);
         let e = options(&parse(&[
             "arm", "bench", "latency", "--wait", "spin", "--pin", "0,0",
         ]))
