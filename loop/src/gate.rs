@@ -7,10 +7,9 @@
 //! 2. every torque is finite — a NaN or ±inf anywhere rejects the WHOLE command (never
 //!    `as i16`, which turns NaN into 0 silently);
 //! 3. its `seq` is newer than the last accepted one (equal = duplicate, lower = old);
-//! 4. it is fresh: it answers a state at most `command_max_age_cycles` cycles old — in cycles
-//!    of the clock, not in states: cycles the loop missed (a realtime clock master that was
-//!    frozen, [`CommandGate::missed`]) count toward the age of every state published before
-//!    them;
+//! 4. it is fresh: it answers a state at most `command_max_age_cycles` states old (a loop
+//!    that did not run for that long latches `LoopStalled` instead: its arm waited with it, or
+//!    the cabinet's drives held their last torque and will trip their own watchdog);
 //! 5. every |τ| ≤ the joint's torque limit (an over-limit command is rejected, not clamped).
 //!
 //! Joints are 0-based in the error values and 1-based in their messages (as users count them).
@@ -114,10 +113,6 @@ pub struct GateCounters {
     pub sequence_gaps: u64,
 }
 
-/// States whose missed-cycle count the gate remembers: more than any freshness bound
-/// ([`crate::settings::MAX_WATCHDOG_CYCLES`]), so an older state is stale by its `seq` alone.
-const AGE_RING: usize = 1024;
-
 /// The gate's memory: the last accepted `seq`, the limits and the counters.
 #[derive(Debug, Clone)]
 pub struct CommandGate {
@@ -126,11 +121,6 @@ pub struct CommandGate {
     max_age: u64,
     key: Option<LaunchKey>,
     last_seq: Option<u64>,
-    // Cycles missed so far, and how many had been missed when each recent state was
-    // published (index `seq % AGE_RING`): a state's age is its seq distance plus the
-    // difference.
-    missed: u64,
-    missed_at: [u64; AGE_RING],
     /// The counters so far.
     pub counters: GateCounters,
 }
@@ -147,32 +137,8 @@ impl CommandGate {
             max_age: max_age_cycles as u64,
             key: None,
             last_seq: None,
-            missed: 0,
-            missed_at: [0; AGE_RING],
             counters: GateCounters::default(),
         }
-    }
-
-    /// `cycles` of the clock passed without a state (the loop did not run): every state
-    /// published so far is that much older.
-    pub fn missed(&mut self, cycles: u64) {
-        self.missed = self.missed.saturating_add(cycles);
-    }
-
-    /// State `seq` is published now (call once per state, in order).
-    pub fn published(&mut self, seq: u64) {
-        self.missed_at[(seq % AGE_RING as u64) as usize] = self.missed;
-    }
-
-    /// The age of state `state_seq` in clock cycles when the latest state is `current`
-    /// (`state_seq <= current`): the states in between plus the cycles missed since.
-    fn age(&self, state_seq: u64, current: u64) -> u64 {
-        let states = current - state_seq;
-        if states >= AGE_RING as u64 {
-            return states;
-        }
-        let at = self.missed_at[(state_seq % AGE_RING as u64) as usize];
-        states.saturating_add(self.missed - at)
     }
 
     /// The gate accepts only commands signed with `key` (none: every command's tag is ignored,
@@ -245,7 +211,7 @@ impl CommandGate {
                 return Err(CommandRejectError::Old { seq: cmd.seq, last });
             }
         }
-        if cmd.state_seq > current || self.age(cmd.state_seq, current) > self.max_age {
+        if cmd.state_seq > current || current - cmd.state_seq > self.max_age {
             return Err(CommandRejectError::Stale {
                 state_seq: cmd.state_seq,
                 current,
@@ -365,40 +331,6 @@ mod tests {
             Err(CommandRejectError::Stale { .. })
         ));
         assert_eq!(sut.counters.stale, 2);
-    }
-
-    #[test]
-    fn cycles_the_loop_missed_age_every_state_published_before_them() {
-        let mut sut = CommandGate::new(&[10.0, 5.0], 2);
-        for seq in 0..=10 {
-            sut.published(seq);
-        }
-        // The loop froze after publishing state 10: 5 cycles passed without a state.
-        sut.missed(5);
-        for (seq, state_seq) in [(1, 10), (2, 9)] {
-            assert!(
-                matches!(
-                    sut.check(&cmd(seq, state_seq, [0.0; 2]), 10),
-                    Err(CommandRejectError::Stale { .. })
-                ),
-                "a command answering state {state_seq} is {} cycles old",
-                10 - state_seq + 5
-            );
-        }
-        // The state published after the gap is fresh, and the next one's answer too.
-        sut.published(11);
-        assert_eq!(sut.check(&cmd(3, 11, [0.0; 2]), 11), Ok(()));
-        sut.published(12);
-        assert_eq!(sut.check(&cmd(4, 11, [0.0; 2]), 12), Ok(()));
-        // A gap shorter than the bound leaves an answer within it fresh (state 12: age 0 + 2)
-        // and ages the one before past it (state 11: age 1 + 2).
-        sut.missed(2);
-        assert_eq!(sut.check(&cmd(5, 12, [0.0; 2]), 12), Ok(()));
-        assert!(matches!(
-            sut.check(&cmd(6, 11, [0.0; 2]), 12),
-            Err(CommandRejectError::Stale { .. })
-        ));
-        assert_eq!(sut.counters.stale, 3);
     }
 
     #[test]

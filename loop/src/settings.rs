@@ -24,10 +24,6 @@ pub struct WatchdogSettings {
     /// the CPU) before it latches `LoopStalled` while powered
     /// ([`crate::LoopCore::missed_cycles`]); 1 to 1e6.
     pub stall_cycles: u64,
-    /// The hardware's time is the wall clock (a cabinet: its arm moves on while the loop does
-    /// not run): a shorter gap ages every command by its missed cycles and counts them toward
-    /// the reuse, hold and timeout stages. False for a simulator, whose arm waits with its loop.
-    pub wall_clock_hardware: bool,
 }
 
 /// Per-joint limits the core enforces on every cycle (the safety net, not the controller's
@@ -239,7 +235,6 @@ impl LoopSettings {
                 reuse_cycles: t - 1,
                 timeout_cycles: u64::from(t - 1),
                 stall_cycles: u64::from(t - 1).max(1),
-                wall_clock_hardware: false,
             },
             limits: JointLimits::torque_only(tau_max_nm),
             hold: HoldSettings {

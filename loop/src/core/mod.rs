@@ -416,7 +416,6 @@ impl<H: Hardware> LoopCore<H> {
         self.power_transitions();
         self.at_limit = self.outside_soft_limits() || self.fb.at_limit;
         self.state.seq += 1;
-        self.gate.published(self.state.seq);
         self.publish_fields();
         &self.state
     }
@@ -427,28 +426,21 @@ impl<H: Hardware> LoopCore<H> {
     /// While powered, a gap of `stall_cycles` or more (the cabinet's watchdog timeout: the
     /// commands it holds are older than that, and a real arm went on moving meanwhile)
     /// latches [`FaultCode::LoopStalled`] — quick stop, then disable, until a reset — and
-    /// returns true on the first latch. With `wall_clock_hardware` (a cabinet) the watchdog
-    /// sees wall-clock time: a shorter gap counts its missed cycles toward the reuse, hold and
-    /// timeout stages, and every state published before the gap is that much older for the
-    /// command gate's freshness bound; a simulator's arm waited with the loop, so nothing ages.
-    /// Lockstep has no wall-clock meaning: its shell never calls this.
+    /// returns true on the first latch. A shorter gap ages nothing: a simulator's arm waited
+    /// with its loop, and a cabinet's drives held the last torque meanwhile, the newest command
+    /// being the best there is (counting such gaps put a position hold after every late wake on
+    /// a loaded host). Lockstep has no wall-clock meaning: its shell never calls this.
     pub fn missed_cycles(&mut self, cycles: u64) -> bool {
         if cycles == 0 {
             return false;
         }
         self.counters.missed_cycles += cycles;
         let w = self.settings.watchdog;
-        if w.wall_clock_hardware {
-            self.gate.missed(cycles);
-        }
         if self.is_active() && cycles >= w.stall_cycles {
             let first = self.latched.is_none();
             self.latch(FaultCode::LoopStalled, None);
             self.publish_status();
             return first;
-        }
-        if w.wall_clock_hardware && self.running() {
-            self.missed = self.missed.saturating_add(cycles);
         }
         false
     }

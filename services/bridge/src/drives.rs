@@ -152,7 +152,6 @@ pub fn loop_settings(cabinet: &Cabinet, robot: Option<&Robot>) -> LoopSettings {
             // of the cycle thread: on this VM, while the host ran slow, emulated.toml tracked to
             // 1.9-2.0 mrad with 1-2 % limiter activity that way, 0.083 mrad without.
             stall_cycles: timeout.max(1),
-            wall_clock_hardware: false,
         },
         limits,
         hold: HoldSettings {

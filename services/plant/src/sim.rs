@@ -146,7 +146,6 @@ pub fn loop_settings(
     // that did not run for STALL_S (stopped, say) is no longer keeping time with its peers.
     let stall = (STALL_S * rate_hz).ceil() as u64;
     s.watchdog.stall_cycles = stall.max(s.watchdog.timeout_cycles).max(1);
-    s.watchdog.wall_clock_hardware = false;
     s
 }
 
