@@ -189,6 +189,17 @@ impl Drop for Rig {
 
 const Q0: [f64; 6] = [0.0, 0.5, -1.0, 0.0, 0.5, 0.0];
 const Q0_ARG: &str = "0,0.5,-1,0,0.5,0";
+/// The plant on paper6 in real time at 1 kHz from [`Q0_ARG`].
+const REALTIME_1KHZ: &[&str] = &[
+    "--robot",
+    "paper6",
+    "--mode",
+    "realtime",
+    "--rate-hz",
+    "1000",
+    "--q0",
+    Q0_ARG,
+];
 
 /// Gravity compensation at the state's position: the answer that holds the arm.
 fn gravity(robot: &Robot, s: &JointState) -> JointVector {
@@ -290,19 +301,7 @@ sensors = { encoder_resolution_rad = 1e-6, position_noise_rad = 1e-5, velocity_n
 
 #[test]
 fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_answers_stop() {
-    let mut rig = Rig::spawn(
-        &[
-            "--robot",
-            "paper6",
-            "--mode",
-            "realtime",
-            "--rate-hz",
-            "1000",
-            "--q0",
-            Q0_ARG,
-        ],
-        None,
-    );
+    let mut rig = Rig::spawn(REALTIME_1KHZ, None);
     let robot = Robot::builtin("paper6").unwrap();
     let first = rig.next_state();
     assert!(!first.status_bits().has(StatusBits::LOCKSTEP));
@@ -373,20 +372,7 @@ fn realtime_process_ticks_enables_on_request_reports_diagnostics_and_holds_when_
 #[test]
 fn with_a_launch_key_forged_enables_and_a_valid_looking_foreign_stream_are_never_applied() {
     let key = LaunchKey::generate().unwrap();
-    let mut rig = Rig::spawn_keyed(
-        &[
-            "--robot",
-            "paper6",
-            "--mode",
-            "realtime",
-            "--rate-hz",
-            "1000",
-            "--q0",
-            Q0_ARG,
-        ],
-        None,
-        Some(key),
-    );
+    let mut rig = Rig::spawn_keyed(REALTIME_1KHZ, None, Some(key));
     let robot = Robot::builtin("paper6").unwrap();
     let gravity = |s: &JointState| gravity(&robot, s);
     let forged_request = |seq: u64, c: OperatorCommand| OperatorRequest::new(seq, c);
@@ -476,22 +462,7 @@ fn with_a_launch_key_forged_enables_and_a_valid_looking_foreign_stream_are_never
 /// queue. With the log written from the cycle thread it stopped once the pipe was full.
 #[test]
 fn a_full_log_pipe_never_stops_the_cycle() {
-    let rig = Rig::spawn_with(
-        &[
-            "--robot",
-            "paper6",
-            "--mode",
-            "realtime",
-            "--rate-hz",
-            "1000",
-            "--q0",
-            Q0_ARG,
-        ],
-        None,
-        None,
-        "debug",
-        Stdio::piped(),
-    );
+    let rig = Rig::spawn_with(REALTIME_1KHZ, None, None, "debug", Stdio::piped());
     let robot = Robot::builtin("paper6").unwrap();
     let enable = OperatorRequest::new(1, OperatorCommand::Enable);
     rig.op_pub.send_copy(enable).unwrap();
