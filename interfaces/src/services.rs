@@ -240,12 +240,22 @@ pub fn operator<S: iceoryx2::service::Service>(
     pubsub(node, OPERATOR, 4, 16, 0)
 }
 
-/// True if the service `name` exists in the node's domain (a process has created it).
-pub fn exists<S: iceoryx2::service::Service>(node: &Node<S>, name: &str) -> bool {
+/// True if the service `name` of `pattern` exists in the node's domain.
+fn exists_as<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    name: &str,
+    pattern: MessagingPattern,
+) -> bool {
     let Ok(sn) = ServiceName::new(name) else {
         return false;
     };
-    S::does_exist(&sn, node.config(), MessagingPattern::PublishSubscribe).unwrap_or(false)
+    S::does_exist(&sn, node.config(), pattern).unwrap_or(false)
+}
+
+/// True if the publish-subscribe service `name` exists in the node's domain (a process has
+/// created it).
+pub fn exists<S: iceoryx2::service::Service>(node: &Node<S>, name: &str) -> bool {
+    exists_as(node, name, MessagingPattern::PublishSubscribe)
 }
 
 /// The recorder-progress channel.
@@ -316,8 +326,5 @@ pub fn controller_tuning<S: iceoryx2::service::Service>(
 
 /// True if the request-response service `name` exists in the node's domain.
 pub fn request_response_exists<S: iceoryx2::service::Service>(node: &Node<S>, name: &str) -> bool {
-    let Ok(sn) = ServiceName::new(name) else {
-        return false;
-    };
-    S::does_exist(&sn, node.config(), MessagingPattern::RequestResponse).unwrap_or(false)
+    exists_as(node, name, MessagingPattern::RequestResponse)
 }
