@@ -128,6 +128,7 @@ impl LaunchKey {
             c.state_stamp_ns,
             c.state_publish_mono_ns,
             c.compute_ns,
+            c.spin_until_mono_ns,
         ] {
             h.write_u64(v);
         }
@@ -226,13 +227,14 @@ mod tests {
         let k = key(3);
         let mut c = command();
         k.sign_command(&mut c);
-        let edits: [fn(&mut JointCommand); 10] = [
+        let edits: [fn(&mut JointCommand); 11] = [
             |c| c.seq += 1,
             |c| c.publish_mono_ns += 1,
             |c| c.state_seq += 1,
             |c| c.state_stamp_ns += 1,
             |c| c.state_publish_mono_ns += 1,
             |c| c.compute_ns += 1,
+            |c| c.spin_until_mono_ns += 1,
             |c| c.n_joints -= 1,
             |c| c.law += 1,
             |c| c.limited ^= 1,

@@ -6,7 +6,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// A joint torque command. It echoes the `seq` and stamps of the state it answers, so the plant or
 /// bridge can reject stale commands and every cycle's loop latency is known.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rbf_arm::JointCommand/v3")]
+#[type_name("rbf_arm::JointCommand/v4")]
 #[repr(C)]
 pub struct JointCommand {
     /// Command number, +1 per command sent by this controller.
@@ -24,6 +24,9 @@ pub struct JointCommand {
     /// and control law), ns. An adaptive law's learning step runs after the send and is not
     /// in it; the controller's Diagnostics `exec_*` cover both.
     pub compute_ns: u64,
+    /// Until this `CLOCK_MONOTONIC` time the controller busy-polls for the next state, ns
+    /// ([`crate::wait`]): a state published before it needs no event. 0: it blocks at once.
+    pub spin_until_mono_ns: u64,
     /// Tag of every other field under the launch's key ([`crate::auth::LaunchKey`]); 0 from
     /// a process started without one. A loop closer with a key rejects a command whose tag
     /// is wrong as foreign.
@@ -51,6 +54,7 @@ impl JointCommand {
             state_stamp_ns: 0,
             state_publish_mono_ns: 0,
             compute_ns: 0,
+            spin_until_mono_ns: 0,
             mac: 0,
             n_joints: n_joints as u32,
             law: law as u32,

@@ -56,6 +56,7 @@ pub mod status;
 pub mod text;
 pub mod trajectory;
 pub mod tuning;
+pub mod wait;
 
 pub use actuator::{ActuatorLimits, ActuatorLimitsError};
 pub use auth::{LaunchKey, LaunchKeyError};
@@ -69,6 +70,7 @@ pub use state::{FaultCode, JointState, StatusBits};
 pub use status::{PlannerPhase, PlannerStatus};
 pub use trajectory::{Setpoint, Trajectory, TrajectoryError};
 pub use tuning::{ParameterEvent, TuningKind, TuningOutcome, TuningRequest, TuningResponse};
+pub use wait::LoopWait;
 
 /// Capacity of every joint array on the wire. Robots have 1 to `MAX_JOINTS` joints; the
 /// `n_joints` field of each message says how many entries are meaningful.

@@ -158,7 +158,7 @@ impl std::fmt::Display for FaultCode {
 /// The measured joint state, published every tick by the plant (simulator) or the bridge
 /// (real cabinet). Its `stamp_ns` is the system's time base.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rbf_arm::JointState/v3")]
+#[type_name("rbf_arm::JointState/v4")]
 #[repr(C)]
 pub struct JointState {
     /// Tick number, starting at 0, +1 per tick (gaps mean lost ticks).
@@ -200,6 +200,10 @@ pub struct JointState {
     /// minus the `publish_mono_ns` of the state it answered (`CLOCK_MONOTONIC`), ns; 0 if none
     /// yet or not measured. In lockstep this is the whole loop, timed where it closes.
     pub loop_latency_ns: u64,
+    /// Until this `CLOCK_MONOTONIC` time the loop closer busy-polls for the command answering
+    /// this state, ns ([`crate::wait`]): an answer sent before it needs no event. 0: it blocks
+    /// on the event at once (realtime, holding); transport only, not recorded.
+    pub spin_until_mono_ns: u64,
 }
 
 impl JointState {
@@ -224,6 +228,7 @@ impl JointState {
             sequence_gaps: 0,
             stale_ticks: 0,
             loop_latency_ns: 0,
+            spin_until_mono_ns: 0,
         }
     }
 

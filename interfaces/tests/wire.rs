@@ -67,8 +67,8 @@ fn every_message_has_a_pinned_size_alignment_and_type_name() {
     ];
     let expected: [(&str, usize, usize, &str); 8] = [
         ("RecorderProgress", 24, 8, "rbf_arm::RecorderProgress/v1"),
-        ("JointState", 312, 8, "rbf_arm::JointState/v3"),
-        ("JointCommand", 128, 8, "rbf_arm::JointCommand/v3"),
+        ("JointState", 320, 8, "rbf_arm::JointState/v4"),
+        ("JointCommand", 136, 8, "rbf_arm::JointCommand/v4"),
         ("Trajectory", 22_040, 8, "rbf_arm::Trajectory/v1"),
         ("PlannerStatus", 136, 8, "rbf_arm::PlannerStatus/v1"),
         ("Diagnostics", 928, 8, "rbf_arm::Diagnostics/v2"),

@@ -262,7 +262,7 @@ fn fuzz_plant_and_bridge_command_lines_never_panic() {
         "--robot",
         "--domain",
         "--auto-enable",
-        "--spin",
+        "--wait",
         "--scenario",
         "--cabinet",
         "--emulate",

@@ -37,7 +37,7 @@ pub mod stats;
 pub mod system;
 pub mod transport;
 
-use arm_interfaces::{ControlLaw, Domain};
+use arm_interfaces::{ControlLaw, Domain, LoopWait};
 use arm_runtime::StopFlag;
 use stats::{fill_ratios, Latency, PathChange, PathResult, RoundRatios};
 use std::path::PathBuf;
@@ -74,31 +74,43 @@ pub enum BenchRunError {
     Interrupted,
 }
 
-/// The wait strategy of the real loop (and of its iceoryx2 baseline).
+/// The wait strategy of the real loop (and of its iceoryx2 baseline): plant and controller
+/// get it as `--wait` ([`LoopWait`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Wait {
-    /// Block on iceoryx2 events (the default on shared cores).
+    /// Poll for 50 µs after each publish, then block on the event; an answer inside the
+    /// peer's window is not notified (the lockstep default).
     #[default]
+    Adaptive,
+    /// Block on iceoryx2 events at once.
     Event,
     /// Busy-poll (isolated cores only).
     Spin,
 }
 
 impl Wait {
-    /// `event` or `spin`.
-    pub fn name(self) -> &'static str {
+    /// The plant's and controller's strategy.
+    pub fn loop_wait(self) -> LoopWait {
         match self {
-            Wait::Event => "event",
-            Wait::Spin => "spin",
+            Wait::Adaptive => LoopWait::Adaptive,
+            Wait::Event => LoopWait::Event,
+            Wait::Spin => LoopWait::Spin,
         }
+    }
+
+    /// `adaptive`, `event` or `spin`.
+    pub fn name(self) -> &'static str {
+        self.loop_wait().name()
+    }
+
+    /// The iceoryx2 ping-pong of this strategy.
+    pub fn transport(self) -> Transport {
+        Transport::iox(self.loop_wait())
     }
 
     /// The iceoryx2 baseline path of this strategy.
     pub fn baseline(self) -> &'static str {
-        match self {
-            Wait::Event => Transport::IoxEvent.path(),
-            Wait::Spin => Transport::IoxSpin.path(),
-        }
+        self.transport().path()
     }
 }
 
@@ -129,7 +141,7 @@ pub struct BenchOptions {
 impl Default for BenchOptions {
     fn default() -> Self {
         BenchOptions {
-            wait: Wait::Event,
+            wait: Wait::default(),
             samples: 20_000,
             rates_hz: vec![1000.0, 4000.0],
             pin: Vec::new(),
@@ -296,6 +308,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
     for t in [
         Transport::IoxEvent,
         Transport::IoxSpin,
+        Transport::IoxAdaptive,
         Transport::Uds,
         Transport::Udp,
     ] {
@@ -337,7 +350,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
         |law: ControlLaw, mode: system::LoopMode, readers: bool, tag: String| system::LoopSpec {
             law,
             mode,
-            spin: opts.wait == Wait::Spin,
+            wait: opts.wait.loop_wait(),
             readers,
             viewer: false,
             samples: opts.samples,
@@ -404,10 +417,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             opts.rounds
         ));
         let per_round = (opts.samples / opts.rounds).max(100);
-        let baseline = match opts.wait {
-            Wait::Event => Transport::IoxEvent,
-            Wait::Spin => Transport::IoxSpin,
-        };
+        let baseline = opts.wait.transport();
         let mut rr = RoundRatios {
             path: path.clone(),
             baseline: base.to_string(),
@@ -566,11 +576,10 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
     progress(&format!(
         "measuring {path} (the paper task until the planner's verdict)"
     ));
-    let spin = opts.wait == Wait::Spin;
     match system::run_full_stack(
         &logs,
         lockstep_rate,
-        spin,
+        opts.wait.loop_wait(),
         &opts.pin,
         Duration::from_secs(180),
         &opts.stop,

@@ -13,7 +13,7 @@
 use super::stats::Latency;
 use super::BenchRunError;
 use arm_interfaces::clock::monotonic_ns;
-use arm_interfaces::{services, ControlLaw, Domain, JointCommand, JointState};
+use arm_interfaces::{services, wait, ControlLaw, Domain, JointCommand, JointState, LoopWait};
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -35,6 +35,10 @@ pub enum Transport {
     IoxEvent,
     /// iceoryx2 publish; both sides busy-poll `Subscriber::receive`.
     IoxSpin,
+    /// iceoryx2 publish; each side polls for `ADAPTIVE_SPIN_NS` after its publish, then
+    /// blocks in `Listener::timed_wait`; an answer inside the peer's window is not notified
+    /// (`arm_interfaces::wait`, as plant and controller do).
+    IoxAdaptive,
     /// A pair of bound Unix datagram sockets, blocking reads.
     Uds,
     /// UDP on 127.0.0.1, blocking reads.
@@ -47,17 +51,36 @@ impl Transport {
         match self {
             Transport::IoxEvent => "iox/event",
             Transport::IoxSpin => "iox/spin",
+            Transport::IoxAdaptive => "iox/adaptive",
             Transport::Uds => "uds",
             Transport::Udp => "udp",
         }
     }
 
-    /// The wait strategy (`event`, `spin`, `blocking`).
+    /// The wait strategy (`event`, `spin`, `adaptive`, `blocking`).
     pub fn wait(self) -> &'static str {
+        match self.loop_wait() {
+            Some(w) => w.name(),
+            None => "blocking",
+        }
+    }
+
+    /// The iceoryx2 paths' wait strategy.
+    pub fn loop_wait(self) -> Option<LoopWait> {
         match self {
-            Transport::IoxEvent => "event",
-            Transport::IoxSpin => "spin",
-            Transport::Uds | Transport::Udp => "blocking",
+            Transport::IoxEvent => Some(LoopWait::Event),
+            Transport::IoxSpin => Some(LoopWait::Spin),
+            Transport::IoxAdaptive => Some(LoopWait::Adaptive),
+            Transport::Uds | Transport::Udp => None,
+        }
+    }
+
+    /// The iceoryx2 ping-pong of a wait strategy.
+    pub fn iox(wait: LoopWait) -> Transport {
+        match wait {
+            LoopWait::Event => Transport::IoxEvent,
+            LoopWait::Spin => Transport::IoxSpin,
+            LoopWait::Adaptive => Transport::IoxAdaptive,
         }
     }
 
@@ -66,6 +89,7 @@ impl Transport {
         match self {
             Transport::IoxEvent => "iox-event",
             Transport::IoxSpin => "iox-spin",
+            Transport::IoxAdaptive => "iox-adaptive",
             Transport::Uds => "uds",
             Transport::Udp => "udp",
         }
@@ -171,7 +195,7 @@ pub fn pin_self(cpu: usize) -> Option<String> {
 /// Runs one ping-pong over `t` against a fresh peer process and returns the round trips.
 pub fn ping_pong(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunError> {
     match t {
-        Transport::IoxEvent | Transport::IoxSpin => iox_ping(t, opts),
+        Transport::IoxEvent | Transport::IoxSpin | Transport::IoxAdaptive => iox_ping(t, opts),
         Transport::Uds => uds_ping(opts),
         Transport::Udp => udp_ping(opts),
     }
@@ -233,7 +257,8 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
                 tracing::warn!("{w}");
             }
         }
-        let spin = t == Transport::IoxSpin;
+        let wait = t.loop_wait().unwrap_or_default();
+        let mut peer_spin_until = 0u64;
 
         // Handshake: repeat state 0 until the peer answers it (connections are lazy).
         let deadline = monotonic_ns() + ANSWER_TIMEOUT.as_nanos() as u64;
@@ -260,23 +285,31 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
 
         let lat = drive(opts, |k| {
             let seq = k + 1;
+            let mut s = state(seq);
+            s.spin_until_mono_ns = wait.spin_until(s.publish_mono_ns);
             state_pub
-                .send_copy(state(seq))
+                .send_copy(s)
                 .map_err(|e| ipc_err("send")(format!("{e:?}")))?;
-            if !spin {
+            if wait::must_notify(peer_spin_until, monotonic_ns()) {
                 let _ = state_notifier.notify();
             }
             let start = monotonic_ns();
+            let mut until = s.spin_until_mono_ns;
             loop {
                 while let Ok(Some(c)) = cmd_sub.receive() {
                     if c.payload().state_seq == seq {
+                        peer_spin_until = c.payload().spin_until_mono_ns;
                         return Ok(());
                     }
                 }
-                if spin {
-                    std::hint::spin_loop();
-                } else {
-                    let _ = cmd_listener.timed_wait(|_| {}, Duration::from_millis(100));
+                match wait {
+                    LoopWait::Spin => std::hint::spin_loop(),
+                    _ => {
+                        let ready = || cmd_sub.has_samples().unwrap_or(true);
+                        if !wait::poll_until(std::mem::take(&mut until), ready) {
+                            let _ = cmd_listener.timed_wait(|_| {}, Duration::from_millis(100));
+                        }
+                    }
                 }
                 if monotonic_ns() - start > ANSWER_TIMEOUT.as_nanos() as u64 {
                     return Err(BenchRunError::PeerTimeout(format!(
@@ -403,7 +436,9 @@ pub fn run_peer(t: Transport, addr: &str, cpu: Option<usize>) -> Result<(), Benc
         }
     }
     match t {
-        Transport::IoxEvent | Transport::IoxSpin => iox_peer(t == Transport::IoxSpin, addr),
+        Transport::IoxEvent | Transport::IoxSpin | Transport::IoxAdaptive => {
+            iox_peer(t.loop_wait().unwrap_or_default(), addr)
+        }
         Transport::Uds => {
             let dir = Path::new(addr);
             let sock = UnixDatagram::bind(dir.join("b.sock")).map_err(io("bind b.sock"))?;
@@ -443,7 +478,7 @@ fn echo<S: DatagramSocket>(sock: &S) -> Result<(), BenchRunError> {
     }
 }
 
-fn iox_peer(spin: bool, domain: &str) -> Result<(), BenchRunError> {
+fn iox_peer(wait: LoopWait, domain: &str) -> Result<(), BenchRunError> {
     let domain = Domain::new(domain).map_err(|e| BenchRunError::Ipc(e.to_string()))?;
     let node = domain
         .node("bench-peer")
@@ -472,6 +507,7 @@ fn iox_peer(spin: bool, domain: &str) -> Result<(), BenchRunError> {
         .map_err(|e| ipc_err("command notifier")(format!("{e:?}")))?;
     let idle_ns = PEER_IDLE.as_nanos() as u64;
     let mut last = monotonic_ns();
+    let mut until = 0u64;
     loop {
         let mut got = false;
         while let Ok(Some(sample)) = state_sub.receive() {
@@ -480,9 +516,12 @@ fn iox_peer(spin: bool, domain: &str) -> Result<(), BenchRunError> {
                 return Ok(());
             }
             got = true;
-            let _ = cmd_pub.send_copy(answer(&s));
-            // The handshake (state 0) is always notified; in spin mode the parent polls.
-            if !spin || s.seq == 0 {
+            let mut c = answer(&s);
+            c.spin_until_mono_ns = wait.spin_until(c.publish_mono_ns);
+            until = c.spin_until_mono_ns;
+            let _ = cmd_pub.send_copy(c);
+            // The handshake (state 0) is always notified; else unless the parent polls.
+            if s.seq == 0 || wait::must_notify(s.spin_until_mono_ns, monotonic_ns()) {
                 let _ = cmd_notifier.notify();
             }
         }
@@ -492,10 +531,14 @@ fn iox_peer(spin: bool, domain: &str) -> Result<(), BenchRunError> {
         } else if now - last > idle_ns {
             return Ok(());
         }
-        if spin {
-            std::hint::spin_loop();
-        } else {
-            let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(500));
+        match wait {
+            LoopWait::Spin => std::hint::spin_loop(),
+            _ => {
+                let ready = || state_sub.has_samples().unwrap_or(true);
+                if !wait::poll_until(std::mem::take(&mut until), ready) {
+                    let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(500));
+                }
+            }
         }
     }
 }

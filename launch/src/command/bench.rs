@@ -30,7 +30,7 @@ pub enum BenchCommand {
 #[derive(Debug, Clone, clap::Args)]
 pub struct LatencyArgs {
     /// Wait strategy of the real loop (and of the iceoryx2 baseline it is compared with).
-    #[arg(long, value_enum, default_value_t = Wait::Event)]
+    #[arg(long, value_enum, default_value_t = Wait::Adaptive)]
     pub wait: Wait,
     /// Samples per path.
     #[arg(long, default_value_t = 20_000)]

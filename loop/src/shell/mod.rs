@@ -9,8 +9,10 @@
 //!   before the cycle's commands ([`LoopCore::missed_cycles`]): on a cabinet the watchdog and
 //!   the command freshness count wall-clock time, and a gap of the settings' `stall_cycles`
 //!   while powered (the process was stopped, say by SIGSTOP) latches `loop-stalled`.
-//! - **lockstep**: publishes state k, waits on the command event (or busy-polls the subscriber,
-//!   `spin`) until a valid command answers k, then ticks and publishes k + 1. Before the first
+//! - **lockstep**: publishes state k, waits until a valid command answers k ([`LoopWait`]:
+//!   `adaptive` polls the subscriber for 50 µs and then blocks on the command event, `event`
+//!   blocks at once, `spin` only polls), then ticks and publishes k + 1. A state is notified
+//!   only if the controller is no longer polling for it ([`arm_interfaces::wait`]). Before the first
 //!   enable nothing ticks, so simulated time starts when control does, whatever the wall clock.
 //!   The first answer after an enable gets `startup_timeout` of wall-clock grace, every later
 //!   one `peer_timeout`; when it expires the loop latches `PeerLost`. While not running it
@@ -30,7 +32,8 @@ use crate::hardware::Hardware;
 use arm_interfaces::clock::{monotonic_ns, sleep_until};
 use arm_interfaces::diagnostics::joint_counters;
 use arm_interfaces::{
-    services, Domain, JointCommand, LaunchKey, OperatorCommand, ProcessRole, MAX_JOINTS,
+    services, wait, Domain, JointCommand, LaunchKey, LoopWait, OperatorCommand, ProcessRole,
+    MAX_JOINTS,
 };
 use arm_runtime::{CycleStats, StopFlag};
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -52,8 +55,8 @@ pub enum Clock {
         startup_timeout: Duration,
         /// Wall-clock grace for every later answer.
         peer_timeout: Duration,
-        /// Busy-poll the command subscriber instead of waiting on its event.
-        spin: bool,
+        /// How to wait for each answer.
+        wait: LoopWait,
         /// Stop ticking once the state's simulated time reaches this, ns (then wait for the
         /// stop request): a run then ends at a fixed simulated time, not when the wall clock
         /// says, and two runs record the same states.
@@ -97,6 +100,12 @@ struct Shell<H> {
     stats: Stats,
     stop: StopFlag,
     name: &'static str,
+    /// How this loop waits for answers (lockstep; realtime reads commands at its tick).
+    wait: Option<LoopWait>,
+    /// Until when this loop polls for the answer to the state it last published, ns.
+    spin_until: u64,
+    /// Until when the controller polls for the next state, from its last accepted command.
+    peer_spin_until: u64,
 }
 
 /// The shell's iceoryx2 ports, opened before the hardware starts (a bus in OP needs its
@@ -118,7 +127,7 @@ pub fn open(domain: &Domain, cfg: &ShellConfig) -> Result<ShellPorts, PortError>
         source: Box::new(e),
     })?;
     let (lockstep, listen) = match cfg.clock {
-        Clock::Lockstep { spin, .. } => (true, !spin),
+        Clock::Lockstep { wait, .. } => (true, wait.listens()),
         Clock::Realtime { .. } => (false, false),
     };
     let key = LaunchKey::from_launch().map_err(|e| PortError {
@@ -167,6 +176,12 @@ pub fn run<H: Hardware>(
         },
         stop,
         name: cfg.name,
+        wait: match cfg.clock {
+            Clock::Lockstep { wait, .. } => Some(wait),
+            Clock::Realtime { .. } => None,
+        },
+        spin_until: 0,
+        peer_spin_until: 0,
     };
     shell.publish();
     if cfg.auto_enable {
@@ -192,8 +207,16 @@ impl<H: Hardware> Shell<H> {
         let mut s = *self.core.state();
         s.loop_latency_ns = self.stats.last_loop_latency_ns;
         s.publish_mono_ns = monotonic_ns();
+        // Only a running lockstep loop waits for an answer within microseconds.
+        self.spin_until = match self.wait {
+            Some(w) if self.core.is_active() => w.spin_until(s.publish_mono_ns),
+            _ => 0,
+        };
+        s.spin_until_mono_ns = self.spin_until;
         let _ = self.ports.state_pub.send_copy(s);
-        let _ = self.ports.state_notifier.notify();
+        if wait::must_notify(self.peer_spin_until, monotonic_ns()) {
+            let _ = self.ports.state_notifier.notify();
+        }
         self.note_transition();
     }
 
@@ -274,6 +297,7 @@ impl<H: Hardware> Shell<H> {
                     self.stats.last_loop_latency_ns = rtt;
                 }
                 self.stats.last_cmd_publish_ns = cmd.publish_mono_ns;
+                self.peer_spin_until = cmd.spin_until_mono_ns;
             }
         }
     }
@@ -346,10 +370,17 @@ impl<H: Hardware> Shell<H> {
     /// loop does not send while it waits. A new subscriber also gets a wake-up notification, so
     /// a controller blocked on the state event sees the waiting state at once.
     ///
-    /// Without a listener (`spin`) it busy-polls the command subscriber instead, and connects
-    /// late subscribers only when 4096 polls found nothing.
+    /// `adaptive` first polls the command subscriber until the time the last state
+    /// advertised. Without a listener (`spin`) it busy-polls instead, and connects late
+    /// subscribers only when 4096 polls found nothing.
     fn wait_for_command(&mut self, timeout: Duration) {
         let ports = &mut self.ports;
+        let until = std::mem::take(&mut self.spin_until);
+        if ports.cmd_listener.is_some()
+            && wait::poll_until(until, || ports.cmd_sub.has_samples().unwrap_or(true))
+        {
+            return;
+        }
         if ports.cmd_listener.is_none() {
             for _ in 0..4096 {
                 if ports.cmd_sub.has_samples().unwrap_or(true) {

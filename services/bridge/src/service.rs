@@ -242,7 +242,7 @@ pub fn run(setup: &BridgeSetup, stop: StopFlag) -> Result<(), BridgeRunError> {
         Clock::Lockstep {
             startup_timeout: Duration::from_secs_f64(setup.plant.startup_timeout_s),
             peer_timeout: Duration::from_secs_f64(setup.plant.peer_timeout_s),
-            spin: false,
+            wait: arm_interfaces::LoopWait::default(),
             end_ns: setup.end_ns,
         }
     } else {

@@ -26,9 +26,10 @@ struct Args {
     /// Override a `[controller]` key, e.g. `--set robust.phi=0.1` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_kv)]
     set: Vec<(String, String)>,
-    /// Busy-poll for state instead of waiting on the event (isolated cores only).
-    #[arg(long)]
-    spin: bool,
+    /// How to wait for the next state: event (block at once), adaptive (in lockstep, poll
+    /// for 50 µs after each command, then block), spin (poll only; isolated cores only).
+    #[arg(long, default_value = "adaptive")]
+    wait: arm_interfaces::LoopWait,
 }
 
 fn parse_kv(s: &str) -> Result<(String, String), String> {
@@ -53,7 +54,7 @@ fn main() -> ExitCode {
         robot: a.robot,
         law: a.law,
         set: a.set,
-        spin: a.spin,
+        wait: a.wait,
     };
     match run(&args, &stop) {
         Ok(_) => ExitCode::from(arm_runtime::exit::OK),

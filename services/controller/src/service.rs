@@ -1,10 +1,12 @@
 //! The `arm-controller` process: iceoryx2 ports, the stale-state watchdog and diagnostics around
 //! a [`Controller`].
 //!
-//! Each cycle: wait for the joint-state event (`Listener::timed_wait`, or busy-poll with
-//! `--spin`, opening no listener), take the newest [`JointState`], sample the trajectory at the
-//! state's stamp, compute and saturate, publish a [`JointCommand`] echoing the state's `seq`
-//! and stamps, notify the joint-command event; only then run the law's learning step and take
+//! Each cycle: wait for the next joint state ([`LoopWait`]: in lockstep, `adaptive` polls the
+//! subscriber for 50 µs after each command before it blocks on the event; `event` blocks at
+//! once, `spin` only polls and opens no listener), take the newest [`JointState`], sample the
+//! trajectory at the state's stamp, compute and saturate, publish a [`JointCommand`] echoing
+//! the state's `seq` and stamps, notify the joint-command event unless the plant is still
+//! polling for it ([`arm_interfaces::wait`]); only then run the law's learning step and take
 //! a newer [`Trajectory`] if one arrived (invalid ones are ignored with a warning), so that
 //! neither delays the answer. Without a trajectory or a state to answer, a trajectory is
 //! looked for at once.
@@ -29,8 +31,8 @@
 use crate::config::ControllerConfig;
 use crate::controller::{Controller, MeasuredState};
 use arm_interfaces::{
-    clock::monotonic_ns, services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand,
-    JointState, ProcessRole, Setpoint, StatusBits, Trajectory, MAX_JOINTS,
+    clock::monotonic_ns, services, wait, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand,
+    JointState, LoopWait, ProcessRole, Setpoint, StatusBits, Trajectory, MAX_JOINTS,
 };
 use arm_model::Robot;
 use arm_runtime::scenario_file::{RobotSpec, ScenarioFile, DEFAULT_RATE_HZ, DEFAULT_ROBOT};
@@ -53,8 +55,8 @@ pub struct ServiceArgs {
     pub law: Option<ControlLaw>,
     /// `key=value` overrides of `[controller]`, applied in order.
     pub set: Vec<(String, String)>,
-    /// Busy-poll instead of waiting on the joint-state event.
-    pub spin: bool,
+    /// How to wait for the next state ([`LoopWait`]; adaptive polling applies in lockstep).
+    pub wait: LoopWait,
 }
 
 impl Default for ServiceArgs {
@@ -65,7 +67,7 @@ impl Default for ServiceArgs {
             robot: DEFAULT_ROBOT.to_string(),
             law: None,
             set: Vec::new(),
-            spin: false,
+            wait: LoopWait::default(),
         }
     }
 }
@@ -200,7 +202,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         .map_err(|e| open_err(services::JOINT_COMMAND)(&e))?;
     // Spinning, nothing waits on the state event, and a listener would still cost the plant a
     // notification syscall per state.
-    let state_listener = if args.spin {
+    let state_listener = if !args.wait.listens() {
         None
     } else {
         Some(
@@ -232,7 +234,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
         robot = setup.robot.name.as_str(),
         rate_hz = setup.rate_hz,
         nodes = controller.network().map_or(0, |net| net.nodes()),
-        spin = args.spin,
+        wait = %args.wait,
         "controller ready"
     );
 
@@ -249,11 +251,17 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let mut cycles = 0u64;
     let mut last_fault = FaultCode::None;
     let mut warned_size = false;
+    // Until when the last command said this loop polls for the next state (lockstep).
+    let mut spin_until = 0u64;
 
     while !stop.is_set() {
         match &state_listener {
             Some(l) => {
-                let _ = l.timed_wait(|_| {}, Duration::from_millis(5));
+                let ready = || state_sub.has_samples().unwrap_or(true);
+                if !wait::poll_until(spin_until, ready) {
+                    let _ = l.timed_wait(|_| {}, Duration::from_millis(5));
+                }
+                spin_until = 0;
             }
             None => {
                 // Busy-poll until a state arrives (or a stop, a trajectory, a report is due).
@@ -332,11 +340,19 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                         cmd.tau[..n].copy_from_slice(&out.tau.as_slice()[..n]);
                         cmd.limited = out.limited_joints(n);
                         cmd.publish_mono_ns = monotonic_ns();
+                        // Only a lockstep plant answers within the polling window.
+                        if state.status_bits().has(StatusBits::LOCKSTEP) {
+                            cmd.spin_until_mono_ns = args.wait.spin_until(cmd.publish_mono_ns);
+                        }
                         if let Some(k) = &key {
                             k.sign_command(&mut cmd);
                         }
                         if cmd_pub.send_copy(cmd).is_ok() {
-                            let _ = cmd_notifier.notify();
+                            // A plant still polling for this answer sees it without an event.
+                            if wait::must_notify(state.spin_until_mono_ns, monotonic_ns()) {
+                                let _ = cmd_notifier.notify();
+                            }
+                            spin_until = cmd.spin_until_mono_ns;
                             seq += 1;
                             counters.commands += 1;
                         }

@@ -1,11 +1,12 @@
 //! The `arm-controller` loop ([`arm_controller::service::run`]) on real iceoryx2 ports, with
 //! this test playing the plant and the planner in a fresh domain: the lockstep start protocol,
 //! the echo of each state's seq and stamp, refusal of an invalid trajectory, and no command for
-//! a non-finite state.
+//! a non-finite state, and the adaptive wait's contract: a command is notified unless the
+//! state it answers says the plant is still polling for it.
 
 use arm_controller::service::{run, ServiceArgs};
 use arm_interfaces::{
-    services, ControlLaw, Domain, JointCommand, JointState, StatusBits, Trajectory,
+    services, wait, ControlLaw, Domain, JointCommand, JointState, LoopWait, StatusBits, Trajectory,
 };
 use arm_runtime::StopFlag;
 use iceoryx2::prelude::PortFactory;
@@ -33,22 +34,27 @@ fn state(seq: u64, q: [f64; 2]) -> JointState {
 
 #[test]
 fn the_loop_follows_the_lockstep_protocol_and_echoes_every_answered_state() {
-    lockstep_protocol(false);
+    lockstep_protocol(LoopWait::Event);
+}
+
+#[test]
+fn the_adaptive_wait_follows_the_same_lockstep_protocol() {
+    lockstep_protocol(LoopWait::Adaptive);
 }
 
 #[test]
 fn busy_polling_follows_the_same_lockstep_protocol() {
-    lockstep_protocol(true);
+    lockstep_protocol(LoopWait::Spin);
 }
 
-fn lockstep_protocol(spin: bool) {
-    let domain = Domain::unique(if spin { "ctl-spin" } else { "ctl-svc" });
+fn lockstep_protocol(wait: LoopWait) {
+    let domain = Domain::unique(&format!("ctl-{}", wait.name()));
     let stop = StopFlag::new();
     let args = ServiceArgs {
         domain: domain.name().to_string(),
         robot: "planar2".into(),
         law: Some(ControlLaw::Pd),
-        spin,
+        wait,
         ..ServiceArgs::default()
     };
     let controller = {
@@ -142,10 +148,54 @@ fn lockstep_protocol(spin: bool) {
     let cmd2 = next_command(Duration::from_secs(10)).expect("state 2 answered");
     assert_eq!((cmd2.state_seq, cmd2.state_stamp_ns), (2, 2_000_000));
     assert_eq!(cmd2.seq, cmd.seq + 1);
+    // The command says until when the controller polls for the next state.
+    let advertised = match wait {
+        LoopWait::Event => 0,
+        LoopWait::Adaptive => cmd2.publish_mono_ns + wait::ADAPTIVE_SPIN_NS,
+        LoopWait::Spin => u64::MAX,
+    };
+    assert_eq!(cmd2.spin_until_mono_ns, advertised);
+
+    // A plant that says it polls for the answer gets it without an event ...
+    let drain = || {
+        let mut events = 0;
+        let _ = cmd_listen.try_wait(|_| events += 1);
+        events
+    };
+    drain();
+    let mut polling = state(3, [0.1, 0.2]);
+    polling.spin_until_mono_ns = arm_interfaces::clock::monotonic_ns() + 60_000_000_000;
+    publish(polling);
+    let t0 = Instant::now();
+    let cmd3 = loop {
+        if let Some(c) = cmd_sub.receive().unwrap() {
+            break *c.payload();
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "state 3 not answered"
+        );
+        std::thread::yield_now();
+    };
+    assert_eq!(cmd3.state_seq, 3);
+    std::thread::sleep(Duration::from_millis(20));
+    assert_eq!(drain(), 0, "a polling plant was notified");
+    // ... and one that blocks at once (0) gets its event.
+    publish(state(4, [0.1, 0.2]));
+    let mut events = 0;
+    let t0 = Instant::now();
+    while events == 0 && t0.elapsed() < Duration::from_secs(20) {
+        let _ = cmd_listen.timed_wait(|_| events += 1, Duration::from_millis(100));
+    }
+    assert!(events > 0, "a blocking plant was not notified");
+    assert_eq!(
+        next_command(Duration::from_secs(10)).map(|c| c.state_seq),
+        Some(4)
+    );
 
     stop.request();
     let counters = controller.join().unwrap().expect("clean stop");
-    assert_eq!(counters.commands, 2);
+    assert_eq!(counters.commands, 4);
     assert_eq!(counters.faults, 1);
     assert_eq!(counters.rejected_trajectories, 1);
     drop((

@@ -194,7 +194,7 @@ fn run_plant(o: &Opts, spin: bool) -> Result_ {
         .arg(&scenario)
         .args(["--q0", "0,0.5,-1,0,0.5,0"]);
     if spin {
-        cmd.arg("--spin");
+        cmd.args(["--wait", "spin"]);
     }
     let child = cmd
         .env("RUST_LOG", "warn")

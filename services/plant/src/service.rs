@@ -18,7 +18,7 @@
 use crate::config::{PlantConfig, PlantConfigError};
 use crate::plant::Plant;
 use crate::sim::plant_core;
-use arm_interfaces::{Domain, ProcessRole};
+use arm_interfaces::{Domain, LoopWait, ProcessRole};
 use arm_loop::shell::{self, Clock, PortError, ShellConfig};
 use arm_model::{FileLoadError, Robot};
 use arm_runtime::scenario_file::{Mode, RobotSpec, ScenarioFile, DEFAULT_RATE_HZ};
@@ -56,10 +56,11 @@ pub struct Args {
     /// Realtime: busy-spin over the last N µs before each deadline (0 = sleep only).
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
-    /// Lockstep: busy-poll for the answering command instead of sleeping on its event (the
-    /// fastest loop, at the price of a core; pair it with the controller's `--spin`).
-    #[arg(long)]
-    pub spin: bool,
+    /// Lockstep: how to wait for the answering command: event (block at once), adaptive
+    /// (poll for 50 µs after each state, then block), spin (poll only, no listener: the
+    /// fastest loop at the price of a core; pair it with the controller's `--wait spin`).
+    #[arg(long, default_value = "adaptive")]
+    pub wait: LoopWait,
     /// Enable at once instead of waiting for an operator Enable (tests and benches; a realtime
     /// plant enabled before its controller runs times out and latches).
     #[arg(long)]
@@ -167,8 +168,8 @@ pub struct PlantSetup {
     pub q0: crate::JointVector,
     /// Realtime busy-spin margin, ns.
     pub spin_ns: u64,
-    /// Lockstep: busy-poll for commands instead of waiting on their event.
-    pub spin: bool,
+    /// Lockstep: how to wait for commands.
+    pub wait: LoopWait,
     /// Enable at once instead of waiting for the supervisor's request.
     pub auto_enable: bool,
     /// Lockstep: the simulated end of the run, ns.
@@ -238,7 +239,7 @@ impl PlantSetup {
             rate_hz,
             q0: arm.q0,
             spin_ns: args.spin_us.saturating_mul(1000),
-            spin: args.spin,
+            wait: args.wait,
             auto_enable: args.auto_enable,
             end_ns,
         })
@@ -255,7 +256,7 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         Clock::Lockstep {
             startup_timeout: Duration::from_secs_f64(setup.config.startup_timeout_s),
             peer_timeout: Duration::from_secs_f64(setup.config.peer_timeout_s),
-            spin: setup.spin,
+            wait: setup.wait,
             end_ns: setup.end_ns,
         }
     } else {
@@ -268,7 +269,7 @@ pub fn run(setup: &PlantSetup, stop: StopFlag) -> Result<(), PlantRunError> {
         robot = %setup.robot.name,
         mode = ?setup.mode,
         rate_hz = setup.rate_hz,
-        spin = setup.spin,
+        wait = %setup.wait,
         "plant running (disabled until an enable request)"
     );
     let cfg = ShellConfig {

@@ -240,7 +240,7 @@ fn lockstep_run(scenario: &Path, steps: u64, extra: &[&str]) -> Vec<JointState> 
 }
 
 #[test]
-fn two_lockstep_process_runs_event_driven_and_busy_polling_give_bit_identical_states() {
+fn lockstep_process_runs_blocking_adaptive_and_busy_polling_give_bit_identical_states() {
     let dir = tempfile::tempdir().unwrap();
     let scenario = dir.path().join("scenario.toml");
     std::fs::write(
@@ -265,24 +265,27 @@ sensors = { encoder_resolution_rad = 1e-6, position_noise_rad = 1e-5, velocity_n
 "#,
     )
     .unwrap();
-    let a = lockstep_run(&scenario, 300, &[]);
-    let b = lockstep_run(&scenario, 300, &["--spin"]);
+    let a = lockstep_run(&scenario, 300, &["--wait", "event"]);
+    let b = lockstep_run(&scenario, 300, &["--wait", "spin"]);
+    let c = lockstep_run(&scenario, 300, &[]);
     assert_eq!(a.len(), b.len());
-    for s in a.iter().chain(&b).filter(|s| s.seq > 0) {
+    assert_eq!(a.len(), c.len());
+    for s in a.iter().chain(&b).chain(&c).filter(|s| s.seq > 0) {
         assert!(
             s.loop_latency_ns > 0,
             "state {} reports no loop round trip",
             s.seq
         );
     }
-    for (x, y) in a.iter().zip(&b) {
+    for (x, y) in a.iter().zip(&b).chain(a.iter().zip(&c)) {
         // Everything but the wall-clock stamps, compared bit for bit.
         let mut x = *x;
         let mut y = *y;
-        x.publish_mono_ns = 0;
-        y.publish_mono_ns = 0;
-        x.loop_latency_ns = 0;
-        y.loop_latency_ns = 0;
+        for s in [&mut x, &mut y] {
+            s.publish_mono_ns = 0;
+            s.loop_latency_ns = 0;
+            s.spin_until_mono_ns = 0;
+        }
         let bits = |s: &JointState| {
             s.q.iter()
                 .chain(&s.qd)

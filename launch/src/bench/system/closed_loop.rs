@@ -21,8 +21,9 @@ pub struct LoopSpec {
     pub law: ControlLaw,
     /// Clock mode.
     pub mode: LoopMode,
-    /// Controller and this process busy-poll instead of waiting on events.
-    pub spin: bool,
+    /// How plant and controller wait for each other (lockstep; the controller in realtime
+    /// too); with `Spin` this process also polls instead of waiting on events.
+    pub wait: LoopWait,
     /// Also start the recorder and the planner (fan-out).
     pub readers: bool,
     /// Also start `arm-viewer` with a Foxglove client connected and streaming every channel.
@@ -176,11 +177,9 @@ fn run_loop_in(
         .map_err(ipc("operator publisher"))?;
     let mut ctrl_args = to_args(&["--domain", &d, "--scenario", &scenario_arg]);
     ctrl_args.extend(to_args(&["--law", spec.law.name()]));
-    if spec.spin {
-        ctrl_args.push("--spin".into());
-        if lockstep {
-            plant_args.push("--spin".into());
-        }
+    ctrl_args.extend(to_args(&["--wait", spec.wait.name()]));
+    if lockstep {
+        plant_args.extend(to_args(&["--wait", spec.wait.name()]));
     }
 
     let mut procs: Vec<Proc> = Vec::new();
@@ -311,7 +310,7 @@ fn run_loop_in(
     while m.latency.len() < spec.samples as u64 {
         match &cmd_listener {
             None => std::thread::sleep(Duration::from_millis(1)),
-            Some(_) if spec.spin => std::thread::yield_now(),
+            Some(_) if spec.wait == LoopWait::Spin => std::thread::yield_now(),
             Some(l) => {
                 let _ = l.timed_wait(|_| {}, Duration::from_millis(100));
             }

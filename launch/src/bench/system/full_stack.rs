@@ -21,15 +21,15 @@ pub struct StackMeasurement {
 }
 
 /// Runs planner, controller, plant (lockstep) and recorder on the paper task until the planner
-/// gives its verdict, and measures the simulation speed. With `spin`, the plant and the
-/// controller busy-poll for each other's messages (the others poll on timers). `pin`: the plant
+/// gives its verdict, and measures the simulation speed. `wait`: how the plant and the
+/// controller wait for each other's messages (the others poll on timers). `pin`: the plant
 /// on the first CPU, the controller on the second (or the first); the others are not pinned.
 /// This process only polls the state channel every 20 ms (no event wake-ups), so it adds no
 /// work to the loop. `stop` (SIGINT/SIGTERM) ends it with [`BenchRunError::Interrupted`].
 pub fn run_full_stack(
     log_dir: &Path,
     rate_hz: f64,
-    spin: bool,
+    wait: LoopWait,
     pin: &[usize],
     timeout: Duration,
     stop: &arm_runtime::StopFlag,
@@ -59,9 +59,7 @@ pub fn run_full_stack(
             common.extend(to_args(&["--scenario", &s.display().to_string()]));
         }
         let mut looped = common.clone();
-        if spin {
-            looped.push("--spin".into());
-        }
+        looped.extend(to_args(&["--wait", wait.name()]));
         let q0: Vec<String> = task_first_node_rad(&task)
             .map_err(BenchRunError::Skipped)?
             .iter()

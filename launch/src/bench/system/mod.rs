@@ -39,7 +39,7 @@ use super::stats::Latency;
 use super::BenchRunError;
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{
-    services, ControlLaw, Domain, JointCommand, JointState, Trajectory, MAX_JOINTS,
+    services, ControlLaw, Domain, JointCommand, JointState, LoopWait, Trajectory, MAX_JOINTS,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

@@ -1,0 +1,154 @@
+//! How a lockstep peer waits for its answer, and when a sender may skip the event.
+//!
+//! In lockstep the plant (or bridge) and the controller take turns: each publishes and then
+//! waits for the other's answer, which comes within microseconds. An iceoryx2 event costs the
+//! sender a socket send and the receiver a wake-up, two cross-CPU wake-ups per step on a
+//! shared VM (~10 µs each). With [`LoopWait::Adaptive`] a side that has just published
+//! busy-polls its subscriber for [`ADAPTIVE_SPIN_NS`] and only then blocks on the event; it
+//! says so in the message it published (`spin_until_mono_ns`). The peer that answers before
+//! that time sends no notification, since the sample is seen by the poll; an answer later than
+//! that (a preempted peer, a long step) is notified as usual. So a fast loop pays neither a
+//! syscall nor a wake-up, and no core burns for longer than the window when the peer is idle.
+//!
+//! Why skipping is safe: the receiver takes its final look at the subscriber *after* its
+//! clock read reached the advertised time, and the sender decides *after* its send returned,
+//! on the same machine-wide `CLOCK_MONOTONIC`. A sample sent before the advertised time (less
+//! [`NOTIFY_MARGIN_NS`]) is therefore in the subscriber when the receiver looks last.
+
+/// The wait strategy of a lockstep peer (`--wait` of `arm-plant` and `arm-controller`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LoopWait {
+    /// Block on the iceoryx2 event at once (every answer is notified).
+    Event,
+    /// Busy-poll for [`ADAPTIVE_SPIN_NS`] after each publish, then block on the event.
+    #[default]
+    Adaptive,
+    /// Busy-poll only, no listener (a core each; isolated cores only).
+    Spin,
+}
+
+/// How long an adaptive waiter busy-polls after its publish before it blocks, ns. Long enough
+/// for a lockstep step (plant integration ~7 µs, control law ~2 µs, two hops ~1 µs) with
+/// room for a short preemption; short enough that an idle peer costs little CPU.
+pub const ADAPTIVE_SPIN_NS: u64 = 50_000;
+
+/// A sender skips the notification only if it sent this much before the receiver's advertised
+/// end of polling, ns (clock reads are not instantaneous).
+pub const NOTIFY_MARGIN_NS: u64 = 2_000;
+
+impl LoopWait {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            LoopWait::Event => "event",
+            LoopWait::Adaptive => "adaptive",
+            LoopWait::Spin => "spin",
+        }
+    }
+
+    /// Parses a command-line name ([`Self::name`]).
+    pub fn from_name(name: &str) -> Option<LoopWait> {
+        [LoopWait::Event, LoopWait::Adaptive, LoopWait::Spin]
+            .into_iter()
+            .find(|w| w.name() == name)
+    }
+
+    /// True if this waiter opens a listener (everything but [`LoopWait::Spin`]).
+    pub fn listens(self) -> bool {
+        self != LoopWait::Spin
+    }
+
+    /// The `spin_until_mono_ns` to put in a message published at `publish_mono_ns` whose
+    /// answer this side will wait for: until when it polls (0: it blocks at once; `u64::MAX`:
+    /// it never blocks).
+    pub fn spin_until(self, publish_mono_ns: u64) -> u64 {
+        match self {
+            LoopWait::Event => 0,
+            LoopWait::Adaptive => publish_mono_ns.saturating_add(ADAPTIVE_SPIN_NS),
+            LoopWait::Spin => u64::MAX,
+        }
+    }
+}
+
+impl std::str::FromStr for LoopWait {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        LoopWait::from_name(s)
+            .ok_or_else(|| format!("unknown wait '{s}': expected event, adaptive or spin"))
+    }
+}
+
+impl std::fmt::Display for LoopWait {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// True if an answer sent by `sent_mono_ns` (read after the send returned) must be notified to
+/// a receiver that polls until `peer_spin_until_mono_ns` (from the message answered).
+pub fn must_notify(peer_spin_until_mono_ns: u64, sent_mono_ns: u64) -> bool {
+    sent_mono_ns.saturating_add(NOTIFY_MARGIN_NS) >= peer_spin_until_mono_ns
+}
+
+/// Busy-polls `ready` until it returns true (then true) or `CLOCK_MONOTONIC` reaches
+/// `until_mono_ns` (then the result of one last poll after that clock read).
+pub fn poll_until(until_mono_ns: u64, mut ready: impl FnMut() -> bool) -> bool {
+    loop {
+        if ready() {
+            return true;
+        }
+        if crate::clock::monotonic_ns() >= until_mono_ns {
+            return ready();
+        }
+        // Yield, not pause: the peer woken by our last event is often queued on this very
+        // CPU (wake-affine placement), and a plain spin would keep it off until the window
+        // ends. With nothing else runnable the yield returns at once.
+        std::thread::yield_now();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_adaptive_is_the_default() {
+        for w in [LoopWait::Event, LoopWait::Adaptive, LoopWait::Spin] {
+            assert_eq!(LoopWait::from_name(w.name()), Some(w));
+        }
+        assert_eq!(LoopWait::from_name("busy"), None);
+        assert_eq!(LoopWait::default(), LoopWait::Adaptive);
+    }
+
+    #[test]
+    fn an_answer_inside_the_window_is_not_notified_and_a_late_or_unannounced_one_is() {
+        let t = 1_000_000;
+        let until = LoopWait::Adaptive.spin_until(t);
+        assert!(!must_notify(until, t + 10_000));
+        assert!(must_notify(until, until - NOTIFY_MARGIN_NS));
+        assert!(must_notify(until, until + 1));
+        // A peer that blocks at once (0) is always notified; a spinner never.
+        assert!(must_notify(LoopWait::Event.spin_until(t), t));
+        assert!(!must_notify(
+            LoopWait::Spin.spin_until(t),
+            u64::MAX - NOTIFY_MARGIN_NS - 1
+        ));
+    }
+
+    #[test]
+    fn polling_stops_when_ready_or_with_one_last_look_after_the_window() {
+        let mut n = 0;
+        assert!(poll_until(u64::MAX, || {
+            n += 1;
+            n == 3
+        }));
+        assert_eq!(n, 3);
+        let mut looks = 0;
+        assert!(!poll_until(0, || {
+            looks += 1;
+            false
+        }));
+        assert_eq!(looks, 2, "one look, then one after the clock read");
+    }
+}
