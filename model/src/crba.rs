@@ -4,10 +4,13 @@
 //! are accumulated from the tip, and each column is the composite's reaction to a unit motion
 //! of its joint, carried back to the base. Equivalent to `n` calls of
 //! `rnea_with(q, 0, e_i, Terms::INERTIAL)`, about ten times cheaper. In the D-H forms the
-//! composites come first, then every column is carried back one frame at a time (the columns
-//! of one frame change are independent and can overlap in the CPU), the turns through a twist
-//! of 0 or ±90° are signed permutations and the dot with a joint's motion skips its zero
-//! components: the same numbers as full products in the old order (`reference`, the tests).
+//! composites come first (the one being built kept in locals, not read back from the arrays),
+//! then each column, from the last, is carried back to the base in locals; the turns through
+//! a twist of 0 or ±90° are signed permutations, and the products by the exact zeros of a
+//! usual twist (its sine or cosine), of a = 0 or d = 0 (the origin), and of a link's own
+//! inertia about its origin (no first moment yet) are left out: the same numbers as full
+//! products in the old order (`reference`, the tests). Skipping the zeros inside the column
+//! loop (the origin's cross product, the twist's ±1) measured slower and is not done.
 //!
 //! # Examples
 //!
@@ -33,6 +36,7 @@ pub fn mass_matrix(robot: &Robot, q: &JointVector) -> JointMatrix {
 }
 
 /// [`mass_matrix`] from a precomputed trig table (shared with RNEA by forward dynamics).
+#[inline(always)]
 pub(crate) fn mass_matrix_with_trig(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
     match robot.convention {
         DhConvention::Standard => crba::<false>(robot, trig),
@@ -132,6 +136,54 @@ impl Sym3 {
         }
     }
 
+    /// [`Sym3::shifted`] with h = 0 (a link's own inertia about its origin, p its centre of
+    /// mass), without the products by h's exact zeros: the same numbers.
+    #[inline(always)]
+    fn shifted_from_com(&self, mass: f64, p: &Vec3) -> Sym3 {
+        let diag = mass * p.norm_squared();
+        let mp = p * mass;
+        Sym3 {
+            xx: self.xx + diag - mp.x * p.x,
+            yy: self.yy + diag - mp.y * p.y,
+            zz: self.zz + diag - mp.z * p.z,
+            xy: self.xy - mp.x * p.y,
+            xz: self.xz - mp.x * p.z,
+            yz: self.yz - mp.y * p.z,
+        }
+    }
+
+    /// [`Sym3::shifted`] by a standard D-H origin p = (a cos θ, a sin θ, d), without the
+    /// products by p's exact zeros when a = 0 or d = 0: the same numbers.
+    #[inline(always)]
+    fn shifted_dh(&self, mass: f64, h: &Vec3, p: &Vec3, a: f64, d: f64) -> Sym3 {
+        if a == 0.0 {
+            // p = (±0, ±0, d)
+            let diag = 2.0 * (h.z * d) + mass * (d * d);
+            Sym3 {
+                xx: self.xx + diag,
+                yy: self.yy + diag,
+                zz: self.zz + diag - 2.0 * h.z * d - d * mass * d,
+                xy: self.xy,
+                xz: self.xz - h.x * d,
+                yz: self.yz - h.y * d,
+            }
+        } else if d == 0.0 {
+            // p = (px, py, 0)
+            let diag = 2.0 * (h.x * p.x + h.y * p.y) + mass * (p.x * p.x + p.y * p.y);
+            let mp = p * mass;
+            Sym3 {
+                xx: self.xx + diag - 2.0 * h.x * p.x - mp.x * p.x,
+                yy: self.yy + diag - 2.0 * h.y * p.y - mp.y * p.y,
+                zz: self.zz + diag,
+                xy: self.xy - (h.x * p.y + p.x * h.y) - mp.x * p.y,
+                xz: self.xz - p.x * h.z,
+                yz: self.yz - p.y * h.z,
+            }
+        } else {
+            self.shifted(mass, h, p)
+        }
+    }
+
     /// R · self · Rᵀ for any rotation R.
     #[inline(always)]
     fn rotated(&self, r: &Mat3) -> Sym3 {
@@ -185,6 +237,29 @@ fn mul_mod(t: &JointTrig, v: &Vec3) -> Vec3 {
     Vec3::new(x, y, z)
 }
 
+/// A standard D-H joint's unit-motion force in its own frame, (f, n) = (v m + w × h,
+/// I w + h × v) with w = (0, sin α, cos α), v = (0, a cos α, −a sin α), h the first moment and
+/// I the rotational inertia about the origin; for twists whose sine or cosine is an exact 0
+/// without the products by the zeros: the same numbers.
+#[inline(always)]
+fn unit_force_std(w: &Vec3, v: &Vec3, mass: f64, h: &Vec3, r: &Sym3) -> (Vec3, Vec3) {
+    if w.y == 0.0 {
+        // w = (0, 0, cos α), v = (0, a cos α, ±0)
+        (
+            Vec3::new(-(w.z * h.y), v.y * mass + w.z * h.x, 0.0),
+            Vec3::new(r.xz * w.z - h.z * v.y, r.yz * w.z, r.zz * w.z + h.x * v.y),
+        )
+    } else if w.z == 0.0 {
+        // w = (0, sin α, 0), v = (0, ±0, −a sin α)
+        (
+            Vec3::new(w.y * h.z, 0.0, v.z * mass - w.y * h.x),
+            Vec3::new(r.xy * w.y + h.y * v.z, r.yy * w.y - h.x * v.z, r.yz * w.y),
+        )
+    } else {
+        (v * mass + w.cross(h), r.mul(w) + h.cross(v))
+    }
+}
+
 /// Sᵀ F for a D-H joint's motion (w, v) in its own frame: modified, w = z and v = 0, so the
 /// moment's z; standard, w = (0, sin α, cos α) and v = w × (a, d sin α, d cos α), whose first
 /// components are zero (exactly so for the usual twists), so four products instead of six.
@@ -192,6 +267,12 @@ fn mul_mod(t: &JointTrig, v: &Vec3) -> Vec3 {
 fn motion_dot<const MODIFIED: bool>(w: &Vec3, v: &Vec3, f: &Vec3, nn: &Vec3) -> f64 {
     if MODIFIED {
         nn.z
+    } else if w.y == 0.0 {
+        // w = (0, 0, cos α), v = (0, a cos α, ±0)
+        w.z * nn.z + v.y * f.y
+    } else if w.z == 0.0 {
+        // w = (0, sin α, 0), v = (0, ±0, −a sin α)
+        w.y * nn.y + v.z * f.z
     } else {
         (w.y * nn.y + w.z * nn.z) + (v.y * f.y + v.z * f.z)
     }
@@ -200,6 +281,9 @@ fn motion_dot<const MODIFIED: bool>(w: &Vec3, v: &Vec3, f: &Vec3, nn: &Vec3) -> 
 #[inline(always)]
 fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
     let n = robot.n();
+    if n == 0 {
+        return JointMatrix::identity();
+    }
     let mut origin = [Vec3::zeros(); MAX_JOINTS]; // o(i) in frame i−1
     let mut s_ang = [Vec3::zeros(); MAX_JOINTS]; // motion subspace of joint i, frame i
     let mut s_lin = [Vec3::zeros(); MAX_JOINTS]; //   (velocity of o(i) per unit q̇_i)
@@ -225,37 +309,45 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
         mass[i] = link.mass;
         first[i] = c * link.mass;
         // about the origin: I_c + m (|c|² 𝟙 − c cᵀ) = shift of I_c by p = c with h = 0
-        rot_inertia[i] = Sym3::from_mat(&link.inertia).shifted(link.mass, &Vec3::zeros(), &c);
+        rot_inertia[i] = Sym3::from_mat(&link.inertia).shifted_from_com(link.mass, &c);
     }
 
-    // Composites, tip to base (each complete once the links beyond it are in).
+    // Composites, tip to base (each complete once the links beyond it are in), the one being
+    // built carried in locals: its chain runs through registers, not through the arrays.
+    let (mut mc, mut hc, mut ic) = (mass[n - 1], first[n - 1], rot_inertia[n - 1]);
     for i in (1..n).rev() {
         let t = &trig[i];
-        let (h, rotated) = if MODIFIED {
-            (
-                mul_mod(t, &first[i]),
-                rot_inertia[i].rot_z(t.c, t.s).rot_x(t.ca, t.sa),
-            )
-        } else {
-            (
-                mul_std(t, &first[i]),
-                rot_inertia[i].rot_x(t.ca, t.sa).rot_z(t.c, t.s),
-            )
-        };
         let p = origin[i];
-        let mi = mass[i];
-        mass[i - 1] += mi;
-        first[i - 1] += h + p * mi;
-        rot_inertia[i - 1] = rot_inertia[i - 1].add(&rotated.shifted(mi, &h, &p));
+        let mi = mc;
+        if MODIFIED {
+            let h = mul_mod(t, &hc);
+            let rotated = ic.rot_z(t.c, t.s).rot_x(t.ca, t.sa);
+            hc = first[i - 1] + (h + p * mi);
+            ic = rot_inertia[i - 1].add(&rotated.shifted(mi, &h, &p));
+        } else {
+            let h = mul_std(t, &hc);
+            let rotated = ic.rot_x(t.ca, t.sa).rot_z(t.c, t.s);
+            let (a, d) = (robot.joints[i].dh.a, robot.joints[i].dh.d);
+            // h + p m without the products by p's exact zeros (a = 0 or d = 0)
+            let moved = if a == 0.0 {
+                Vec3::new(h.x, h.y, h.z + d * mi)
+            } else if d == 0.0 {
+                Vec3::new(h.x + p.x * mi, h.y + p.y * mi, h.z)
+            } else {
+                h + p * mi
+            };
+            hc = first[i - 1] + moved;
+            ic = rot_inertia[i - 1].add(&rotated.shifted_dh(mi, &h, &p, a, d));
+        }
+        mc = mass[i - 1] + mi;
+        (mass[i - 1], first[i - 1], rot_inertia[i - 1]) = (mc, hc, ic);
     }
-    // Each column's force in its own frame, then every column carried back one frame at a
-    // time: the columns of one frame change are independent of each other.
+    // Each column's force in its own frame, carried back to the base one frame at a time in
+    // locals (the columns are independent of each other).
     let mut m = JointMatrix::identity();
-    let mut f = [Vec3::zeros(); MAX_JOINTS];
-    let mut nn = [Vec3::zeros(); MAX_JOINTS];
-    for i in 0..n {
+    for i in (0..n).rev() {
         let (w, v) = (s_ang[i], s_lin[i]);
-        (f[i], nn[i]) = if MODIFIED {
+        let (mut f, mut nn) = if MODIFIED {
             // w = z, v = 0
             let r = &rot_inertia[i];
             (
@@ -263,25 +355,20 @@ fn crba<const MODIFIED: bool>(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> 
                 Vec3::new(r.xz, r.yz, r.zz),
             )
         } else {
-            (
-                v * mass[i] + w.cross(&first[i]),
-                rot_inertia[i].mul(&w) + first[i].cross(&v),
-            )
+            unit_force_std(&w, &v, mass[i], &first[i], &rot_inertia[i])
         };
-        m[(i, i)] = motion_dot::<MODIFIED>(&w, &v, &f[i], &nn[i]) + robot.joints[i].armature;
-    }
-    for j in (0..n.saturating_sub(1)).rev() {
-        let t = &trig[j + 1];
-        let o = origin[j + 1];
-        for i in j + 1..n {
+        m[(i, i)] = motion_dot::<MODIFIED>(&w, &v, &f, &nn) + robot.joints[i].armature;
+        for j in (0..i).rev() {
+            let t = &trig[j + 1];
+            let o = origin[j + 1];
             let (fr, nr) = if MODIFIED {
-                (mul_mod(t, &f[i]), mul_mod(t, &nn[i]))
+                (mul_mod(t, &f), mul_mod(t, &nn))
             } else {
-                (mul_std(t, &f[i]), mul_std(t, &nn[i]))
+                (mul_std(t, &f), mul_std(t, &nn))
             };
-            f[i] = fr;
-            nn[i] = nr + o.cross(&fr);
-            let mji = motion_dot::<MODIFIED>(&s_ang[j], &s_lin[j], &fr, &nn[i]);
+            f = fr;
+            nn = nr + o.cross(&fr);
+            let mji = motion_dot::<MODIFIED>(&s_ang[j], &s_lin[j], &f, &nn);
             m[(j, i)] = mji;
             m[(i, j)] = mji;
         }
