@@ -57,6 +57,11 @@ fn bench_robot(c: &mut Criterion, name: &str) {
     g.bench_function("fk", |b| {
         b.iter(|| kinematics::fk(black_box(&f.robot), black_box(&f.q)))
     });
+    // the tool pose as a rotation matrix and a position, like Pinocchio's placements (`fk`
+    // also turns the rotation into a quaternion)
+    g.bench_function("tool_pose", |b| {
+        b.iter(|| kinematics::tool_pose(black_box(&f.robot), black_box(&f.q)))
+    });
     g.bench_function("fk_frames", |b| {
         b.iter(|| kinematics::fk_frames(black_box(&f.robot), black_box(&f.q)))
     });

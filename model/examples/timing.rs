@@ -35,8 +35,9 @@ fn main() {
         let qd = JointVector::from_column_slice(&[0.5, -0.2, 0.8, -0.4, 0.3, 0.6, 0.0]);
         let qdd = JointVector::from_column_slice(&[1.5, -1.2, 0.8, 1.4, -1.3, 0.6, 0.0]);
         let rr = &r;
-        println!("{name}: fk {:.0} ns, fk_frames {:.0}, jacobian {:.0}, rnea {:.0}, rnea_nofric {:.0}, mass {:.0}, gravity {:.0}, coriolis_matrix {:.0}, fd {:.0}",
+        println!("{name}: fk {:.0} ns, tool_pose {:.0}, fk_frames {:.0}, jacobian {:.0}, rnea {:.0}, rnea_nofric {:.0}, mass {:.0}, gravity {:.0}, coriolis_matrix {:.0}, fd {:.0}",
             time(|| kinematics::fk(black_box(rr), black_box(&q)).translation.x),
+            time(|| kinematics::tool_pose(black_box(rr), black_box(&q)).1.x),
             time(|| kinematics::fk_frames(black_box(rr), black_box(&q)).base_from_tool.translation.x),
             time(|| jacobian::jacobian(black_box(rr), black_box(&q))[(0, 0)]),
             time(|| rnea(black_box(rr), black_box(&q), black_box(&qd), black_box(&qdd))[0]),

@@ -53,25 +53,42 @@ pub fn fk(robot: &Robot, q: &JointVector) -> Transform {
 
 /// The tool pose as a rotation matrix and a position (m): the fast path of [`fk`].
 pub fn tool_pose(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
+    match (robot.convention, robot.n()) {
+        (DhConvention::Standard, 6) => tool_pose_n::<6>(robot, q),
+        _ => tool_pose_n::<0>(robot, q),
+    }
+}
+
+/// [`tool_pose`]; `N` > 0: for exactly `N` joints (loops of a length the compiler knows),
+/// `N` = 0: for any number.
+#[inline(always)]
+fn tool_pose_n<const N: usize>(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
+    let n = if N > 0 { N } else { robot.n() };
+    let joints = &robot.joints[..n];
     let mut rot = Mat3::identity();
     let mut pos = Vec3::zeros();
     match robot.convention {
         DhConvention::Standard => {
-            for (i, joint) in robot.joints.iter().enumerate() {
+            if n > 0 {
+                // the first joint from the identity: its own rotation and origin
+                let t = JointTrig::new(&joints[0], q[0]);
+                rot = t.rot_std();
+                pos = t.origin_std(&joints[0]);
+            }
+            for (i, joint) in joints.iter().enumerate().skip(1) {
                 let t = JointTrig::new(joint, q[i]);
-                pos += rot * t.origin_std(joint);
-                rot *= t.rot_std();
+                step_std(&mut rot, &mut pos, &t, joint.dh.a, joint.dh.d);
             }
         }
         DhConvention::Modified => {
-            for (i, joint) in robot.joints.iter().enumerate() {
+            for (i, joint) in joints.iter().enumerate() {
                 let t = JointTrig::new(joint, q[i]);
                 pos += rot * t.origin_mod(joint);
                 rot *= t.rot_mod();
             }
         }
         DhConvention::General => {
-            for (i, joint) in robot.joints.iter().enumerate() {
+            for (i, joint) in joints.iter().enumerate() {
                 let t = JointTrig::new(joint, q[i]);
                 pos += rot * joint.origin.xyz;
                 rot = t.after_rz(&(rot * joint.origin.rot));
@@ -79,9 +96,52 @@ pub fn tool_pose(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
         }
     }
     let tool = &robot.flange_from_tool;
+    if *tool == Transform::identity() {
+        // rot · 𝟙 and pos + rot · 0: the same numbers
+        return (rot, pos);
+    }
     let tool_pos = pos + rot * tool.translation.vector;
     let tool_rot = rot * tool.rotation.to_rotation_matrix().into_inner();
     (tool_rot, tool_pos)
+}
+
+/// One standard D-H joint on the chain: `pos += rot · (a cos θ, a sin θ, d)`,
+/// `rot = rot · Rz(θ) Rx(α)`. For a = 0 or d = 0, and twists of 0 or ±90° (whose sine and
+/// cosine are exact 0 and ±1, `sin_cos_exact`), the terms that are exact zeros of the full
+/// products are left out and the products by ±1 are copies: the same numbers as the full
+/// products in nalgebra's order (`model/tests/dh_bit_identical.rs`), 12 products for the
+/// rotation instead of 27.
+#[inline(always)]
+fn step_std(rot: &mut Mat3, pos: &mut Vec3, t: &JointTrig, a: f64, d: f64) {
+    let (r0, r1, r2) = (
+        rot.column(0).into_owned(),
+        rot.column(1).into_owned(),
+        rot.column(2).into_owned(),
+    );
+    *pos += if a == 0.0 {
+        r2 * d
+    } else if d == 0.0 {
+        r0 * (a * t.c) + r1 * (a * t.s)
+    } else {
+        r0 * (a * t.c) + r1 * (a * t.s) + r2 * d
+    };
+    if t.sa == 0.0 && t.ca == 1.0 {
+        // α = 0: rot · Rz(θ)
+        let x = r0 * t.c + r1 * t.s;
+        let y = r1 * t.c - r0 * t.s;
+        *rot = Mat3::from_columns(&[x, y, r2]);
+    } else if t.ca == 0.0 && (t.sa == 1.0 || t.sa == -1.0) {
+        // α = ±90°: the second column is ±r2, the third ∓ the second of rot · Rz(θ)
+        let x = r0 * t.c + r1 * t.s;
+        let y = r1 * t.c - r0 * t.s;
+        *rot = if t.sa == 1.0 {
+            Mat3::from_columns(&[x, r2, -y])
+        } else {
+            Mat3::from_columns(&[x, -r2, y])
+        };
+    } else {
+        *rot *= t.rot_std();
+    }
 }
 
 pub(crate) fn to_isometry(rot: &Mat3, pos: &Vec3) -> Transform {
