@@ -43,6 +43,7 @@ fn a_short_bench_run_writes_its_json_and_png() {
     for path in [
         "iox/event",
         "iox/spin",
+        "iox/adaptive",
         "uds",
         "udp",
         "loop/lockstep/rbf",

@@ -131,6 +131,10 @@ pub struct BenchOptions {
     pub laws: Vec<ControlLaw>,
     /// Rounds of the interleaved loop-against-baseline measurement (fewer than 2: none).
     pub rounds: usize,
+    /// Wall seconds per realtime row (`None`: `samples` ticks, at most 20 s).
+    pub realtime_s: Option<f64>,
+    /// Realtime rows: plant and controller ask for SCHED_FIFO and locked memory.
+    pub rt: bool,
     /// The executable whose `bench-peer` subcommand is the ping-pong peer.
     pub peer_exe: PathBuf,
     /// Set on SIGINT/SIGTERM: the path under way stops (its processes and domain removed)
@@ -148,6 +152,8 @@ impl Default for BenchOptions {
             out: PathBuf::from("bench"),
             laws: ControlLaw::ALL.to_vec(),
             rounds: 5,
+            realtime_s: None,
+            rt: true,
             peer_exe: std::env::current_exe().unwrap_or_else(|_| PathBuf::from("arm")),
             stop: StopFlag::new(),
         }
@@ -353,6 +359,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             wait: opts.wait.loop_wait(),
             readers,
             viewer: false,
+            rt: false,
             samples: opts.samples,
             warmup,
             lockstep_rate_hz: lockstep_rate,
@@ -472,8 +479,13 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             false,
             path.clone(),
         );
-        // Realtime runs take samples / rate of wall time: keep them to at most 20 s.
-        s.samples = s.samples.min((hz * 20.0) as usize).max(1);
+        // Realtime runs take samples / rate of wall time: at most 20 s unless asked.
+        s.samples = match opts.realtime_s {
+            Some(secs) => (hz * secs).round() as usize,
+            None => s.samples.min((hz * 20.0) as usize),
+        }
+        .max(1);
+        s.rt = opts.rt;
         match system::run_loop(&s) {
             Ok(m) => {
                 let mut row = PathResult::from_latency(&path, wait, &m.latency)
@@ -485,7 +497,24 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
                     row.extra.insert("jitter_p50_us".into(), j.quantile_us(0.5));
                     row.extra
                         .insert("jitter_p99_us".into(), j.quantile_us(0.99));
+                    row.extra
+                        .insert("jitter_p999_us".into(), j.quantile_us(0.999));
                     row.extra.insert("jitter_max_us".into(), j.max_us());
+                }
+                if let Some(held) = m.fifo_held {
+                    row.extra
+                        .insert("sched_fifo".into(), if held { 1.0 } else { 0.0 });
+                }
+                row.extra.insert("seconds".into(), m.ticks as f64 / hz);
+                if let Some(c) = &m.machine {
+                    // Per CPU, so it reads against the loop's one tick stream.
+                    let cpus = (c.ticks as f64 / m.ticks.max(1) as f64).round().max(1.0);
+                    row.extra
+                        .insert("machine_misses_per_cpu".into(), c.misses as f64 / cpus);
+                    row.extra
+                        .insert("machine_jitter_p999_us".into(), c.jitter.quantile_us(0.999));
+                    row.extra
+                        .insert("machine_jitter_max_us".into(), c.jitter.max_us());
                 }
                 row.extra
                     .insert("deadline_misses".into(), m.deadline_misses as f64);
@@ -518,6 +547,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             path.clone(),
         );
         s.viewer = true;
+        s.rt = opts.rt;
         s.samples = s.samples.min((hz * 20.0) as usize).max(1);
         match system::run_loop(&s) {
             Ok(m) => {
@@ -699,14 +729,75 @@ pub fn render_floors(rows: &[PathResult], wait: Wait) -> String {
         }
         None => out += "floor: rbf compute p99 <= 5 µs: n/a\n",
     }
+    if let Some(m) = get("loop/lockstep/rbf").and_then(|r| r.extra.get("interleaved_ratio_median"))
+    {
+        out += &format!(
+            "goal: real loop p50 <= 1.1x {} p50, median over the interleaved rounds: {m:.2}x {}\n",
+            wait.baseline(),
+            verdict(*m <= 1.1)
+        );
+    }
+    // Issue 18: 60x with a waiting loop, 100x with two busy-polling cores.
+    let floor = if wait == Wait::Spin { 100.0 } else { 60.0 };
     match get("stack/lockstep").and_then(|r| r.extra.get("sim_speed").copied()) {
         Some(x) => {
             out += &format!(
-                "floor: full stack >= 40x real time: {x:.1}x {}\n",
-                verdict(x >= 40.0)
+                "floor: full stack >= {floor:.0}x real time ({}): {x:.1}x {}\n",
+                wait.name(),
+                verdict(x >= floor)
             )
         }
-        None => out += "floor: full stack >= 40x real time: n/a\n",
+        None => out += &format!("floor: full stack >= {floor:.0}x real time: n/a\n"),
+    }
+    out + &render_realtime(rows)
+}
+
+/// One line on the real-time priority the realtime rows got, then one per realtime row:
+/// deadline misses over its seconds and the tick jitter's p99.9.
+pub fn render_realtime(rows: &[PathResult]) -> String {
+    let rt: Vec<&PathResult> = rows
+        .iter()
+        .filter(|r| r.path.starts_with("loop/realtime-") && r.skipped.is_none())
+        .collect();
+    if rt.is_empty() {
+        return String::new();
+    }
+    let held: Vec<Option<bool>> = rt
+        .iter()
+        .map(|r| r.extra.get("sched_fifo").map(|v| *v > 0.0))
+        .collect();
+    let mut out = if held.iter().all(|h| *h == Some(true)) {
+        format!(
+            "real-time priority: held (plant SCHED_FIFO {}, controller {}, memory locked)\n",
+            system::PLANT_FIFO,
+            system::CONTROLLER_FIFO
+        )
+    } else if held.iter().all(|h| h.is_none()) {
+        "real-time priority: not asked (--no-rt): the realtime rows ran on the normal scheduler\n"
+            .to_string()
+    } else {
+        "real-time priority: NOT held: the realtime rows ran on the normal scheduler (run as root or with CAP_SYS_NICE; `arm doctor` checks)\n"
+            .to_string()
+    };
+    for r in rt {
+        let x = |k: &str| r.extra.get(k).copied().unwrap_or(f64::NAN);
+        out += &format!(
+            "{}: {:.0} deadline misses in {:.1} s, tick jitter p99.9 {:.1} µs, max {:.1} µs",
+            r.path,
+            x("deadline_misses"),
+            x("seconds"),
+            x("jitter_p999_us"),
+            x("jitter_max_us")
+        );
+        if r.extra.contains_key("machine_misses_per_cpu") {
+            out += &format!(
+                "; the machine in the same seconds (one idle timer thread per CPU, SCHED_FIFO 85 when held): {:.1} misses per CPU, jitter p99.9 {:.1} µs, max {:.1} µs",
+                x("machine_misses_per_cpu"),
+                x("machine_jitter_p999_us"),
+                x("machine_jitter_max_us")
+            );
+        }
+        out += "\n";
     }
     out
 }
@@ -781,7 +872,40 @@ mod tests {
         let sut = render_floors(&rows, Wait::Event);
         assert!(sut.contains("1.50x MISSED"), "{sut}");
         assert!(sut.contains("3.00 µs ok"), "{sut}");
-        assert!(sut.contains("45.0x ok"), "{sut}");
+        assert!(
+            sut.contains(">= 60x real time (event): 45.0x MISSED"),
+            "{sut}"
+        );
+        rows.last_mut()
+            .unwrap()
+            .extra
+            .insert("sim_speed".into(), 61.0);
+        assert!(render_floors(&rows, Wait::Adaptive).contains("61.0x ok"));
+        assert!(render_floors(&rows, Wait::Spin).contains(">= 100x real time (spin): 61.0x MISSED"));
+    }
+
+    #[test]
+    fn the_realtime_lines_say_whether_fifo_was_held_and_count_misses() {
+        let rt = |held: Option<f64>, misses: f64| {
+            let mut r = row("loop/realtime-1000hz/rbf", 50_000);
+            r.extra.insert("deadline_misses".into(), misses);
+            r.extra.insert("seconds".into(), 60.0);
+            r.extra.insert("jitter_p999_us".into(), 12.5);
+            r.extra.insert("jitter_max_us".into(), 40.0);
+            if let Some(h) = held {
+                r.extra.insert("sched_fifo".into(), h);
+            }
+            r
+        };
+        let sut = render_realtime(&[rt(Some(1.0), 0.0)]);
+        assert!(sut.starts_with("real-time priority: held"), "{sut}");
+        assert!(
+            sut.contains("0 deadline misses in 60.0 s, tick jitter p99.9 12.5 µs"),
+            "{sut}"
+        );
+        assert!(render_realtime(&[rt(Some(0.0), 3.0)]).contains("NOT held"));
+        assert!(render_realtime(&[rt(None, 3.0)]).contains("not asked"));
+        assert_eq!(render_realtime(&[row("iox/event", 1)]), "");
     }
 
     #[test]

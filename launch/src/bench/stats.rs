@@ -48,6 +48,12 @@ impl Latency {
         self.hist.saturating_record(ns.clamp(1, HIGHEST_NS));
     }
 
+    /// Adds every sample of `other`.
+    pub fn merge(&mut self, other: &Latency) {
+        // Same bounds on both sides: adding cannot fail.
+        let _ = self.hist.add(&other.hist);
+    }
+
     /// Number of samples.
     pub fn len(&self) -> u64 {
         self.hist.len()

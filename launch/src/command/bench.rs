@@ -56,6 +56,13 @@ pub struct LatencyArgs {
     /// Control laws of the real loop, comma separated (default: all).
     #[arg(long, value_delimiter = ',')]
     pub law: Vec<ControlLaw>,
+    /// Wall seconds per realtime row (default: `--samples` ticks, at most 20 s), e.g. 60.
+    #[arg(long, value_name = "SECONDS")]
+    pub realtime_s: Option<f64>,
+    /// Realtime rows on the normal scheduler (by default plant and controller ask for
+    /// SCHED_FIFO 90 and 80 and locked memory, as the hardware profile does).
+    #[arg(long)]
+    pub no_rt: bool,
 }
 
 /// `arm bench-peer` (hidden): the echoing side of one ping-pong.
@@ -105,8 +112,17 @@ pub fn options(a: &LatencyArgs) -> Result<BenchOptions, CliError> {
             cpus - 1
         )));
     }
+    if let Some(secs) = a.realtime_s {
+        if !(secs.is_finite() && secs > 0.0 && secs <= 3600.0) {
+            return Err(CliError::BadInput(format!(
+                "--realtime-s {secs}: expected (0, 3600] seconds"
+            )));
+        }
+    }
     let mut o = BenchOptions {
         wait: a.wait,
+        realtime_s: a.realtime_s,
+        rt: !a.no_rt,
         samples: a.samples,
         rounds: a.rounds,
         rates_hz: a.rate.clone(),

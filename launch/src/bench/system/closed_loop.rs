@@ -14,6 +14,12 @@ pub enum LoopMode {
     Realtime(f64),
 }
 
+/// SCHED_FIFO priority of the plant's cycle thread in realtime rows (the hardware profile's
+/// bridge).
+pub const PLANT_FIFO: i32 = 90;
+/// SCHED_FIFO priority of the controller in realtime rows (the hardware profile's).
+pub const CONTROLLER_FIFO: i32 = 80;
+
 /// One loop run.
 #[derive(Debug, Clone)]
 pub struct LoopSpec {
@@ -36,6 +42,9 @@ pub struct LoopSpec {
     pub lockstep_rate_hz: f64,
     /// CPUs to pin to: plant and this process on the first, controller on the second.
     pub pin: Vec<usize>,
+    /// Realtime: give plant and controller SCHED_FIFO ([`PLANT_FIFO`], [`CONTROLLER_FIFO`],
+    /// as the hardware profile does) and locked memory.
+    pub rt: bool,
     /// Where process logs (and the recorder's file) go.
     pub log_dir: PathBuf,
     /// Name of the run, used in log file names.
@@ -65,6 +74,11 @@ pub struct LoopMeasurement {
     pub sim_speed: Option<f64>,
     /// Wake-ups that found more than one new command (not counted as latency samples).
     pub late_wakeups: u64,
+    /// Realtime with [`LoopSpec::rt`]: whether plant and controller held SCHED_FIFO once the
+    /// loop ran (`None`: not asked).
+    pub fifo_held: Option<bool>,
+    /// Realtime: the machine's own timer misses over the same seconds ([`super::Canaries`]).
+    pub machine: Option<super::MachineTicks>,
     /// The extra readers that ran (fan-out), or why one did not.
     pub readers: Vec<String>,
     /// With the viewer: the data messages its client received.
@@ -190,6 +204,9 @@ fn run_loop_in(
                 let out = spec
                     .log_dir
                     .join(format!("{}-recording", spec.tag.replace('/', "_")));
+                // The bench's scratch recording: a new one each run (the recorder never
+                // overwrites a file).
+                let _ = std::fs::remove_file(&out);
                 let args = to_args(&["--domain", &d, "--out", &out.display().to_string()]);
                 procs.push(Proc::spawn(&exe, &args, &spec.log_dir, &spec.tag)?);
                 m.readers.push("recorder".into());
@@ -231,18 +248,36 @@ fn run_loop_in(
                 .map_err(ipc("trajectory publisher"))?,
         )
     };
-    procs.push(Proc::spawn(
+    let rt = spec.rt && !lockstep;
+    let rt_env = |prio: i32| -> Vec<(String, String)> {
+        if !rt {
+            return Vec::new();
+        }
+        let mut env = arm_runtime::realtime::ThreadRt {
+            settings: arm_runtime::realtime::RtSettings {
+                fifo_priority: Some(prio),
+                ..Default::default()
+            },
+            required: false,
+        }
+        .env();
+        env.push((arm_runtime::realtime::MLOCKALL_ENV.into(), "1".into()));
+        env
+    };
+    procs.push(Proc::spawn_with_env(
         controller_exe,
         &ctrl_args,
         &spec.log_dir,
         &spec.tag,
+        &rt_env(CONTROLLER_FIFO),
     )?);
     let ctrl_pid = procs.last().map(|p| p.pid());
-    procs.push(Proc::spawn(
+    procs.push(Proc::spawn_with_env(
         plant_exe,
         &plant_args,
         &spec.log_dir,
         &spec.tag,
+        &rt_env(PLANT_FIFO),
     )?);
     let plant_pid = procs.last().map(|p| p.pid());
     if let (Some(&a), Some(c), Some(p)) = (spec.pin.first(), ctrl_pid, plant_pid) {
@@ -303,6 +338,7 @@ fn run_loop_in(
     let expected_s = (spec.samples + spec.warmup) as f64 / rate;
     let run_deadline = monotonic_ns() + ((expected_s * 4.0 + 20.0) * 1e9) as u64;
     let answer_deadline = monotonic_ns() + STARTUP_TIMEOUT.as_nanos() as u64;
+    let mut canaries: Option<super::Canaries> = None;
     let mut commands = 0usize;
     let mut last_state: Option<JointState> = Some(first);
     let mut measured_first: Option<JointState> = None;
@@ -356,6 +392,8 @@ fn run_loop_in(
             if commands > spec.warmup {
                 if measured_first.is_none() {
                     measured_first = Some(s);
+                    // The machine's baseline over the measured seconds.
+                    canaries = period_ns.map(|p| super::Canaries::start(p, rt));
                 }
                 if let (Some(prev), Some(period)) = (last_state, period_ns) {
                     if s.seq > prev.seq {
@@ -403,6 +441,15 @@ fn run_loop_in(
         if wall > 0 && b.stamp_ns > a.stamp_ns {
             m.sim_speed = Some((b.stamp_ns - a.stamp_ns) as f64 / wall as f64);
         }
+    }
+    m.machine = canaries.map(super::Canaries::finish);
+    if rt {
+        // Their cycle threads are their main threads.
+        m.fifo_held = Some(
+            [ctrl_pid, plant_pid]
+                .iter()
+                .all(|p| p.is_some_and(holds_fifo)),
+        );
     }
     for p in procs.iter_mut().rev() {
         p.stop();

@@ -28,11 +28,13 @@
 //! `closed_loop.rs` (plant and controller, with readers: [`run_loop`]), `full_stack.rs`
 //! (planner, controller, plant and recorder: [`run_full_stack`]).
 
+mod canary;
 mod closed_loop;
 mod full_stack;
 mod viewer_client;
 
-pub use closed_loop::{run_loop, LoopMeasurement, LoopMode, LoopSpec};
+pub use canary::{Canaries, MachineTicks, CANARY_FIFO};
+pub use closed_loop::{run_loop, LoopMeasurement, LoopMode, LoopSpec, CONTROLLER_FIFO, PLANT_FIFO};
 pub use full_stack::{run_full_stack, StackMeasurement};
 
 use super::stats::Latency;
@@ -102,6 +104,17 @@ impl Proc {
         log_dir: &Path,
         tag: &str,
     ) -> Result<Proc, BenchRunError> {
+        Proc::spawn_with_env(exe, args, log_dir, tag, &[])
+    }
+
+    /// [`Proc::spawn`] with `env` added to the environment (real-time settings).
+    pub fn spawn_with_env(
+        exe: &Path,
+        args: &[String],
+        log_dir: &Path,
+        tag: &str,
+        env: &[(String, String)],
+    ) -> Result<Proc, BenchRunError> {
         let name = exe
             .file_name()
             .map(|n| n.to_string_lossy().to_string())
@@ -121,6 +134,7 @@ impl Proc {
             .map_err(|e| BenchRunError::Io(format!("{}: {e}", log.display())))?;
         let mut cmd = Command::new(exe);
         cmd.args(args)
+            .envs(env.iter().map(|(k, v)| (k, v)))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(file);
@@ -239,6 +253,12 @@ pub fn move_trajectory(q0: &JointState, delta: f64, duration_s: f64, start_ns: u
 
 fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> BenchRunError {
     move |e| BenchRunError::Ipc(format!("{what}: {e:?}"))
+}
+
+/// The scheduling policy of process (main thread) `pid`: true if SCHED_FIFO.
+pub fn holds_fifo(pid: i32) -> bool {
+    // SAFETY: plain query of another thread's policy; -1 (no such thread) is not FIFO.
+    unsafe { libc::sched_getscheduler(pid) == libc::SCHED_FIFO }
 }
 
 fn pin_to(pid: i32, cpu: usize) {
