@@ -303,6 +303,29 @@ pub fn lower_priority(nice: i32) -> std::io::Result<()> {
     }
 }
 
+/// Lowers the calling thread (call it first in `main`, before logging starts its thread) to
+/// [`BACKGROUND_NICE`], for a process that serves the loop's observers (recorder, planner,
+/// viewer). The result is the line to log once logging is up: `Ok` to log as info, `Err` as a
+/// warning.
+pub fn lower_to_background(process: &str) -> Result<String, String> {
+    match lower_priority(BACKGROUND_NICE) {
+        Ok(()) => Ok(format!(
+            "{process}: nice {BACKGROUND_NICE} (below the loop's processes)"
+        )),
+        Err(e) => Err(format!(
+            "{process}: priority not lowered ({e}); it competes with the loop"
+        )),
+    }
+}
+
+/// Logs the outcome of [`lower_to_background`].
+pub fn log_background(outcome: &Result<String, String>) {
+    match outcome {
+        Ok(m) => tracing::info!("{m}"),
+        Err(m) => tracing::warn!("{m}"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,10 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // It watches the loop, it is not in it: the loop's processes run first on a busy core.
+    let lowered = arm_runtime::realtime::lower_to_background("planner");
     let _log = arm_runtime::logging::init();
+    arm_runtime::realtime::log_background(&lowered);
     let args = arm_planner::service::Args::parse();
     let stop = match arm_runtime::StopFlag::install() {
         Ok(s) => s,

@@ -8,7 +8,10 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    // Off the loop's CPU budget: the lossless buffers hold what a busy core delays.
+    let lowered = arm_runtime::realtime::lower_to_background("recorder");
     let _log = arm_runtime::logging::init();
+    arm_runtime::realtime::log_background(&lowered);
     let stop = match arm_runtime::StopFlag::install() {
         Ok(s) => s,
         Err(e) => {

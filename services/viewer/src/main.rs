@@ -11,15 +11,9 @@ fn main() -> ExitCode {
     let args = Args::parse();
     // Never take a core from the loop: every thread made from here on (the log's, the
     // WebSocket server's) inherits this.
-    let lowered = arm_runtime::realtime::lower_priority(arm_runtime::realtime::BACKGROUND_NICE);
+    let lowered = arm_runtime::realtime::lower_to_background("viewer");
     let _log = arm_runtime::logging::init();
-    match lowered {
-        Ok(()) => tracing::info!(
-            "viewer: nice {} (below the loop's processes)",
-            arm_runtime::realtime::BACKGROUND_NICE
-        ),
-        Err(e) => tracing::warn!("viewer: priority not lowered ({e}); it competes with the loop"),
-    }
+    arm_runtime::realtime::log_background(&lowered);
     let settings = match Settings::from_args(&args) {
         Ok(s) => s,
         Err(e) => {
