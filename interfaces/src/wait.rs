@@ -108,6 +108,27 @@ pub fn poll_until(until_mono_ns: u64, mut ready: impl FnMut() -> bool) -> bool {
     }
 }
 
+/// Polls between two yields of a [`LoopWait::Spin`] waiter (~20–50 µs of polling): often
+/// enough that a process queued on the spinner's CPU (the recorder) is not shut out for a
+/// whole time slice, rare enough to cost nothing on an isolated core.
+pub const SPIN_POLLS_PER_YIELD: u32 = 1024;
+
+/// Busy-polls `ready` up to `polls` times (yielding every [`SPIN_POLLS_PER_YIELD`]); true as
+/// soon as it returns true.
+pub fn spin_polls(polls: u32, mut ready: impl FnMut() -> bool) -> bool {
+    for k in 1..=polls {
+        if ready() {
+            return true;
+        }
+        if k % SPIN_POLLS_PER_YIELD == 0 {
+            std::thread::yield_now();
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,5 +171,21 @@ mod tests {
             false
         }));
         assert_eq!(looks, 2, "one look, then one after the clock read");
+    }
+
+    #[test]
+    fn spinning_stops_when_ready_or_after_its_polls() {
+        let mut n = 0;
+        assert!(spin_polls(5000, || {
+            n += 1;
+            n == 2000
+        }));
+        assert_eq!(n, 2000);
+        let mut n = 0;
+        assert!(!spin_polls(3000, || {
+            n += 1;
+            false
+        }));
+        assert_eq!(n, 3000);
     }
 }

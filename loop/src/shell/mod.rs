@@ -381,13 +381,10 @@ impl<H: Hardware> Shell<H> {
         {
             return;
         }
-        if ports.cmd_listener.is_none() {
-            for _ in 0..4096 {
-                if ports.cmd_sub.has_samples().unwrap_or(true) {
-                    return;
-                }
-                std::hint::spin_loop();
-            }
+        if ports.cmd_listener.is_none()
+            && wait::spin_polls(4096, || ports.cmd_sub.has_samples().unwrap_or(true))
+        {
+            return;
         }
         let _ = ports.state_pub.update_connections();
         let subscribers = ports.state_svc.dynamic_config().number_of_subscribers();

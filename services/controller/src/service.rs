@@ -265,11 +265,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
             }
             None => {
                 // Busy-poll until a state arrives (or a stop, a trajectory, a report is due).
-                let mut polls = 0u32;
-                while !state_sub.has_samples().unwrap_or(true) && polls < 100_000 {
-                    std::hint::spin_loop();
-                    polls += 1;
-                }
+                wait::spin_polls(100_000, || state_sub.has_samples().unwrap_or(true));
             }
         }
 
