@@ -193,9 +193,8 @@ fn run_plant(o: &Opts, spin: bool) -> Result_ {
     cmd.args(["--auto-enable", "--domain", domain.name(), "--scenario"])
         .arg(&scenario)
         .args(["--q0", "0,0.5,-1,0,0.5,0"]);
-    if spin {
-        cmd.args(["--wait", "spin"]);
-    }
+    // The echo controller notifies every command, so the plant waits as the bench's own side.
+    cmd.args(["--wait", if spin { "spin" } else { "event" }]);
     let child = cmd
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
