@@ -91,20 +91,61 @@ pub fn must_notify(peer_spin_until_mono_ns: u64, sent_mono_ns: u64) -> bool {
     sent_mono_ns.saturating_add(NOTIFY_MARGIN_NS) >= peer_spin_until_mono_ns
 }
 
-/// Busy-polls `ready` until it returns true (then true) or `CLOCK_MONOTONIC` reaches
-/// `until_mono_ns` (then the result of one last poll after that clock read).
-pub fn poll_until(until_mono_ns: u64, mut ready: impl FnMut() -> bool) -> bool {
-    loop {
-        if ready() {
-            return true;
+/// A yield that kept the poller off its CPU for longer than this, ns, means another process
+/// had the CPU (a yield to the peer costs a step, ~10 µs).
+pub const LOST_CPU_NS: u64 = ADAPTIVE_SPIN_NS;
+
+/// Messages for which an adaptive waiter blocks at once after its poll lost the CPU.
+pub const BACKOFF_MESSAGES: u32 = 4096;
+
+/// One adaptive waiter's polling, with its back-off.
+///
+/// A poll that yields its CPU to another process (a compiler on a busy machine) is runnable
+/// but not running: the peer's answer then waits for the CPU, and since the peer sent no event
+/// nothing makes the scheduler hurry. A blocked waiter does not have that problem: the event
+/// wakes it, and a woken task preempts. So once a poll loses its CPU for longer than
+/// [`LOST_CPU_NS`], the waiter advertises 0 (block at once, every answer notified) for the
+/// next [`BACKOFF_MESSAGES`] messages, then polls again.
+#[derive(Debug, Clone, Default)]
+pub struct Poller {
+    backoff: u32,
+    /// Times a poll lost its CPU and the waiter backed off.
+    pub backoffs: u64,
+}
+
+impl Poller {
+    /// [`LoopWait::spin_until`], or 0 while backing off.
+    pub fn spin_until(&mut self, wait: LoopWait, publish_mono_ns: u64) -> u64 {
+        if wait == LoopWait::Adaptive && self.backoff > 0 {
+            self.backoff -= 1;
+            return 0;
         }
-        if crate::clock::monotonic_ns() >= until_mono_ns {
-            return ready();
+        wait.spin_until(publish_mono_ns)
+    }
+
+    /// Polls `ready` until it returns true (then true) or `CLOCK_MONOTONIC` reaches
+    /// `until_mono_ns` (then the result of one last poll after that clock read).
+    pub fn poll_until(&mut self, until_mono_ns: u64, mut ready: impl FnMut() -> bool) -> bool {
+        let mut last = crate::clock::monotonic_ns();
+        loop {
+            if ready() {
+                return true;
+            }
+            let now = crate::clock::monotonic_ns();
+            // One look and one yield: longer means the CPU went to someone else.
+            if now - last > LOST_CPU_NS && self.backoff == 0 {
+                self.backoff = BACKOFF_MESSAGES;
+                self.backoffs += 1;
+            }
+            if now >= until_mono_ns {
+                return ready();
+            }
+            // Yield, not pause: the peer woken by our last event is often queued on this very
+            // CPU (wake-affine placement), and a plain spin would keep it off until the window
+            // ends. With nothing else runnable the yield returns at once.
+            std::thread::yield_now();
+            last = crate::clock::monotonic_ns();
         }
-        // Yield, not pause: the peer woken by our last event is often queued on this very
-        // CPU (wake-affine placement), and a plain spin would keep it off until the window
-        // ends. With nothing else runnable the yield returns at once.
-        std::thread::yield_now();
     }
 }
 
@@ -159,18 +200,50 @@ mod tests {
 
     #[test]
     fn polling_stops_when_ready_or_with_one_last_look_after_the_window() {
+        let mut p = Poller::default();
         let mut n = 0;
-        assert!(poll_until(u64::MAX, || {
+        assert!(p.poll_until(u64::MAX, || {
             n += 1;
             n == 3
         }));
         assert_eq!(n, 3);
         let mut looks = 0;
-        assert!(!poll_until(0, || {
+        assert!(!p.poll_until(0, || {
             looks += 1;
             false
         }));
         assert_eq!(looks, 2, "one look, then one after the clock read");
+    }
+
+    #[test]
+    fn a_poll_that_loses_its_cpu_backs_off_to_blocking_for_a_while() {
+        let t = crate::clock::monotonic_ns();
+        let mut p = Poller::default();
+        assert_eq!(p.spin_until(LoopWait::Adaptive, t), t + ADAPTIVE_SPIN_NS);
+        // A prompt poll is no loss.
+        let mut n = 0;
+        p.poll_until(u64::MAX, || {
+            n += 1;
+            n == 3
+        });
+        assert_eq!(p.backoffs, 0);
+        // A look that takes longer than LOST_CPU_NS stands for a yield that lost the CPU.
+        let mut n = 0;
+        p.poll_until(u64::MAX, || {
+            n += 1;
+            if n == 1 {
+                std::thread::sleep(std::time::Duration::from_nanos(2 * LOST_CPU_NS));
+            }
+            n == 3
+        });
+        assert_eq!(p.backoffs, 1, "a lost CPU was not noticed");
+        for _ in 0..BACKOFF_MESSAGES {
+            assert_eq!(p.spin_until(LoopWait::Adaptive, t), 0, "not backing off");
+        }
+        assert_eq!(p.spin_until(LoopWait::Adaptive, t), t + ADAPTIVE_SPIN_NS);
+        // Event and spin waiters never back off.
+        assert_eq!(p.spin_until(LoopWait::Spin, t), u64::MAX);
+        assert_eq!(p.spin_until(LoopWait::Event, t), 0);
     }
 
     #[test]

@@ -259,6 +259,7 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
         }
         let wait = t.loop_wait().unwrap_or_default();
         let mut peer_spin_until = 0u64;
+        let mut poller = wait::Poller::default();
 
         // Handshake: repeat state 0 until the peer answers it (connections are lazy).
         let deadline = monotonic_ns() + ANSWER_TIMEOUT.as_nanos() as u64;
@@ -286,7 +287,7 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
         let lat = drive(opts, |k| {
             let seq = k + 1;
             let mut s = state(seq);
-            s.spin_until_mono_ns = wait.spin_until(s.publish_mono_ns);
+            s.spin_until_mono_ns = poller.spin_until(wait, s.publish_mono_ns);
             state_pub
                 .send_copy(s)
                 .map_err(|e| ipc_err("send")(format!("{e:?}")))?;
@@ -306,7 +307,7 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
                     LoopWait::Spin => std::hint::spin_loop(),
                     _ => {
                         let ready = || cmd_sub.has_samples().unwrap_or(true);
-                        if !wait::poll_until(std::mem::take(&mut until), ready) {
+                        if !poller.poll_until(std::mem::take(&mut until), ready) {
                             let _ = cmd_listener.timed_wait(|_| {}, Duration::from_millis(100));
                         }
                     }
@@ -508,6 +509,7 @@ fn iox_peer(wait: LoopWait, domain: &str) -> Result<(), BenchRunError> {
     let idle_ns = PEER_IDLE.as_nanos() as u64;
     let mut last = monotonic_ns();
     let mut until = 0u64;
+    let mut poller = wait::Poller::default();
     loop {
         let mut got = false;
         while let Ok(Some(sample)) = state_sub.receive() {
@@ -517,7 +519,7 @@ fn iox_peer(wait: LoopWait, domain: &str) -> Result<(), BenchRunError> {
             }
             got = true;
             let mut c = answer(&s);
-            c.spin_until_mono_ns = wait.spin_until(c.publish_mono_ns);
+            c.spin_until_mono_ns = poller.spin_until(wait, c.publish_mono_ns);
             until = c.spin_until_mono_ns;
             let _ = cmd_pub.send_copy(c);
             // The handshake (state 0) is always notified; else unless the parent polls.
@@ -535,7 +537,7 @@ fn iox_peer(wait: LoopWait, domain: &str) -> Result<(), BenchRunError> {
             LoopWait::Spin => std::hint::spin_loop(),
             _ => {
                 let ready = || state_sub.has_samples().unwrap_or(true);
-                if !wait::poll_until(std::mem::take(&mut until), ready) {
+                if !poller.poll_until(std::mem::take(&mut until), ready) {
                     let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(500));
                 }
             }

@@ -106,6 +106,8 @@ struct Shell<H> {
     spin_until: u64,
     /// Until when the controller polls for the next state, from its last accepted command.
     peer_spin_until: u64,
+    /// This loop's adaptive polling (and its back-off on a busy CPU).
+    poller: wait::Poller,
 }
 
 /// The shell's iceoryx2 ports, opened before the hardware starts (a bus in OP needs its
@@ -182,6 +184,7 @@ pub fn run<H: Hardware>(
         },
         spin_until: 0,
         peer_spin_until: 0,
+        poller: wait::Poller::default(),
     };
     shell.publish();
     if cfg.auto_enable {
@@ -209,7 +212,7 @@ impl<H: Hardware> Shell<H> {
         s.publish_mono_ns = monotonic_ns();
         // Only a running lockstep loop waits for an answer within microseconds.
         self.spin_until = match self.wait {
-            Some(w) if self.core.is_active() => w.spin_until(s.publish_mono_ns),
+            Some(w) if self.core.is_active() => self.poller.spin_until(w, s.publish_mono_ns),
             _ => 0,
         };
         s.spin_until_mono_ns = self.spin_until;
@@ -377,7 +380,9 @@ impl<H: Hardware> Shell<H> {
         let ports = &mut self.ports;
         let until = std::mem::take(&mut self.spin_until);
         if ports.cmd_listener.is_some()
-            && wait::poll_until(until, || ports.cmd_sub.has_samples().unwrap_or(true))
+            && self
+                .poller
+                .poll_until(until, || ports.cmd_sub.has_samples().unwrap_or(true))
         {
             return;
         }
@@ -532,7 +537,11 @@ impl<H: Hardware> Shell<H> {
 
     /// The stop sequence to its end at the core's period (bounded), then a last state.
     fn finish(&mut self) {
-        tracing::info!("{}: stop requested: quick stop, then disable", self.name);
+        tracing::info!(
+            wait_backoffs = self.poller.backoffs,
+            "{}: stop requested: quick stop, then disable",
+            self.name
+        );
         self.core.request_stop();
         let period = self.core.settings().period_ns;
         let give_up = monotonic_ns() + STOP_BOUND.as_nanos() as u64;

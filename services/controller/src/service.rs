@@ -253,12 +253,13 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let mut warned_size = false;
     // Until when the last command said this loop polls for the next state (lockstep).
     let mut spin_until = 0u64;
+    let mut poller = wait::Poller::default();
 
     while !stop.is_set() {
         match &state_listener {
             Some(l) => {
                 let ready = || state_sub.has_samples().unwrap_or(true);
-                if !wait::poll_until(spin_until, ready) {
+                if !poller.poll_until(spin_until, ready) {
                     let _ = l.timed_wait(|_| {}, Duration::from_millis(5));
                 }
                 spin_until = 0;
@@ -338,7 +339,8 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                         cmd.publish_mono_ns = monotonic_ns();
                         // Only a lockstep plant answers within the polling window.
                         if state.status_bits().has(StatusBits::LOCKSTEP) {
-                            cmd.spin_until_mono_ns = args.wait.spin_until(cmd.publish_mono_ns);
+                            cmd.spin_until_mono_ns =
+                                poller.spin_until(args.wait, cmd.publish_mono_ns);
                         }
                         if let Some(k) = &key {
                             k.sign_command(&mut cmd);
@@ -411,6 +413,7 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     tracing::info!(
         commands = counters.commands,
         faults = counters.faults,
+        wait_backoffs = poller.backoffs,
         "controller stopped"
     );
     Ok(counters)

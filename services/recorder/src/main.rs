@@ -8,10 +8,9 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    // Off the loop's CPU budget: the lossless buffers hold what a busy core delays.
-    let lowered = arm_runtime::realtime::lower_to_background("recorder");
+    // Not lowered like the planner: a lockstep plant waits for the recorder (flow control),
+    // so on a busy machine a lowered recorder would set the whole loop's pace.
     let _log = arm_runtime::logging::init();
-    arm_runtime::realtime::log_background(&lowered);
     let stop = match arm_runtime::StopFlag::install() {
         Ok(s) => s,
         Err(e) => {
