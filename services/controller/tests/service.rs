@@ -148,13 +148,20 @@ fn lockstep_protocol(wait: LoopWait) {
     let cmd2 = next_command(Duration::from_secs(10)).expect("state 2 answered");
     assert_eq!((cmd2.state_seq, cmd2.state_stamp_ns), (2, 2_000_000));
     assert_eq!(cmd2.seq, cmd.seq + 1);
-    // The command says until when the controller polls for the next state.
+    // The command says until when the controller polls for the next state (adaptive: 0
+    // while it backs off, after a poll of its lost the CPU on a busy machine; `wait::tests`
+    // covers that rule).
     let advertised = match wait {
-        LoopWait::Event => 0,
-        LoopWait::Adaptive => cmd2.publish_mono_ns + wait::ADAPTIVE_SPIN_NS,
-        LoopWait::Spin => u64::MAX,
+        LoopWait::Event => vec![0],
+        LoopWait::Adaptive => vec![cmd2.publish_mono_ns + wait::ADAPTIVE_SPIN_NS, 0],
+        LoopWait::Spin => vec![u64::MAX],
     };
-    assert_eq!(cmd2.spin_until_mono_ns, advertised);
+    assert!(
+        advertised.contains(&cmd2.spin_until_mono_ns),
+        "{wait:?} advertised {} (publish {})",
+        cmd2.spin_until_mono_ns,
+        cmd2.publish_mono_ns
+    );
 
     // A plant that says it polls for the answer gets it without an event ...
     let drain = || {
