@@ -95,8 +95,12 @@ pub fn must_notify(peer_spin_until_mono_ns: u64, sent_mono_ns: u64) -> bool {
 /// had the CPU (a yield to the peer costs a step, ~10 µs).
 pub const LOST_CPU_NS: u64 = ADAPTIVE_SPIN_NS;
 
-/// Messages for which an adaptive waiter blocks at once after its poll lost the CPU.
-pub const BACKOFF_MESSAGES: u32 = 4096;
+/// Messages for which an adaptive waiter blocks at once after a first lost CPU; each loss
+/// during or soon after a back-off doubles it, up to [`MAX_BACKOFF_MESSAGES`].
+pub const MIN_BACKOFF_MESSAGES: u32 = 256;
+
+/// The longest back-off; as many messages polled without a loss bring it back to the minimum.
+pub const MAX_BACKOFF_MESSAGES: u32 = 4096;
 
 /// One adaptive waiter's polling, with its back-off.
 ///
@@ -104,11 +108,16 @@ pub const BACKOFF_MESSAGES: u32 = 4096;
 /// but not running: the peer's answer then waits for the CPU, and since the peer sent no event
 /// nothing makes the scheduler hurry. A blocked waiter does not have that problem: the event
 /// wakes it, and a woken task preempts. So once a poll loses its CPU for longer than
-/// [`LOST_CPU_NS`], the waiter advertises 0 (block at once, every answer notified) for the
-/// next [`BACKOFF_MESSAGES`] messages, then polls again.
+/// [`LOST_CPU_NS`], the waiter advertises 0 (block at once, every answer notified) for a
+/// while, then polls again: [`MIN_BACKOFF_MESSAGES`] after a lone loss (a burst of the
+/// recorder, a stall of the machine), doubling while the losses go on (a busy machine).
 #[derive(Debug, Clone, Default)]
 pub struct Poller {
     backoff: u32,
+    /// The next back-off's length (0: the minimum).
+    next_backoff: u32,
+    /// Messages advertised with polling since the last loss.
+    clean: u32,
     /// Times a poll lost its CPU and the waiter backed off.
     pub backoffs: u64,
 }
@@ -120,7 +129,19 @@ impl Poller {
             self.backoff -= 1;
             return 0;
         }
+        self.clean = self.clean.saturating_add(1);
+        if self.clean >= MAX_BACKOFF_MESSAGES {
+            self.next_backoff = MIN_BACKOFF_MESSAGES;
+        }
         wait.spin_until(publish_mono_ns)
+    }
+
+    fn lost_cpu(&mut self) {
+        let len = self.next_backoff.max(MIN_BACKOFF_MESSAGES);
+        self.backoff = len;
+        self.next_backoff = (len * 2).min(MAX_BACKOFF_MESSAGES);
+        self.clean = 0;
+        self.backoffs += 1;
     }
 
     /// Polls `ready` until it returns true (then true) or `CLOCK_MONOTONIC` reaches
@@ -134,8 +155,7 @@ impl Poller {
             let now = crate::clock::monotonic_ns();
             // One look and one yield: longer means the CPU went to someone else.
             if now - last > LOST_CPU_NS && self.backoff == 0 {
-                self.backoff = BACKOFF_MESSAGES;
-                self.backoffs += 1;
+                self.lost_cpu();
             }
             if now >= until_mono_ns {
                 return ready();
@@ -237,10 +257,27 @@ mod tests {
             n == 3
         });
         assert_eq!(p.backoffs, 1, "a lost CPU was not noticed");
-        for _ in 0..BACKOFF_MESSAGES {
-            assert_eq!(p.spin_until(LoopWait::Adaptive, t), 0, "not backing off");
+        let blocked = |p: &mut Poller| {
+            let mut n = 0;
+            while p.spin_until(LoopWait::Adaptive, t) == 0 {
+                n += 1;
+            }
+            n
+        };
+        assert_eq!(blocked(&mut p), MIN_BACKOFF_MESSAGES, "a lone loss");
+        // Losses that go on double the back-off, up to its maximum ...
+        let mut lengths = Vec::new();
+        for _ in 0..6 {
+            p.lost_cpu();
+            lengths.push(blocked(&mut p));
         }
-        assert_eq!(p.spin_until(LoopWait::Adaptive, t), t + ADAPTIVE_SPIN_NS);
+        assert_eq!(lengths, [512, 1024, 2048, 4096, 4096, 4096]);
+        // ... and as many clean messages bring it back to the minimum.
+        for _ in 0..MAX_BACKOFF_MESSAGES {
+            assert_eq!(p.spin_until(LoopWait::Adaptive, t), t + ADAPTIVE_SPIN_NS);
+        }
+        p.lost_cpu();
+        assert_eq!(blocked(&mut p), MIN_BACKOFF_MESSAGES);
         // Event and spin waiters never back off.
         assert_eq!(p.spin_until(LoopWait::Spin, t), u64::MAX);
         assert_eq!(p.spin_until(LoopWait::Event, t), 0);
