@@ -37,6 +37,9 @@ fn maindevice_with(
         pdu_loop,
         Timeouts {
             wait_loop_delay: Duration::from_micros(200),
+            // What is tested is the exchange, not its timing: a shared VM stalls a thread for
+            // tens of ms at times (ethercrab's default is 30 ms).
+            pdu: PDU_TIMEOUT,
             ..Timeouts::default()
         },
         MainDeviceConfig {
@@ -46,6 +49,9 @@ fn maindevice_with(
     );
     (maindevice, emulator)
 }
+
+/// Time a PDU may take to come back in these tests.
+const PDU_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Polls `cond` on the emulator until it holds or `timeout` passes.
 fn wait_until(
@@ -305,6 +311,9 @@ fn veth_raw_socket_attachment_is_discovered_by_ethercrab() {
         pdu_loop,
         Timeouts {
             wait_loop_delay: Duration::from_micros(200),
+            // What is tested is the exchange, not its timing: a shared VM stalls a thread for
+            // tens of ms at times (ethercrab's default is 30 ms).
+            pdu: PDU_TIMEOUT,
             ..Timeouts::default()
         },
         MainDeviceConfig {
