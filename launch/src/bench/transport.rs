@@ -14,6 +14,8 @@ use super::stats::Latency;
 use super::BenchRunError;
 use arm_interfaces::clock::monotonic_ns;
 use arm_interfaces::{services, wait, ControlLaw, Domain, JointCommand, JointState, LoopWait};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::ipc;
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -303,15 +305,9 @@ fn iox_ping(t: Transport, opts: &PingPongOptions) -> Result<Latency, BenchRunErr
                         return Ok(());
                     }
                 }
-                match wait {
-                    LoopWait::Spin => std::hint::spin_loop(),
-                    _ => {
-                        let ready = || cmd_sub.has_samples().unwrap_or(true);
-                        if !poller.poll_until(std::mem::take(&mut until), ready) {
-                            let _ = cmd_listener.timed_wait(|_| {}, Duration::from_millis(100));
-                        }
-                    }
-                }
+                let ready = || cmd_sub.has_samples().unwrap_or(true);
+                let timeout = Duration::from_millis(100);
+                await_sample(wait, &mut poller, &mut until, ready, &cmd_listener, timeout);
                 if monotonic_ns() - start > ANSWER_TIMEOUT.as_nanos() as u64 {
                     return Err(BenchRunError::PeerTimeout(format!(
                         "{}: no answer to state {seq}",
@@ -533,14 +529,32 @@ fn iox_peer(wait: LoopWait, domain: &str) -> Result<(), BenchRunError> {
         } else if now - last > idle_ns {
             return Ok(());
         }
-        match wait {
-            LoopWait::Spin => std::hint::spin_loop(),
-            _ => {
-                let ready = || state_sub.has_samples().unwrap_or(true);
-                if !poller.poll_until(std::mem::take(&mut until), ready) {
-                    let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(500));
-                }
-            }
-        }
+        let ready = || state_sub.has_samples().unwrap_or(true);
+        let timeout = Duration::from_millis(500);
+        await_sample(
+            wait,
+            &mut poller,
+            &mut until,
+            ready,
+            &state_listener,
+            timeout,
+        );
+    }
+}
+
+/// One wait for the peer's next sample, as plant and controller wait with `wait`: a pause
+/// (spin), or a poll until `until` (then cleared) followed by at most `timeout` on `listener`.
+fn await_sample(
+    wait: LoopWait,
+    poller: &mut wait::Poller,
+    until: &mut u64,
+    ready: impl FnMut() -> bool,
+    listener: &Listener<ipc::Service>,
+    timeout: Duration,
+) {
+    if wait == LoopWait::Spin {
+        std::hint::spin_loop();
+    } else if !poller.poll_until(std::mem::take(until), ready) {
+        let _ = listener.timed_wait(|_| {}, timeout);
     }
 }

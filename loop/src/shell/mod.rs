@@ -379,16 +379,12 @@ impl<H: Hardware> Shell<H> {
     fn wait_for_command(&mut self, timeout: Duration) {
         let ports = &mut self.ports;
         let until = std::mem::take(&mut self.spin_until);
-        if ports.cmd_listener.is_some()
-            && self
-                .poller
-                .poll_until(until, || ports.cmd_sub.has_samples().unwrap_or(true))
-        {
-            return;
-        }
-        if ports.cmd_listener.is_none()
-            && wait::spin_polls(4096, || ports.cmd_sub.has_samples().unwrap_or(true))
-        {
+        let ready = || ports.cmd_sub.has_samples().unwrap_or(true);
+        let answered = match ports.cmd_listener {
+            Some(_) => self.poller.poll_until(until, ready),
+            None => wait::spin_polls(4096, ready),
+        };
+        if answered {
             return;
         }
         let _ = ports.state_pub.update_connections();
