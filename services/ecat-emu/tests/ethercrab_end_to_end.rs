@@ -38,8 +38,11 @@ fn maindevice_with(
         Timeouts {
             wait_loop_delay: Duration::from_micros(200),
             // What is tested is the exchange, not its timing: a shared VM stalls a thread for
-            // tens of ms at times (ethercrab's default is 30 ms).
-            pdu: PDU_TIMEOUT,
+            // tens of ms at times (ethercrab's defaults: 30 ms a PDU, 10 ms an EEPROM read,
+            // 100 ms a mailbox echo).
+            pdu: EXCHANGE_TIMEOUT,
+            eeprom: EXCHANGE_TIMEOUT,
+            mailbox_echo: EXCHANGE_TIMEOUT,
             ..Timeouts::default()
         },
         MainDeviceConfig {
@@ -50,8 +53,8 @@ fn maindevice_with(
     (maindevice, emulator)
 }
 
-/// Time a PDU may take to come back in these tests.
-const PDU_TIMEOUT: Duration = Duration::from_secs(2);
+/// Time a PDU, an EEPROM read or a mailbox echo may take in these tests.
+const EXCHANGE_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Polls `cond` on the emulator until it holds or `timeout` passes.
 fn wait_until(
@@ -312,8 +315,11 @@ fn veth_raw_socket_attachment_is_discovered_by_ethercrab() {
         Timeouts {
             wait_loop_delay: Duration::from_micros(200),
             // What is tested is the exchange, not its timing: a shared VM stalls a thread for
-            // tens of ms at times (ethercrab's default is 30 ms).
-            pdu: PDU_TIMEOUT,
+            // tens of ms at times (ethercrab's defaults: 30 ms a PDU, 10 ms an EEPROM read,
+            // 100 ms a mailbox echo).
+            pdu: EXCHANGE_TIMEOUT,
+            eeprom: EXCHANGE_TIMEOUT,
+            mailbox_echo: EXCHANGE_TIMEOUT,
             ..Timeouts::default()
         },
         MainDeviceConfig {
