@@ -4,7 +4,9 @@
 //!
 //! The thread answers each frame as soon as `ethercrab` queues it, and between frames polls the
 //! segment (application ticks, inputs refresh, process-data watchdog) every
-//! [`POLL_INTERVAL`].
+//! [`POLL_INTERVAL`]. In-process, a MainDevice may answer its own frames on its cycle thread
+//! ([`EmulatorHandle::serve_now`]) and claim them for the cycle ([`EmulatorHandle::claim`]),
+//! so that its answer never waits for the emulator's thread to be scheduled.
 //!
 //! # Examples
 //!
@@ -44,6 +46,9 @@ struct Shared<A> {
     drop_frames: AtomicU32,
     /// A frame was answered since the segment was last polled (its inputs not yet refreshed).
     unpolled: AtomicBool,
+    /// In-process only: a caller holds a [`Claim`] and answers its own frames; the emulator's
+    /// thread keeps off the frames and the segment meanwhile.
+    claimed: AtomicBool,
     epoch: Instant,
 }
 
@@ -139,6 +144,17 @@ impl<A> EmulatorHandle<A> {
         }
     }
 
+    /// Claims the frames for the calling thread until the claim is dropped: meanwhile only
+    /// [`Self::serve_now`] answers them and the emulator's thread neither serves nor polls. A
+    /// MainDevice that answers its own cycle then never waits for that thread, which a loaded
+    /// host may deschedule for milliseconds while it holds the frames or the segment (the
+    /// cycle would miss its PDU timeout: a lost cycle no real wire makes). A frame still
+    /// answers the inputs refreshed after the frame before it (`Shared::process` polls).
+    pub fn claim(&self) -> Claim<'_, A> {
+        self.shared.claimed.store(true, Ordering::Release);
+        Claim { handle: self }
+    }
+
     /// Frames still to be swallowed by [`Self::drop_frames`].
     pub fn frames_to_drop(&self) -> u32 {
         self.shared.drop_frames.load(Ordering::Acquire)
@@ -161,6 +177,22 @@ impl<A> EmulatorHandle<A> {
 impl<A> Drop for EmulatorHandle<A> {
     fn drop(&mut self) {
         self.shutdown();
+    }
+}
+
+/// The frames claimed for one thread; see [`EmulatorHandle::claim`]. Dropping it hands them
+/// back to the emulator's thread.
+pub struct Claim<'a, A> {
+    handle: &'a EmulatorHandle<A>,
+}
+
+impl<A> Drop for Claim<'_, A> {
+    fn drop(&mut self) {
+        self.handle.shared.claimed.store(false, Ordering::Release);
+        if let Some(t) = &self.handle.thread {
+            // Frames queued outside a claim (a configuration exchange) are the thread's again.
+            t.thread().unpark();
+        }
     }
 }
 
@@ -218,6 +250,7 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
         link_up: AtomicBool::new(true),
         drop_frames: AtomicU32::new(0),
         unpolled: AtomicBool::new(false),
+        claimed: AtomicBool::new(false),
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);
@@ -226,6 +259,10 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
         .spawn(move || {
             let waker = Waker::from(Arc::new(ThreadWaker(thread::current())));
             while !s.stop.load(Ordering::Acquire) {
+                if s.claimed.load(Ordering::Acquire) {
+                    thread::park_timeout(POLL_INTERVAL);
+                    continue;
+                }
                 let worked = {
                     let mut pdu = s.pdu.lock().unwrap_or_else(|p| p.into_inner());
                     let Some((tx, rx)) = pdu.as_mut() else { break };
@@ -235,7 +272,9 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
                     tx.replace_waker(&waker);
                     serve_frames(&s, tx, rx)
                 };
-                s.poll();
+                if !s.claimed.load(Ordering::Acquire) {
+                    s.poll();
+                }
                 if !worked {
                     thread::park_timeout(POLL_INTERVAL);
                 }
@@ -264,6 +303,7 @@ pub fn spawn_raw_socket<A: Application + Send + 'static>(
         link_up: AtomicBool::new(true),
         drop_frames: AtomicU32::new(0),
         unpolled: AtomicBool::new(false),
+        claimed: AtomicBool::new(false),
         epoch: Instant::now(),
     });
     let s = Arc::clone(&shared);

@@ -8,6 +8,7 @@ use ethercrab::std::ethercat_now;
 use ethercrab::{
     MainDevice, MainDeviceConfig, PduStorage, RegisterAddress, SubDeviceState, Timeouts,
 };
+use std::future::Future;
 use std::time::{Duration, Instant};
 
 const MAX_FRAMES: usize = 16;
@@ -407,4 +408,41 @@ fn every_frame_reads_the_inputs_refreshed_after_the_frame_before_it() {
     }
     assert_eq!(stale, 0, "frames that read stale inputs in {cycles} cycles");
     eprintln!("{cycles} cycles in {:.2} s", start.elapsed().as_secs_f64());
+}
+
+/// While a thread claims the frames, the emulator's thread leaves them to it (it would
+/// otherwise answer within its 250 µs poll); dropping the claim hands them back.
+#[test]
+fn claimed_frames_are_answered_only_by_the_claiming_thread() {
+    let (md, emulator) = maindevice_with(segment(2));
+    let md: &'static MainDevice<'static> = Box::leak(Box::new(md));
+    let group = block_on(async {
+        let group = md
+            .init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)
+            .await
+            .expect("init");
+        group.into_op(md).await.expect("OP")
+    });
+    let waker = std::task::Waker::from(std::sync::Arc::new(Unpark(std::thread::current())));
+    let mut cx = std::task::Context::from_waker(&waker);
+    for _ in 0..20 {
+        let claim = emulator.claim();
+        let mut cycle = std::pin::pin!(group.tx_rx(md));
+        assert!(cycle.as_mut().poll(&mut cx).is_pending(), "frame queued");
+        std::thread::sleep(Duration::from_millis(5));
+        assert!(
+            cycle.as_mut().poll(&mut cx).is_pending(),
+            "the emulator's thread answered a claimed frame"
+        );
+        assert!(emulator.serve_now(), "the claiming thread answers it");
+        let r = match cycle.as_mut().poll(&mut cx) {
+            std::task::Poll::Ready(r) => r.expect("cycle"),
+            std::task::Poll::Pending => panic!("answered, yet pending"),
+        };
+        assert_eq!(r.working_counter, 6);
+        drop(claim);
+        // Unclaimed, the emulator's thread answers on its own.
+        let r = block_on(group.tx_rx(md)).expect("cycle");
+        assert_eq!(r.working_counter, 6);
+    }
 }

@@ -116,6 +116,8 @@ fn run_until<F: Future>(
 ) -> Option<F::Output> {
     let mut cx = Context::from_waker(waker);
     let mut future = pin!(future);
+    // In-process this thread answers its own frames; the emulator's thread keeps off them.
+    let _claim = emulator.map(|e| e.claim());
     loop {
         if let Poll::Ready(v) = future.as_mut().poll(&mut cx) {
             return Some(v);
