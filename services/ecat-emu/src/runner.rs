@@ -152,6 +152,9 @@ impl<A> EmulatorHandle<A> {
     /// answers the inputs refreshed after the frame before it (`Shared::process` polls).
     pub fn claim(&self) -> Claim<'_, A> {
         self.shared.claimed.store(true, Ordering::Release);
+        // Waits out a pass of the emulator's thread over the frames that began before the
+        // claim (it holds this lock for the pass); every later pass sees the claim.
+        drop(self.shared.pdu.lock().unwrap_or_else(|p| p.into_inner()));
         Claim { handle: self }
     }
 
@@ -270,7 +273,9 @@ pub fn spawn_in_process<A: Application + Send + 'static>(
                         break;
                     }
                     tx.replace_waker(&waker);
-                    serve_frames(&s, tx, rx)
+                    // Read under the lock that `claim` waits for: a claim made since the
+                    // check above is seen here.
+                    !s.claimed.load(Ordering::Acquire) && serve_frames(&s, tx, rx)
                 };
                 if !s.claimed.load(Ordering::Acquire) {
                     s.poll();
