@@ -9,7 +9,7 @@
 //! | [`services::JOINT_STATE`] | [`JointState`] | plant or bridge (the clock master) | controller, planner, recorder, `arm` |
 //! | [`services::JOINT_COMMAND`] | [`JointCommand`] | controller | plant or bridge, recorder |
 //! | [`services::TRAJECTORY`] | [`Trajectory`] | planner | controller, recorder |
-//! | [`services::PLANNER_STATUS`] | [`PlannerStatus`] | planner | `arm`, recorder |
+//! | [`services::PLANNER_STATUS`] | [`PlannerStatus`] | planner | `arm`, recorder, a lockstep plant (flow control) |
 //! | [`services::DIAGNOSTICS`] | [`Diagnostics`] | every process | `arm top`, recorder |
 //! | [`services::OPERATOR`] | [`OperatorRequest`] | `arm`, an operator panel | plant or bridge |
 //! | [`services::RECORDER_PROGRESS`] | [`RecorderProgress`] | recorder | a lockstep plant (flow control) |

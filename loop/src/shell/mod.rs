@@ -22,6 +22,7 @@
 //! published, and [`run`] returns the core (the bridge then shuts its bus down). After start-up
 //! nothing on the loop allocates or logs, except on state transitions.
 
+mod flow;
 mod ports;
 
 pub use ports::PortError;
@@ -32,8 +33,7 @@ use crate::hardware::Hardware;
 use arm_interfaces::clock::{monotonic_ns, sleep_until};
 use arm_interfaces::diagnostics::joint_counters;
 use arm_interfaces::{
-    services, wait, Domain, JointCommand, LaunchKey, LoopWait, OperatorCommand, ProcessRole,
-    MAX_JOINTS,
+    wait, Domain, JointCommand, LaunchKey, LoopWait, OperatorCommand, ProcessRole, MAX_JOINTS,
 };
 use arm_runtime::{CycleStats, StopFlag};
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -408,41 +408,6 @@ impl<H: Hardware> Shell<H> {
         }
     }
 
-    /// Lockstep flow control: waits while the recorder is more than half its buffer behind, so
-    /// the recording loses nothing however fast the loop runs. A recorder that stops reporting
-    /// for a second is no longer waited for (the supervisor handles a dead recorder).
-    fn wait_for_recorder(&mut self) {
-        const SLACK: u64 = (services::LOSSLESS_BUFFER / 2) as u64;
-        const GIVE_UP_NS: u64 = 1_000_000_000;
-        let ports = &mut self.ports;
-        let Some(sub) = &ports.progress_sub else {
-            return;
-        };
-        while let Ok(Some(p)) = sub.receive() {
-            ports.recorded = Some(*p);
-        }
-        let Some(mut p) = ports.recorded else {
-            return;
-        };
-        let seq = self.core.state().seq;
-        let mut since = monotonic_ns();
-        while seq.saturating_sub(p.state_seq) > SLACK && !self.stop.is_set() {
-            if monotonic_ns() - since > GIVE_UP_NS {
-                tracing::warn!("the recorder stopped reporting: no longer waiting for it");
-                ports.recorded = None;
-                return;
-            }
-            std::thread::sleep(Duration::from_micros(200));
-            while let Ok(Some(q)) = sub.receive() {
-                if q.state_seq != p.state_seq {
-                    since = monotonic_ns();
-                }
-                p = *q;
-            }
-            ports.recorded = Some(p);
-        }
-    }
-
     fn lockstep(&mut self, startup: Duration, peer: Duration, end_ns: Option<u64>) {
         const HOLD_PERIOD_NS: u64 = 10_000_000; // 100 Hz while not running
         let mut next_hold_tick = 0u64;
@@ -486,7 +451,8 @@ impl<H: Hardware> Shell<H> {
             }
             if self.core.answered() {
                 answered_since_enable = true;
-                self.wait_for_recorder();
+                let (s, period) = (self.core.state(), self.core.settings().period_ns);
+                self.ports.flow.wait(s.seq, s.stamp_ns, period, &self.stop);
                 self.tick();
             } else {
                 // Peer lost, or an operator stop: publish it at once, then slowly.

@@ -1,9 +1,9 @@
 //! The iceoryx2 ports of a clock master: joint state out (with its event), commands and
-//! operator requests in, the recorder's progress (lockstep flow control), diagnostics.
+//! operator requests in, diagnostics (lockstep flow control's ports are in [`super::flow`]).
 
+use super::flow::Flow;
 use arm_interfaces::{
     services, Diagnostics, Domain, JointCommand, JointState, OperatorRequest, ProcessRole,
-    RecorderProgress,
 };
 use arm_runtime::DiagnosticsReporter;
 use iceoryx2::port::listener::Listener;
@@ -23,7 +23,7 @@ pub struct PortError {
     pub source: Box<dyn std::error::Error + Send + Sync>,
 }
 
-fn port<E: std::error::Error + Send + Sync + 'static>(
+pub(super) fn port<E: std::error::Error + Send + Sync + 'static>(
     what: &'static str,
 ) -> impl Fn(E) -> PortError {
     move |e| PortError {
@@ -43,10 +43,8 @@ pub(crate) struct Ports {
     /// controller a notification syscall per command.
     pub cmd_listener: Option<Listener<ipc::Service>>,
     pub op_sub: Subscriber<ipc::Service, OperatorRequest, ()>,
-    /// Lockstep only.
-    pub progress_sub: Option<Subscriber<ipc::Service, RecorderProgress, ()>>,
-    /// The newest recorder progress (lockstep flow control), if a recorder reports.
-    pub recorded: Option<RecorderProgress>,
+    /// Lockstep flow control.
+    pub flow: Flow,
     pub diag: DiagnosticsReporter<ipc::Service>,
 }
 
@@ -93,18 +91,7 @@ pub(crate) fn open(
         .buffer_size(16)
         .create()
         .map_err(port("operator subscriber"))?;
-    let progress_sub = if lockstep {
-        Some(
-            services::recorder_progress(&node)
-                .map_err(port("recorder progress"))?
-                .subscriber_builder()
-                .buffer_size(1)
-                .create()
-                .map_err(port("recorder progress subscriber"))?,
-        )
-    } else {
-        None
-    };
+    let flow = Flow::open(&node, lockstep)?;
     let diag = DiagnosticsReporter::new(&node, Diagnostics::new(role, name), 1_000_000_000)
         .map_err(port("diagnostics"))?;
     Ok((
@@ -117,8 +104,7 @@ pub(crate) fn open(
             cmd_sub,
             cmd_listener,
             op_sub,
-            progress_sub,
-            recorded: None,
+            flow,
             diag,
         },
     ))

@@ -308,6 +308,10 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
     let mut moving = false;
     let mut pending = Some(state);
     let mut last_state_wall = monotonic_ns();
+    // States that never reached this subscriber (it fell a whole buffer behind): the verdict
+    // and the reports then rest on fewer states than the loop ran.
+    let mut missed: u64 = 0;
+    let mut last_seq = state.seq;
     loop {
         if stop.is_set() {
             info!("stop requested while tracking");
@@ -325,7 +329,10 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
             };
             got = true;
             moving |= s.seq != first_seq;
+            missed += s.seq.saturating_sub(last_seq + 1);
+            last_seq = last_seq.max(s.seq);
             diag.report.cycles += 1;
+            diag.report.set_counter(0, "missed_states", missed);
             let obs = monitor.observe(&s);
             if let Some(report) = obs.report {
                 publish_status(&report);
@@ -333,6 +340,13 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
             if obs.done {
                 let st = monitor.status();
                 let reached = st.phase() == Some(arm_interfaces::PlannerPhase::Reached);
+                if missed > 0 {
+                    warn!(
+                        "{missed} joint states never reached the planner (it fell {} states \
+                         behind): its reports and verdict rest on the others",
+                        services::LOSSLESS_BUFFER
+                    );
+                }
                 let msg = format!(
                     "verdict at {:.3} s: {} (end-effector error {:.3} mm, tolerance {} mm; largest joint error now {:.5} rad, tolerance {} rad)",
                     st.stamp_ns as f64 * 1e-9,

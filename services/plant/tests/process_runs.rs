@@ -1,7 +1,7 @@
 //! More of the `arm-plant` process over real iceoryx2: two lockstep runs of one scenario give
 //! bit-identical states across processes, and a realtime plant ticks on the monotonic clock,
 //! starts disabled, enables on the operator's request, reports Diagnostics and holds when the
-//! answers stop.
+//! answers stop; a lockstep plant waits for a planner that falls behind.
 
 use arm_interfaces::{
     services, ControlLaw, Diagnostics, Domain, FaultCode, JointCommand, JointState, LaunchKey,
@@ -489,4 +489,83 @@ fn a_full_log_pipe_never_stops_the_cycle() {
     // The requests were read (the first enabled the plant; the repeats are what it logs). On a
     // loaded host the test's own answers may come late and the watchdog latch: no matter here.
     assert!(enabled, "the first request enabled the plant");
+}
+
+/// Lockstep flow control: the plant stops stepping while the planner's newest status report is
+/// more than half a lossless buffer of states behind, steps on once the planner catches up, and
+/// no longer waits for it after its verdict.
+#[test]
+fn a_lockstep_plant_waits_for_a_planner_that_falls_behind_until_its_verdict() {
+    use arm_interfaces::{PlannerPhase, PlannerStatus};
+    const SLACK: u64 = (services::LOSSLESS_BUFFER / 2) as u64;
+    /// Longer than any stall of a step on a loaded machine, shorter than the plant's 1 s give-up.
+    const STALLED: Duration = Duration::from_millis(400);
+    let rig = Rig::spawn(
+        &["--robot", "paper6", "--mode", "lockstep", "--q0", Q0_ARG],
+        None,
+    );
+    let status_pub = services::planner_status(&rig._node)
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    let report = |stamp_ns: u64, phase: PlannerPhase| {
+        let mut s = PlannerStatus::new(6);
+        s.stamp_ns = stamp_ns;
+        s.phase = phase as u32;
+        status_pub.send_copy(s).unwrap();
+    };
+    let nominal = Robot::builtin("paper6").unwrap().scaled(0.8, 0.8);
+    // Answers every state until none comes for `STALLED`; the last state answered.
+    let step_until_stalled = |limit: u64| -> JointState {
+        let mut s = rig.next_state();
+        loop {
+            rig.answer(&s, s.seq, &control(&nominal, &s));
+            assert!(
+                s.seq < limit,
+                "the plant ran past state {limit} without waiting"
+            );
+            let deadline = Instant::now() + STALLED;
+            let next = loop {
+                if let Some(n) = rig.state_sub.receive().unwrap() {
+                    break Some(*n.payload());
+                }
+                if Instant::now() > deadline {
+                    break None;
+                }
+                let _ = rig
+                    .state_listener
+                    .timed_wait(|_| {}, Duration::from_millis(5));
+            };
+            match next {
+                Some(n) => s = n,
+                None => return s,
+            }
+        }
+    };
+    let first = rig.next_state();
+    report(first.stamp_ns, PlannerPhase::Running);
+    rig.answer(&first, first.seq, &control(&nominal, &first));
+    let stalled = step_until_stalled(3 * SLACK);
+    assert!(
+        stalled.seq > SLACK && stalled.seq <= SLACK + 2 * 64,
+        "the plant waited at state {} for a planner at state 0 (slack {SLACK})",
+        stalled.seq
+    );
+    // The planner catches up: the plant steps on, and waits again a buffer later.
+    report(stalled.stamp_ns, PlannerPhase::Running);
+    let again = step_until_stalled(4 * SLACK);
+    assert!(
+        again.seq > stalled.seq + SLACK && again.seq <= stalled.seq + SLACK + 2 * 64,
+        "after the planner caught up at {}, the plant waited at {}",
+        stalled.seq,
+        again.seq
+    );
+    // After the verdict the planner reads no more: the plant is not held back by it.
+    report(again.stamp_ns, PlannerPhase::Reached);
+    let mut s = rig.next_state();
+    while s.seq < again.seq + 2 * SLACK {
+        rig.answer(&s, s.seq, &control(&nominal, &s));
+        s = rig.next_state();
+    }
 }
