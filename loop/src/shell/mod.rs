@@ -359,6 +359,8 @@ impl<H: Hardware> Shell<H> {
         r.set_counter(13 + 2 * MAX_JOINTS, "foreign_op", c.foreign_requests);
         // Whole cycles the loop itself missed (realtime: frozen, or starved of the CPU).
         r.set_counter(14 + 2 * MAX_JOINTS, "missed_cycles", c.missed_cycles);
+        // Times the adaptive wait lost its CPU and blocked for a while (`wait::Poller`).
+        r.set_counter(15 + 2 * MAX_JOINTS, "wait_backoffs", self.poller.backoffs);
         self.ports.diag.publish();
         st.period.reset();
         st.exec.reset();

@@ -404,6 +404,12 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
             r.set_counter(1, "rejected_traj", counters.rejected_trajectories);
             r.set_counter(2, "stale", counters.stale_episodes);
             r.set_counter(3, "law", law as u64);
+            // Times the adaptive wait lost its CPU and blocked for a while (`wait::Poller`).
+            r.set_counter(
+                LIMITER_COUNTER_SLOT + 2 * MAX_JOINTS,
+                "wait_backoffs",
+                poller.backoffs,
+            );
             set_limiter_counters(r, controller.limiter_counts(), n);
             reporter.publish();
             exec.reset();
