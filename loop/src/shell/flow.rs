@@ -39,7 +39,6 @@ pub(crate) struct Flow {
     /// Plant time of the newest state the planner observed, ns, once it reported and until
     /// its verdict.
     observed_ns: Option<u64>,
-    states: u64,
 }
 
 impl Flow {
@@ -50,7 +49,6 @@ impl Flow {
             planner: None,
             recorded_seq: None,
             observed_ns: None,
-            states: 0,
         };
         if !lockstep {
             return Ok(flow);
@@ -112,8 +110,7 @@ impl Flow {
     /// After the loop published the state `seq` at plant time `stamp_ns` (period `period_ns`),
     /// before the next: waits while a reader is more than [`SLACK_STATES`] behind.
     pub fn wait(&mut self, seq: u64, stamp_ns: u64, period_ns: u64, stop: &StopFlag) {
-        self.states += 1;
-        if self.states % CHECK_EVERY_STATES != 0 {
+        if seq % CHECK_EVERY_STATES != 0 {
             return;
         }
         self.refresh();

@@ -332,7 +332,6 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
             missed += s.seq.saturating_sub(last_seq + 1);
             last_seq = last_seq.max(s.seq);
             diag.report.cycles += 1;
-            diag.report.set_counter(0, "missed_states", missed);
             let obs = monitor.observe(&s);
             if let Some(report) = obs.report {
                 publish_status(&report);
@@ -385,6 +384,7 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
         let _ = traj_pub.update_connections();
         let _ = status_pub.update_connections();
         if diag.due() {
+            diag.report.set_counter(0, "missed_states", missed);
             diag.publish();
         }
         std::thread::sleep(PACING);
