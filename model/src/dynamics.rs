@@ -139,7 +139,7 @@ pub fn friction(robot: &Robot, qd: &JointVector) -> JointVector {
 /// One [`crate::crba::mass_matrix`], one bias [`rnea_with`] (q̈ = 0) and an in-place Cholesky
 /// solve of the leading n×n block (the identity block past n contributes nothing); no
 /// allocation. Entries past n are 0. If M is not positive definite (a broken model) the
-/// result is NaN.
+/// result is NaN. [`FactoredDynamics`] is the same in two halves.
 pub fn forward_dynamics(
     robot: &Robot,
     q: &JointVector,
@@ -147,26 +147,77 @@ pub fn forward_dynamics(
     tau: &JointVector,
     terms: Terms,
 ) -> JointVector {
-    let n = robot.n();
-    let trig = crate::kinematics::trig_table(robot, q);
-    let mut m = crate::crba::mass_matrix_with_trig(robot, &trig);
-    let bias = crate::rnea::rnea_with_trig(robot, &trig, qd, &JointVector::zeros(), terms);
-    let mut x = JointVector::zeros();
-    for i in 0..n {
-        x[i] = tau[i] - bias[i];
-    }
-    if !cholesky_solve_in_place(&mut m, &mut x, n) {
-        x.fill(f64::NAN);
-        for v in x.iter_mut().skip(n) {
-            *v = 0.0;
+    FactoredDynamics::new(robot, q, qd, terms).accel(tau)
+}
+
+/// Forward dynamics at one state, split where the torque comes in: everything that depends
+/// only on (q, q̇) — M(q) and its Cholesky factor, the bias C q̇ + G + F — is done by
+/// [`FactoredDynamics::new`], and [`FactoredDynamics::accel`] gives q̈ for any τ with two
+/// triangular solves. So a simulator can do the first half while it waits for the torque.
+/// `accel` equals [`forward_dynamics`] bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct FactoredDynamics {
+    /// The Cholesky factor L of M's leading n×n block (lower triangle), kg^½·m.
+    factor: JointMatrix,
+    /// C(q, q̇) q̇ + G(q) + F(q̇) with the chosen terms, N·m.
+    bias: JointVector,
+    n: usize,
+    /// False if M was not positive definite (then `accel` is NaN).
+    ok: bool,
+}
+
+impl FactoredDynamics {
+    /// Factors M(q) and computes the bias torque at (q, q̇) with the chosen terms.
+    pub fn new(robot: &Robot, q: &JointVector, qd: &JointVector, terms: Terms) -> Self {
+        let n = robot.n();
+        let trig = crate::kinematics::trig_table(robot, q);
+        let mut factor = crate::crba::mass_matrix_with_trig(robot, &trig);
+        let bias = crate::rnea::rnea_with_trig(robot, &trig, qd, &JointVector::zeros(), terms);
+        let ok = cholesky_factor_in_place(&mut factor, n);
+        FactoredDynamics {
+            factor,
+            bias,
+            n,
+            ok,
         }
     }
-    x
+
+    /// q̈ = M⁻¹ (τ − bias), rad/s² (τ in N·m; entries past n are 0).
+    #[inline]
+    pub fn accel(&self, tau: &JointVector) -> JointVector {
+        let mut x = JointVector::zeros();
+        if !self.ok {
+            for v in x.iter_mut().take(self.n) {
+                *v = f64::NAN;
+            }
+            return x;
+        }
+        for i in 0..self.n {
+            x[i] = tau[i] - self.bias[i];
+        }
+        cholesky_substitute(&self.factor, &mut x, self.n);
+        x
+    }
+
+    /// The bias torque C(q, q̇) q̇ + G(q) + F(q̇) with the chosen terms, N·m.
+    pub fn bias(&self) -> &JointVector {
+        &self.bias
+    }
 }
 
 /// Solves `M x = b` for the leading `n`×`n` block by Cholesky (M overwritten by L, b by x).
 /// Returns false when the block is not positive definite.
 pub(crate) fn cholesky_solve_in_place(m: &mut JointMatrix, b: &mut JointVector, n: usize) -> bool {
+    if !cholesky_factor_in_place(m, n) {
+        return false;
+    }
+    cholesky_substitute(m, b, n);
+    true
+}
+
+/// Overwrites the lower triangle of M's leading `n`×`n` block with its Cholesky factor L
+/// (M = L Lᵀ). Returns false when the block is not positive definite.
+fn cholesky_factor_in_place(m: &mut JointMatrix, n: usize) -> bool {
     for j in 0..n {
         let mut d = m[(j, j)];
         for k in 0..j {
@@ -186,19 +237,24 @@ pub(crate) fn cholesky_solve_in_place(m: &mut JointMatrix, b: &mut JointVector, 
             m[(i, j)] = s * inv;
         }
     }
+    true
+}
+
+/// Solves L Lᵀ x = b in place (b overwritten by x), L from [`cholesky_factor_in_place`].
+#[inline]
+fn cholesky_substitute(l: &JointMatrix, b: &mut JointVector, n: usize) {
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
-            s -= m[(i, k)] * b[k];
+            s -= l[(i, k)] * b[k];
         }
-        b[i] = s / m[(i, i)];
+        b[i] = s / l[(i, i)];
     }
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in (i + 1)..n {
-            s -= m[(k, i)] * b[k];
+            s -= l[(k, i)] * b[k];
         }
-        b[i] = s / m[(i, i)];
+        b[i] = s / l[(i, i)];
     }
-    true
 }

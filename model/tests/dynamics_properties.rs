@@ -113,6 +113,29 @@ fn forward_then_inverse_dynamics_returns_tau() {
 }
 
 #[test]
+fn one_factorisation_answers_every_torque_and_its_bias_is_rnea_at_rest() {
+    let mut rng = rng(14);
+    for sut in builtins() {
+        for _ in 0..STATES {
+            let q = random_q(&sut, &mut rng);
+            let qd = random_vec(&sut, &mut rng, 2.0);
+            let factored = dynamics::FactoredDynamics::new(&sut, &q, &qd, Terms::ALL);
+            let bias = rnea_with(&sut, &q, &qd, &JointVector::zeros(), Terms::ALL);
+            assert_eq!(factored.bias(), &bias, "{}", sut.name);
+            // the bias alone accelerates nothing
+            assert!(factored.accel(&bias).abs().max() < 1e-9, "{}", sut.name);
+            for _ in 0..4 {
+                let qdd = random_vec(&sut, &mut rng, 3.0);
+                let tau = rnea_with(&sut, &q, &qd, &qdd, Terms::ALL);
+                let back = factored.accel(&tau);
+                let err = (back - qdd).abs().max();
+                assert!(err < 1e-9, "{}: q̈ back off by {err}", sut.name);
+            }
+        }
+    }
+}
+
+#[test]
 fn m_dot_minus_two_c_is_skew_symmetric() {
     let mut rng = rng(5);
     let h = 1e-6;
