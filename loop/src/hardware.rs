@@ -143,6 +143,11 @@ pub trait Hardware {
     fn write(&mut self, act: &Actuation);
     /// The feedback of the cycle just written.
     fn read(&mut self, fb: &mut Feedback);
+    /// Does the part of the next [`Hardware::write`] that does not depend on the actuation;
+    /// the shell calls it right after it published the state, while the peer computes the
+    /// answer (the simulator factors its dynamics at the new state). It must not change what
+    /// the next `write` does. Default: nothing.
+    fn prepare(&mut self) {}
     /// Implementation-specific counters for diagnostics (four slots of the report).
     fn counters(&self) -> [Option<Counter>; 4] {
         [None; 4]

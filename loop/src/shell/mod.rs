@@ -317,6 +317,8 @@ impl<H: Hardware> Shell<H> {
         }
         self.core.tick();
         self.publish();
+        // While the peer computes the answer to this state.
+        self.core.hardware_mut().prepare();
         self.stats
             .exec
             .record((monotonic_ns() - start) as f64 * 1e-9);

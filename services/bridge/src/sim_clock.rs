@@ -122,6 +122,10 @@ impl<H: Hardware> Hardware for SimulatedClock<H> {
         self.pending = Some(fb);
     }
 
+    fn prepare(&mut self) {
+        self.inner.prepare();
+    }
+
     fn read(&mut self, fb: &mut Feedback) {
         match self.pending.take() {
             Some(p) => *fb = p,
