@@ -148,17 +148,21 @@ fn small_arms_converge_with_rbf() {
     }
 }
 
-/// The plant's integration error in the paper scenario: the scenario's substeps against an
-/// 8-substep reference (RK4's error at 8 is below 1e-10 rad once tracking). The largest
-/// difference comes in the saturated approach (the first 0.1 s); once the arm tracks it must be
-/// negligible next to the tracking error the metrics report (tens of µrad).
+/// The plant's integration error in the paper scenario: the scenario's substeps (2, and 1 where
+/// the motion is smooth: `smooth_substeps`) against 8 everywhere (RK4's error at 8 is below
+/// 1e-10 rad once tracking). The largest difference comes in the saturated approach (the first
+/// 0.1 s); once the arm tracks it must be negligible next to the tracking error the metrics
+/// report (tens of µrad).
 #[test]
 fn paper_scenario_substeps_integrate_like_a_fine_reference() {
     let runs = run_variants(
         "paper.toml",
         &[
             ("scenario", vec![]),
-            ("reference", vec![("plant.substeps", "8")]),
+            (
+                "reference",
+                vec![("plant.substeps", "8"), ("plant.smooth_substeps", "8")],
+            ),
         ],
     );
     let (sut, reference) = (&runs[0].1.log, &runs[1].1.log);

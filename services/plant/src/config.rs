@@ -39,6 +39,15 @@ pub struct PlantConfig {
     /// stay within 5 µrad of an 8-substep reference in the saturated approach and 5 nrad while
     /// tracking (`scenario/tests/paper.rs`); stiff contact (`spring_plane`) may want more.
     pub substeps: u32,
+    /// RK4 substeps per control period where one step is as accurate as `substeps` (1..=
+    /// `substeps`); default: `substeps` everywhere (a fixed step). Used while no commanded
+    /// torque is saturated, no joint can reach a position limit within the period, and every
+    /// joint with Coulomb friction keeps its direction and stays clear of the friction's
+    /// smoothing band (|q̇| ≥ [`crate::plant::SMOOTH_BAND`] × `coulomb_smoothing`, at the start
+    /// and as predicted for the end): there the friction's tanh is stiff and RK4 needs the
+    /// finer step. In the paper scenario `smooth_substeps = 1` with `substeps = 2` integrates
+    /// within the same bounds of the 8-substep reference.
+    pub smooth_substeps: Option<u32>,
     /// An extra point mass at the flange (the true robot carries it, a nominal model may not).
     pub payload: Option<Payload>,
     /// Factor on every link mass of the true robot (> 0), default 1.
@@ -66,6 +75,7 @@ impl Default for PlantConfig {
     fn default() -> Self {
         PlantConfig {
             substeps: 2,
+            smooth_substeps: None,
             payload: None,
             mass_scale: 1.0,
             inertia_scale: 1.0,
@@ -318,6 +328,15 @@ impl PlantConfig {
     pub fn validate(&self) -> Result<(), PlantConfigError> {
         if !(1..=1000).contains(&self.substeps) {
             return Err(invalid("substeps", self.substeps, "expected 1..=1000"));
+        }
+        if let Some(smooth) = self.smooth_substeps {
+            if !(1..=self.substeps).contains(&smooth) {
+                return Err(invalid(
+                    "smooth_substeps",
+                    smooth,
+                    &format!("expected 1..={} (substeps)", self.substeps),
+                ));
+            }
         }
         if let Some(p) = &self.payload {
             non_negative("payload.mass_kg", p.mass_kg)?;

@@ -1,10 +1,15 @@
 //! [`Plant`]: the rigid-body physics of the simulated "true" robot.
 //!
 //! Integrates `M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) + d_s(t) = τ + τ_e(q, q̇)` with the classic
-//! fourth-order Runge–Kutta method, `substeps` steps per control period, the commanded torque
-//! held constant over the period (zero-order hold) after saturation at the robot's torque
-//! limits. The accelerations come from [`arm_model::dynamics::forward_dynamics`] with every term
-//! (gravity, friction, armature).
+//! fourth-order Runge–Kutta method, `substeps` steps per control period (or `smooth_substeps`
+//! where the motion allows it, see [`crate::PlantConfig::smooth_substeps`]), the commanded
+//! torque held constant over the period (zero-order hold) after saturation at the robot's
+//! torque limits. The accelerations come from [`arm_model::dynamics::FactoredDynamics`] with
+//! every term (gravity, friction, armature).
+//!
+//! The first RK4 stage of a period is at the period's start state, which the torque does not
+//! change: [`Plant::prepare`] computes everything of it but the torque (M factored, the bias,
+//! the environment and the disturbance), so a loop can do that while it waits for the command.
 //!
 //! Joint position limits are hard stops: after every substep a joint past a limit is put back
 //! on it and its velocity into the stop is zeroed, so no step, however large, tunnels through.
@@ -28,9 +33,26 @@ use crate::disturbance::DisturbanceSet;
 use crate::environment::EnvironmentModel;
 use crate::sensors::{Measurement, SensorModel};
 use crate::JointVector;
-use arm_model::dynamics::forward_dynamics;
+use arm_model::dynamics::FactoredDynamics;
 use arm_model::rnea::Terms;
 use arm_model::{Robot, Vec3};
+
+/// Where `smooth_substeps` apply: every joint with Coulomb friction at |q̇| ≥ this many times
+/// the robot's `coulomb_smoothing`, the same direction at both ends of the period. Measured
+/// in the paper scenario against the 8-substep reference, with `smooth_substeps = 1` and
+/// `substeps = 2`: at 1 (73 % of the periods in one step) the run tracks within 4.4 nrad of
+/// the reference, as 2 substeps everywhere do (4.3 nrad); at 0.5 (79 %) 17 nrad, at 0 (only a
+/// change of direction, 96 %) 97 nrad. The approach is the same (4.4 µrad) at every band: its
+/// saturated periods take `substeps`.
+pub const SMOOTH_BAND: f64 = 1.0;
+
+/// The τ-independent part of a period's first RK4 stage, at the state it was computed for.
+#[derive(Debug, Clone, Copy)]
+struct FirstStage {
+    dynamics: FactoredDynamics,
+    /// τ_e − d_s at the period's start, N·m.
+    external: JointVector,
+}
 
 /// The simulated robot: state, true parameters, disturbance, environment and sensors.
 #[derive(Debug, Clone)]
@@ -38,6 +60,7 @@ pub struct Plant {
     robot: Robot,
     n: usize,
     substeps: u32,
+    smooth_substeps: u32,
     tau_max: JointVector,
     q_min: JointVector,
     q_max: JointVector,
@@ -53,6 +76,10 @@ pub struct Plant {
     held: bool,
     at_limit: bool,
     diverged: bool,
+    /// [`Plant::prepare`]'s work for the current state, until the state changes.
+    first_stage: Option<FirstStage>,
+    /// Control periods integrated with `smooth_substeps` (the rest with `substeps`).
+    smooth_periods: u64,
 }
 
 /// The true robot: `description` scaled (`Robot::scaled(mass_scale, inertia_scale)`: link
@@ -103,6 +130,7 @@ impl Plant {
         let mut plant = Plant {
             n,
             substeps: cfg.substeps,
+            smooth_substeps: cfg.smooth_substeps.unwrap_or(cfg.substeps),
             tau_max,
             q_min,
             q_max,
@@ -118,6 +146,8 @@ impl Plant {
             held: false,
             at_limit: false,
             diverged: false,
+            first_stage: None,
+            smooth_periods: 0,
             robot,
         };
         plant.tau_env = plant.env_torque(&plant.q, &plant.qd);
@@ -128,12 +158,15 @@ impl Plant {
     }
 
     /// Advances one control period of `dt` seconds with the commanded torque `tau` (N·m),
-    /// saturated at the torque limits and held over the `substeps` RK4 steps. While the brake
-    /// is on, the joints stay locked and no torque is applied. Allocation-free.
+    /// saturated at the torque limits and held over the period's RK4 steps (`substeps`, or
+    /// `smooth_substeps` where they are as accurate). While the brake is on, the joints stay
+    /// locked and no torque is applied. Allocation-free.
     pub fn step(&mut self, tau: &JointVector, dt: f64) {
         let mut tau_sat = JointVector::zeros();
+        let mut saturated = false;
         for j in 0..self.n {
             tau_sat[j] = tau[j].clamp(-self.tau_max[j], self.tau_max[j]);
+            saturated |= tau_sat[j] != tau[j];
         }
         let t0 = self.t;
         if self.held {
@@ -142,10 +175,24 @@ impl Plant {
         } else {
             self.tau_applied = tau_sat;
             let q_prev = self.q;
-            let h = dt / self.substeps as f64;
-            for s in 0..self.substeps {
+            let first = self
+                .first_stage
+                .take()
+                .unwrap_or_else(|| self.first_stage_at(t0));
+            let mut k1a = first.dynamics.accel(&(tau_sat + first.external));
+            let substeps = if !saturated && self.smooth(&k1a, dt) {
+                self.smooth_periods += 1;
+                self.smooth_substeps
+            } else {
+                self.substeps
+            };
+            let h = dt / substeps as f64;
+            for s in 0..substeps {
                 let ts = t0 + s as f64 * h;
-                self.rk4(ts, h, &tau_sat);
+                if s > 0 {
+                    k1a = self.accel(ts, &self.q, &self.qd, &tau_sat);
+                }
+                self.rk4(ts, h, &k1a, &tau_sat);
                 self.clamp_to_limits();
             }
             let finite = (0..self.n).all(|j| self.q[j].is_finite() && self.qd[j].is_finite());
@@ -157,6 +204,7 @@ impl Plant {
                 self.held = true;
             }
         }
+        self.first_stage = None;
         self.t = t0 + dt;
         self.disturbance.advance(dt);
         self.tau_dist = self.disturbance.at(self.t);
@@ -165,12 +213,53 @@ impl Plant {
         self.sense(false);
     }
 
-    /// One RK4 step of length `h` from time `t` with the torque `tau` held.
+    /// Does the torque-independent part of the next [`Plant::step`] now (M factored and the
+    /// bias at the current state, the environment and the disturbance), so that the step
+    /// itself is shorter: for a loop to call while it waits for the command. The step's
+    /// result is the same bit for bit. Nothing to do while the brake is on.
+    pub fn prepare(&mut self) {
+        if !self.held && self.first_stage.is_none() {
+            self.first_stage = Some(self.first_stage_at(self.t));
+        }
+    }
+
+    fn first_stage_at(&self, t: f64) -> FirstStage {
+        FirstStage {
+            dynamics: FactoredDynamics::new(&self.robot, &self.q, &self.qd, Terms::ALL),
+            external: self.external(t, &self.q, &self.qd),
+        }
+    }
+
+    /// True if `smooth_substeps` integrate the coming period as well as `substeps` would,
+    /// given the first stage's acceleration `a0` (rad/s²) and the period `dt` (s): no joint
+    /// with Coulomb friction in or across the band around q̇ = 0 (at the start and as
+    /// predicted for the end, q̇ + a0·dt), and none able to reach a position limit.
+    fn smooth(&self, a0: &JointVector, dt: f64) -> bool {
+        if self.smooth_substeps == self.substeps {
+            return false;
+        }
+        let band = SMOOTH_BAND * self.robot.coulomb_smoothing;
+        self.robot.joints.iter().enumerate().all(|(j, joint)| {
+            let (v0, v1) = (self.qd[j], self.qd[j] + a0[j] * dt);
+            let frictionless = joint.coulomb_pos == 0.0 && joint.coulomb_neg == 0.0;
+            let clear = frictionless || (v0 * v1 > 0.0 && v0.abs().min(v1.abs()) >= band);
+            // The furthest the joint can get within the period, either way.
+            let reach = v0.abs().max(v1.abs()) * dt + 0.5 * a0[j].abs() * dt * dt;
+            clear && self.q[j] - reach > self.q_min[j] && self.q[j] + reach < self.q_max[j]
+        })
+    }
+
+    /// Control periods integrated with `smooth_substeps` so far (the others with `substeps`).
+    pub fn smooth_periods(&self) -> u64 {
+        self.smooth_periods
+    }
+
+    /// One RK4 step of length `h` from time `t` with the torque `tau` held, `k1a` the
+    /// acceleration at its start.
     #[inline]
-    fn rk4(&mut self, t: f64, h: f64, tau: &JointVector) {
+    fn rk4(&mut self, t: f64, h: f64, k1a: &JointVector, tau: &JointVector) {
         let (q, v) = (self.q, self.qd);
         let k1v = v;
-        let k1a = self.accel(t, &q, &v, tau);
         let q2 = q + k1v * (0.5 * h);
         let v2 = v + k1a * (0.5 * h);
         let k2a = self.accel(t + 0.5 * h, &q2, &v2, tau);
@@ -184,17 +273,24 @@ impl Plant {
         self.qd = v + (k1a + k2a * 2.0 + k3a * 2.0 + k4a) * (h / 6.0);
     }
 
-    /// q̈ = M⁻¹ (τ + τ_e − d_s − C q̇ − G − F).
+    /// τ_e(q, q̇) − d_s(t), N·m: what acts on the joints besides the command.
     #[inline]
-    fn accel(&self, t: f64, q: &JointVector, qd: &JointVector, tau: &JointVector) -> JointVector {
-        let mut net = *tau;
+    fn external(&self, t: f64, q: &JointVector, qd: &JointVector) -> JointVector {
+        let mut net = JointVector::zeros();
         if !self.environment.is_none() {
             net += self.environment.torque(&self.robot, q, qd);
         }
         if !self.disturbance.is_none() {
             net -= self.disturbance.at(t);
         }
-        forward_dynamics(&self.robot, q, qd, &net, Terms::ALL)
+        net
+    }
+
+    /// q̈ = M⁻¹ (τ + τ_e − d_s − C q̇ − G − F).
+    #[inline]
+    fn accel(&self, t: f64, q: &JointVector, qd: &JointVector, tau: &JointVector) -> JointVector {
+        let net = tau + self.external(t, q, qd);
+        FactoredDynamics::new(&self.robot, q, qd, Terms::ALL).accel(&net)
     }
 
     fn env_torque(&self, q: &JointVector, qd: &JointVector) -> JointVector {
@@ -233,6 +329,9 @@ impl Plant {
 
     /// Engages (`true`) or releases the brake. Engaging stops the joints at once.
     pub fn set_held(&mut self, held: bool) {
+        if held != self.held {
+            self.first_stage = None;
+        }
         if held {
             self.qd = JointVector::zeros();
             self.tau_applied = JointVector::zeros();
@@ -309,6 +408,7 @@ impl Plant {
     pub fn set_state(&mut self, q: &JointVector, qd: &JointVector) {
         self.q = *q;
         self.qd = *qd;
+        self.first_stage = None;
         self.clamp_to_limits();
         self.tau_env = self.env_torque(&self.q, &self.qd);
         self.at_limit = self.on_a_limit();

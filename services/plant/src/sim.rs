@@ -84,6 +84,10 @@ impl Hardware for SimulatedArm {
         self.steps += 1;
     }
 
+    fn prepare(&mut self) {
+        self.plant.prepare();
+    }
+
     fn read(&mut self, fb: &mut Feedback) {
         let m = self.plant.measure();
         for j in 0..MAX_JOINTS {
