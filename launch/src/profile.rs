@@ -76,6 +76,22 @@ pub struct RtSpec {
     /// Stop the process when a setting cannot be applied (default: a warning, the run goes on).
     #[serde(default)]
     pub required: bool,
+    /// Ask for `fifo_priority` in a lockstep run too (default: in real time only). A lockstep
+    /// loop polls for its peer's answer and never sleeps, so at SCHED_FIFO its two processes
+    /// hold two CPUs outright: on a machine without spare cores the recorder and the planner,
+    /// which the lockstep loop waits for, then only run while it waits for them.
+    #[serde(default)]
+    pub lockstep: bool,
+}
+
+impl RtSpec {
+    /// The SCHED_FIFO priority to ask for in a run of `mode`.
+    pub fn fifo_priority_in(&self, mode: arm_scenario::Mode) -> Option<i32> {
+        match mode {
+            arm_scenario::Mode::Lockstep if !self.lockstep => None,
+            _ => self.fifo_priority,
+        }
+    }
 }
 
 /// Why a profile was refused.
@@ -258,6 +274,32 @@ mod tests {
             a.args[b.args.len()..],
             ["--emulate", "--mode", "{mode}", "--end-s", "{end_s}"]
         );
+    }
+
+    #[test]
+    fn the_loop_asks_for_sched_fifo_in_real_time_and_in_lockstep_only_when_told() {
+        use arm_scenario::Mode;
+        for name in ["sim", "sim-cabinet"] {
+            let p = Profile::load(name).unwrap();
+            let closer = p
+                .processes
+                .iter()
+                .find(|s| s.name == p.loop_closer())
+                .unwrap();
+            assert!(closer.rt.fifo_priority.is_some(), "{name}");
+            assert_eq!(
+                closer.rt.fifo_priority_in(Mode::Realtime),
+                closer.rt.fifo_priority
+            );
+            assert_eq!(closer.rt.fifo_priority_in(Mode::Lockstep), None, "{name}");
+        }
+        let text = SIM.replacen(
+            "rt = { fifo_priority = 80, mlockall = true }",
+            "rt = { fifo_priority = 80, mlockall = true, lockstep = true }",
+            1,
+        );
+        let p = Profile::parse(&text, "custom").unwrap();
+        assert_eq!(p.processes[0].rt.fifo_priority_in(Mode::Lockstep), Some(80));
     }
 
     #[test]

@@ -497,7 +497,7 @@ fn start_all(
         // now whether it can (same user, limits and capabilities).
         let thread_rt = arm_runtime::realtime::ThreadRt {
             settings: arm_runtime::realtime::RtSettings {
-                fifo_priority: spec.rt.fifo_priority,
+                fifo_priority: spec.rt.fifo_priority_in(plan.mode),
                 cpus: spec.rt.cpus.clone(),
                 mlockall: false,
             },

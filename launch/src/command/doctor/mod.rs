@@ -211,6 +211,7 @@ pub fn domain_threads(
     profile: &Profile,
 ) -> Vec<Check> {
     let me = std::process::id() as i32;
+    let mode = threads::domain_mode(m, nodes);
     let mut seen = Vec::new();
     let mut v = Vec::new();
     for n in nodes.iter().filter(|n| n.alive) {
@@ -223,7 +224,9 @@ pub fn domain_threads(
             &n.name,
             pid,
             &t,
-            threads::rt_of(profile, &n.name),
+            threads::rt_of(profile, &n.name)
+                .map(|rt| threads::in_mode(rt, mode))
+                .as_ref(),
         ));
     }
     if v.is_empty() {

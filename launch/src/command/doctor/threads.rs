@@ -106,6 +106,32 @@ pub fn rt_of<'a>(profile: &'a Profile, process: &str) -> Option<&'a RtSpec> {
         .map(|p| &p.rt)
 }
 
+/// The mode of the run in a domain, from its loop closer's command line (`--mode lockstep`:
+/// the plant's or the bridge's); realtime if there is none or it cannot be read.
+pub fn domain_mode(m: &Machine, nodes: &[arm_interfaces::domain::NodeInfo]) -> arm_scenario::Mode {
+    let lockstep = nodes
+        .iter()
+        .filter(|n| n.alive && (n.name == "plant" || n.name == "bridge"))
+        .filter_map(|n| m.read(format!("/proc/{}/cmdline", n.pid?)))
+        .any(|cmdline| {
+            let args: Vec<&str> = cmdline.split('\0').collect();
+            args.windows(2).any(|w| w == ["--mode", "lockstep"])
+        });
+    if lockstep {
+        arm_scenario::Mode::Lockstep
+    } else {
+        arm_scenario::Mode::Realtime
+    }
+}
+
+/// `rt` as a run of `mode` applies it ([`RtSpec::fifo_priority_in`]).
+pub fn in_mode(rt: &RtSpec, mode: arm_scenario::Mode) -> RtSpec {
+    RtSpec {
+        fifo_priority: rt.fifo_priority_in(mode),
+        ..rt.clone()
+    }
+}
+
 /// One process's threads against its rt settings (see the module doc).
 pub fn judge_process(name: &str, pid: i32, threads: &[ThreadInfo], rt: Option<&RtSpec>) -> Check {
     let check = format!("threads of {name}");
@@ -232,6 +258,7 @@ mod tests {
             cpus: vec![1],
             mlockall: true,
             required,
+            lockstep: false,
         }
     }
 
@@ -291,6 +318,38 @@ mod tests {
         );
         let c = judge_process("bridge", 100, &threads, Some(&bridge_rt(true)));
         assert_eq!(c.status, Status::Fail);
+    }
+
+    #[test]
+    fn a_lockstep_run_expects_its_loop_on_the_normal_scheduler_unless_the_profile_asks() {
+        let (_d, m) = fake(&[
+            (
+                "proc/100/cmdline",
+                "arm-bridge\0--mode\0lockstep\0--domain\0d\0",
+            ),
+            ("proc/100/task/100/stat", &stat(100, "arm-bridge", 0, 0)),
+            ("proc/100/task/100/status", "Cpus_allowed_list:\t1\n"),
+            ("proc/200/cmdline", "arm-bridge\0--mode\0realtime\0"),
+        ]);
+        let node = |pid| arm_interfaces::domain::NodeInfo {
+            name: "bridge".into(),
+            pid: Some(pid),
+            alive: true,
+        };
+        let lockstep = domain_mode(&m, &[node(100)]);
+        assert_eq!(lockstep, arm_scenario::Mode::Lockstep);
+        assert_eq!(domain_mode(&m, &[node(200)]), arm_scenario::Mode::Realtime);
+        assert_eq!(domain_mode(&m, &[]), arm_scenario::Mode::Realtime);
+        let threads = read_threads(&m, 100);
+        let rt = in_mode(&bridge_rt(true), lockstep);
+        let c = judge_process("bridge", 100, &threads, Some(&rt));
+        assert_eq!(c.status, Status::Pass, "{c:?}");
+        let asks = RtSpec {
+            lockstep: true,
+            ..bridge_rt(true)
+        };
+        let c = judge_process("bridge", 100, &threads, Some(&in_mode(&asks, lockstep)));
+        assert_eq!(c.status, Status::Fail, "{c:?}");
     }
 
     #[test]
