@@ -160,8 +160,15 @@ impl Default for BenchOptions {
     }
 }
 
+/// The shortest warm-up of a measured path, ns. Two processes just started often share one
+/// CPU (a child starts where its parent ran), and pollers that yield to each other there pay
+/// a context switch a hop (an adaptive ping-pong 8–9 µs instead of 2–3 µs) until the scheduler
+/// moves one, which takes milliseconds: a warm-up of a few hundred round trips measured the
+/// placement, not the path.
+pub const WARMUP_MIN_NS: u64 = 50_000_000;
+
 impl BenchOptions {
-    /// Unmeasured cycles before each path's samples.
+    /// Unmeasured cycles before each path's samples (lasting at least [`WARMUP_MIN_NS`]).
     pub fn warmup(&self) -> usize {
         (self.samples / 10).clamp(20, 2000)
     }

@@ -250,11 +250,17 @@ impl RoundRatios {
         match self.spread() {
             Some((median, lo, hi)) => format!(
                 "interleaved: {} against {} in {} rounds of {} samples each (baseline, path, \
-                 baseline, …): p50 ratio median {median:.2}x, range {lo:.2}-{hi:.2}x",
+                 baseline, …): p50 ratio median {median:.2}x, range {lo:.2}-{hi:.2}x (p50 µs \
+                 per round, path/baseline: {})",
                 self.path,
                 self.baseline,
                 self.rounds.len(),
-                self.samples_per_round
+                self.samples_per_round,
+                self.rounds
+                    .iter()
+                    .map(|(p, b)| format!("{p:.2}/{b:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
             None => format!(
                 "interleaved: {} against {}: no round measured",

@@ -103,7 +103,7 @@ impl Transport {
 pub struct PingPongOptions {
     /// Measured round trips.
     pub samples: usize,
-    /// Unmeasured round trips first.
+    /// Unmeasured round trips first (for at least [`super::WARMUP_MIN_NS`]).
     pub warmup: usize,
     /// The executable whose `bench-peer` subcommand is the peer (normally `arm` itself).
     pub peer_exe: PathBuf,
@@ -210,17 +210,22 @@ fn drive(
     mut exchange: impl FnMut(u64) -> Result<(), BenchRunError>,
 ) -> Result<Latency, BenchRunError> {
     let mut lat = Latency::new();
-    let total = (opts.warmup + opts.samples) as u64;
-    for k in 0..total {
+    let warm_until = monotonic_ns() + super::WARMUP_MIN_NS;
+    let mut warm: Option<u64> = None;
+    let mut k = 0u64;
+    while lat.len() < opts.samples as u64 {
         if opts.stop.is_set() {
             return Err(BenchRunError::Interrupted);
         }
         let t0 = monotonic_ns();
         exchange(k)?;
         let t1 = monotonic_ns();
-        if k >= opts.warmup as u64 {
+        if warm.is_some() {
             lat.record_ns(t1 - t0);
+        } else if k + 1 >= opts.warmup as u64 && t1 >= warm_until {
+            warm = Some(k);
         }
+        k += 1;
     }
     Ok(lat)
 }

@@ -343,6 +343,9 @@ fn run_loop_in(
     let mut last_state: Option<JointState> = Some(first);
     let mut measured_first: Option<JointState> = None;
     let mut polls = 0u32;
+    // Measured once `spec.warmup` commands came and `WARMUP_MIN_NS` passed.
+    let warm_until = monotonic_ns() + crate::bench::WARMUP_MIN_NS;
+    let mut warm = false;
     while m.latency.len() < spec.samples as u64 {
         match &cmd_listener {
             None => std::thread::sleep(Duration::from_millis(1)),
@@ -358,7 +361,8 @@ fn run_loop_in(
             let c: JointCommand = *c.payload();
             fresh += 1;
             commands += 1;
-            if commands > spec.warmup {
+            warm = warm || (commands > spec.warmup && monotonic_ns() >= warm_until);
+            if warm {
                 m.compute.record_ns(c.compute_ns);
                 if c.state_publish_mono_ns > 0 {
                     m.reaction
@@ -368,7 +372,7 @@ fn run_loop_in(
             newest = Some(c);
         }
         if let (Some(c), false) = (newest, lockstep) {
-            if commands > spec.warmup && c.state_publish_mono_ns > 0 {
+            if warm && c.state_publish_mono_ns > 0 {
                 if fresh == 1 {
                     m.latency
                         .record_ns(t_recv.saturating_sub(c.state_publish_mono_ns));
@@ -383,13 +387,13 @@ fn run_loop_in(
             if !lockstep && answered_once && !s.status_bits().has(StatusBits::ENABLED) {
                 let _ = op_pub.send_copy(OperatorRequest::new(1, OperatorCommand::Enable));
             }
-            if lockstep && s.seq > spec.warmup as u64 && s.loop_latency_ns > 0 {
+            if lockstep && warm && s.loop_latency_ns > 0 {
                 let answered = last_state.is_some_and(|p| p.last_command_seq != s.last_command_seq);
                 if answered && m.latency.len() < spec.samples as u64 {
                     m.latency.record_ns(s.loop_latency_ns);
                 }
             }
-            if commands > spec.warmup {
+            if warm {
                 if measured_first.is_none() {
                     measured_first = Some(s);
                     // The machine's baseline over the measured seconds.
