@@ -168,6 +168,19 @@ impl Drop for World {
             let _ = c.kill();
             let _ = c.wait();
         }
+        // A killed supervisor's children die after it. Removing the domain while one of them
+        // still tears its node down left the domain's directories behind (re-created after the
+        // removal): wait until no process of the domain is alive (10 s at most) first.
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline
+            && self
+                .domain
+                .nodes()
+                .iter()
+                .any(|n| n.alive && n.pid.is_some_and(process_alive))
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         self.domain.remove_leftovers();
     }
 }
