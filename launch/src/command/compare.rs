@@ -297,14 +297,18 @@ mod tests {
         let cab = cabinet.to_str().unwrap();
         let paper = root().join("launch/scenarios/paper.toml");
         let paper = paper.to_str().unwrap();
+        // Planning makes the domain's private root and a run directory per law: a domain and
+        // an output directory of the test's own, both removed at the end.
+        let domain = arm_interfaces::Domain::unique("cmp-plan");
+        let out = tempfile::tempdir().unwrap();
         let parse = |extra: &[&str]| {
             let mut argv = vec!["arm", "compare", "--laws", "rbf,pid", "--cabinet", cab];
-            argv.extend_from_slice(&["--scenario", paper]);
+            argv.extend_from_slice(&["--scenario", paper, "--domain", domain.name()]);
             argv.extend_from_slice(extra);
             let Command::Compare(a) = Cli::try_parse_from(argv).unwrap().command else {
                 panic!("not compare")
             };
-            plans(&a, &std::env::temp_dir()).unwrap()
+            plans(&a, out.path()).unwrap()
         };
         let sim = parse(&[]);
         assert_eq!(sim.len(), 2);
@@ -319,6 +323,7 @@ mod tests {
         assert_ne!(sim[0].profile.name, hw[0].profile.name);
         let err = Cli::try_parse_from(["arm", "compare", "--hardware"]).unwrap_err();
         assert!(err.to_string().contains("--cabinet"), "{err}");
+        domain.remove_leftovers();
     }
 
     /// The table and the overlay from in-process runs of the same libraries (the real-process
