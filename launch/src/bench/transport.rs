@@ -211,7 +211,7 @@ fn drive(
 ) -> Result<Latency, BenchRunError> {
     let mut lat = Latency::new();
     let warm_until = monotonic_ns() + super::WARMUP_MIN_NS;
-    let mut warm: Option<u64> = None;
+    let mut warm = false;
     let mut k = 0u64;
     while lat.len() < opts.samples as u64 {
         if opts.stop.is_set() {
@@ -220,10 +220,10 @@ fn drive(
         let t0 = monotonic_ns();
         exchange(k)?;
         let t1 = monotonic_ns();
-        if warm.is_some() {
+        if warm {
             lat.record_ns(t1 - t0);
-        } else if k + 1 >= opts.warmup as u64 && t1 >= warm_until {
-            warm = Some(k);
+        } else {
+            warm = k + 1 >= opts.warmup as u64 && t1 >= warm_until;
         }
         k += 1;
     }

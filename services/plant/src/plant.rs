@@ -33,7 +33,7 @@ use crate::disturbance::DisturbanceSet;
 use crate::environment::EnvironmentModel;
 use crate::sensors::{Measurement, SensorModel};
 use crate::JointVector;
-use arm_model::dynamics::FactoredDynamics;
+use arm_model::dynamics::{forward_dynamics, FactoredDynamics};
 use arm_model::rnea::Terms;
 use arm_model::{Robot, Vec3};
 
@@ -204,7 +204,6 @@ impl Plant {
                 self.held = true;
             }
         }
-        self.first_stage = None;
         self.t = t0 + dt;
         self.disturbance.advance(dt);
         self.tau_dist = self.disturbance.at(self.t);
@@ -289,8 +288,13 @@ impl Plant {
     /// q̈ = M⁻¹ (τ + τ_e − d_s − C q̇ − G − F).
     #[inline]
     fn accel(&self, t: f64, q: &JointVector, qd: &JointVector, tau: &JointVector) -> JointVector {
-        let net = tau + self.external(t, q, qd);
-        FactoredDynamics::new(&self.robot, q, qd, Terms::ALL).accel(&net)
+        forward_dynamics(
+            &self.robot,
+            q,
+            qd,
+            &(tau + self.external(t, q, qd)),
+            Terms::ALL,
+        )
     }
 
     fn env_torque(&self, q: &JointVector, qd: &JointVector) -> JointVector {
