@@ -106,8 +106,9 @@ pub fn rt_of<'a>(profile: &'a Profile, process: &str) -> Option<&'a RtSpec> {
         .map(|p| &p.rt)
 }
 
-/// The mode of the run in a domain, from its loop closer's command line (`--mode lockstep`:
-/// the plant's or the bridge's); realtime if there is none or it cannot be read.
+/// The mode of the run in a domain, from its loop closer's command line (`--mode lockstep` or
+/// `--mode=lockstep`: the plant's or the bridge's); realtime if there is none or it cannot be
+/// read.
 pub fn domain_mode(m: &Machine, nodes: &[arm_interfaces::domain::NodeInfo]) -> arm_scenario::Mode {
     let lockstep = nodes
         .iter()
@@ -115,7 +116,8 @@ pub fn domain_mode(m: &Machine, nodes: &[arm_interfaces::domain::NodeInfo]) -> a
         .filter_map(|n| m.read(format!("/proc/{}/cmdline", n.pid?)))
         .any(|cmdline| {
             let args: Vec<&str> = cmdline.split('\0').collect();
-            args.windows(2).any(|w| w == ["--mode", "lockstep"])
+            args.contains(&"--mode=lockstep")
+                || args.windows(2).any(|w| w == ["--mode", "lockstep"])
         });
     if lockstep {
         arm_scenario::Mode::Lockstep
@@ -330,6 +332,7 @@ mod tests {
             ("proc/100/task/100/stat", &stat(100, "arm-bridge", 0, 0)),
             ("proc/100/task/100/status", "Cpus_allowed_list:\t1\n"),
             ("proc/200/cmdline", "arm-bridge\0--mode\0realtime\0"),
+            ("proc/300/cmdline", "arm-plant\0--mode=lockstep\0"),
         ]);
         let node = |pid| arm_interfaces::domain::NodeInfo {
             name: "bridge".into(),
@@ -340,6 +343,7 @@ mod tests {
         assert_eq!(lockstep, arm_scenario::Mode::Lockstep);
         assert_eq!(domain_mode(&m, &[node(200)]), arm_scenario::Mode::Realtime);
         assert_eq!(domain_mode(&m, &[]), arm_scenario::Mode::Realtime);
+        assert_eq!(domain_mode(&m, &[node(300)]), arm_scenario::Mode::Lockstep);
         let threads = read_threads(&m, 100);
         let rt = in_mode(&bridge_rt(true), lockstep);
         let c = judge_process("bridge", 100, &threads, Some(&rt));
