@@ -8,7 +8,8 @@ use arm_loop::{
     WatchdogStage,
 };
 
-/// Two frictionless unit-inertia rotors; `glitch` adds a one-off position jump to joint 1.
+/// Two frictionless unit-inertia rotors; `glitch` adds a one-off position jump to joint 1,
+/// `stale` cycles read no new sample (a lost or late bus frame).
 struct Rotors {
     q: [f64; 2],
     qd: [f64; 2],
@@ -16,6 +17,7 @@ struct Rotors {
     on: bool,
     steps: u64,
     glitch: Option<f64>,
+    stale: u32,
 }
 
 impl Hardware for Rotors {
@@ -35,6 +37,13 @@ impl Hardware for Rotors {
         self.steps += 1;
     }
     fn read(&mut self, fb: &mut Feedback) {
+        // A transport stamps the read it could not make with the time it tried.
+        fb.stamp_ns = self.steps * 1_000_000;
+        if self.stale > 0 {
+            self.stale -= 1;
+            fb.fresh = false;
+            return;
+        }
         fb.fresh = true;
         fb.q[..2].copy_from_slice(&self.q);
         fb.qd[..2].copy_from_slice(&self.qd);
@@ -42,7 +51,6 @@ impl Hardware for Rotors {
         if let Some(dq) = self.glitch.take() {
             fb.q[1] += dq;
         }
-        fb.stamp_ns = self.steps * 1_000_000;
         fb.power = if self.on {
             Power::Enabled
         } else {
@@ -59,6 +67,7 @@ fn rotors() -> Rotors {
         on: false,
         steps: 0,
         glitch: None,
+        stale: 0,
     }
 }
 
@@ -299,4 +308,38 @@ fn a_hard_margin_that_is_not_positive_is_refused() {
         s.limits.position_margin_rad = m;
         assert_eq!(s.validate(2).unwrap_err().field, "position_margin_rad");
     }
+}
+
+/// A cycle without a new sample publishes the last one with the time it was taken: the same
+/// positions under a new stamp read as an arm that stood still for a cycle, and a controller
+/// answers that phantom error with a torque step (on the EtherCAT line, a cycle thread that ran
+/// late set its axes ringing at the slew limit for ten cycles).
+#[test]
+fn a_cycle_without_a_new_sample_publishes_the_last_one_with_its_own_time() {
+    let (mut core, mut seq) = enabled(|_| {});
+    for _ in 0..5 {
+        send(&mut core, &mut seq, [1.0, -1.0]);
+        core.tick();
+    }
+    let before = *core.state();
+    core.hardware_mut().stale = 2;
+    for k in 1..=2 {
+        send(&mut core, &mut seq, [1.0, -1.0]);
+        let s = *core.tick();
+        assert_eq!(s.seq, before.seq + k, "a state every cycle");
+        assert_eq!((s.q, s.qd), (before.q, before.qd), "no new sample");
+        assert_eq!(
+            s.stamp_ns, before.stamp_ns,
+            "the sample's own time, cycle {k}"
+        );
+    }
+    send(&mut core, &mut seq, [1.0, -1.0]);
+    let s = *core.tick();
+    assert_eq!(
+        s.stamp_ns,
+        before.stamp_ns + 3_000_000,
+        "the next sample, three cycles on"
+    );
+    assert!(s.q[0] > before.q[0], "the arm moved meanwhile");
+    assert_eq!(core.counters().stale_feedback, 2);
 }

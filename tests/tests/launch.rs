@@ -327,6 +327,89 @@ fn the_cabinet_with_halved_slews_or_a_coarser_torque_step_still_tracks_healthy()
     }
 }
 
+/// Lost and late bus frames mid-run, through the emulated cabinet's simulator (lockstep, exact):
+/// one late frame at 3 s, one lost at 5 s, two lost at 7 s, three late at 9 s. A cycle without
+/// a new sample publishes the last one with its own stamp, so the controller sees no phantom
+/// error: the run tracks as the same cabinet without the faults does, to 1 % of its
+/// steady-state maximum and torque RMS, with no limiter acting and no more chattering. With the
+/// old positions under a new stamp the same run rang at the slew limits after every fault:
+/// 2.57 mrad steady-state, limiters on 0.6 % of joint 1's cycles.
+#[test]
+fn lost_and_late_bus_frames_leave_the_tracking_as_it_is_without_them() {
+    let w = World::new("stale-frames");
+    let clean = emulated_cabinet_with("torque_slew_nm_per_cycle", 1.0);
+    let out = launch_with_cabinet(&w, "sim", "clean", &clean);
+    assert!(out.status.success(), "{}", text(&out));
+    let base = newest_metrics(&w);
+    let faults = [
+        (3.0, "late", 1),
+        (5.0, "drop", 1),
+        (7.0, "drop", 2),
+        (9.0, "late", 3),
+    ];
+    let mut faulty = clean.clone();
+    for (at_s, kind, cycles) in faults {
+        faulty.push_str(&format!(
+            "\n[[transport.fault]]\nat_s = {at_s}\nkind = \"{kind}\"\ncycles = {cycles}\n"
+        ));
+    }
+    let out = launch_with_cabinet(&w, "sim", "faulty", &faulty);
+    let msg = text(&out);
+    assert!(out.status.success(), "{msg}");
+    let run = w.run_dirs().pop().unwrap();
+    let m = newest_metrics(&w);
+    // The faults happened: seven cycles without a new sample, each published with the stamp of
+    // the sample it repeats.
+    let rec = arm_recording::read_run(&run.join("recording.mcap")).unwrap();
+    let repeats = rec
+        .states
+        .windows(2)
+        .filter(|p| p[1].msg.stamp_ns == p[0].msg.stamp_ns)
+        .inspect(|p| assert_eq!(p[1].msg.q, p[0].msg.q, "a repeat is the same sample"))
+        .count();
+    assert_eq!(repeats, 7, "{msg}");
+    let ss = metric(&m, "steady_state_max_error_rad");
+    let ss0 = metric(&base, "steady_state_max_error_rad");
+    assert!(
+        (ss - ss0).abs() <= 0.01 * ss0,
+        "{ss} against {ss0} rad\n{msg}"
+    );
+    let per_joint = |m: &serde_json::Value, key: &str| -> Vec<f64> {
+        m[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (rms, rms0) = (
+        per_joint(&m, "torque_rms_nm"),
+        per_joint(&base, "torque_rms_nm"),
+    );
+    let (chat, chat0) = (
+        per_joint(&m, "chattering_nm_per_s"),
+        per_joint(&base, "chattering_nm_per_s"),
+    );
+    for j in 0..6 {
+        assert!(
+            (rms[j] - rms0[j]).abs() <= 0.01 * rms0[j],
+            "joint {}\n{msg}",
+            j + 1
+        );
+        assert!(
+            chat[j] <= 1.02 * chat0[j],
+            "joint {}: chattering\n{msg}",
+            j + 1
+        );
+    }
+    assert!(
+        per_joint(&m, "limiter_active_fraction")
+            .iter()
+            .all(|f| *f == 0.0),
+        "{msg}"
+    );
+}
+
 /// A deliberately weak cabinet: the emulated one with joint 5's torque limit at 1.5 N·m (its
 /// peaks need about 2.5). Through the cabinet's simulator (lockstep, exact) the controller takes
 /// that limit from the cabinet and saturates on joint 5 in a third of the cycles: the goal is

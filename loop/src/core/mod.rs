@@ -196,6 +196,8 @@ pub struct LoopCore<H> {
     fb: Feedback,
     q: [f64; MAX_JOINTS],
     qd: [f64; MAX_JOINTS],
+    /// When `q` and `qd` were sampled, ns: a stale cycle publishes them with their own time.
+    sample_stamp_ns: u64,
     have_feedback: bool,
     cycles_since_fresh: u64,
     at_limit: bool,
@@ -245,6 +247,7 @@ impl<H: Hardware> LoopCore<H> {
             fb,
             q: fb.q,
             qd: fb.qd,
+            sample_stamp_ns: fb.stamp_ns,
             have_feedback: fb.fresh,
             cycles_since_fresh: 0,
             at_limit: false,
@@ -472,6 +475,7 @@ impl<H: Hardware> LoopCore<H> {
         }
         self.q = fb.q;
         self.qd = fb.qd;
+        self.sample_stamp_ns = fb.stamp_ns;
         self.state.tau_measured = fb.tau_measured;
         self.state.tau_env = fb.tau_env;
         self.have_feedback = true;
@@ -522,7 +526,10 @@ impl<H: Hardware> LoopCore<H> {
     fn publish_fields(&mut self) {
         let n = self.n;
         let s = &mut self.state;
-        s.stamp_ns = self.fb.stamp_ns;
+        // The state is one measurement: a stale cycle's state carries the last sample with the
+        // time it was taken (a new stamp on old positions reads as the arm standing still, and
+        // the controller answers that phantom error with a torque step).
+        s.stamp_ns = self.sample_stamp_ns;
         s.q[..n].copy_from_slice(&self.q[..n]);
         s.qd[..n].copy_from_slice(&self.qd[..n]);
         s.commands_rejected = self.gate.counters.rejected;

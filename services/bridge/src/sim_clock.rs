@@ -223,7 +223,8 @@ mod tests {
         answer_and_tick(&mut core, 20, 2.0);
         let s = *core.state();
         assert_eq!(s.q, before.q, "a stale cycle keeps the last sample");
-        assert_eq!(s.stamp_ns, before.stamp_ns + 1_000_000);
+        assert_eq!(s.stamp_ns, before.stamp_ns, "and the time it was taken");
+        assert_eq!(s.seq, before.seq + 1);
         assert!(
             s.status_bits().has(StatusBits::ENABLED),
             "one lost frame is no fault"

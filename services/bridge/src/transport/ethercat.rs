@@ -742,8 +742,7 @@ impl Transport for EthercatBus {
         let emulator = link.emulator.as_ref();
         let rx = self.config.rx;
         let tx = self.config.tx;
-        let start = Instant::now();
-        let deadline = start + Duration::from_nanos(self.config.pdu_timeout_ns());
+        let deadline = Instant::now() + Duration::from_nanos(self.config.pdu_timeout_ns());
         macro_rules! cycle {
             ($g:expr, $txrx:ident) => {{
                 let g = $g;
@@ -795,7 +794,10 @@ impl Transport for EthercatBus {
             working_counter_ok: wkc_ok,
             all_op,
             lost_cycle: !wkc_ok,
-            late: wkc_ok && start.elapsed().as_nanos() as u64 > self.config.cycle_ns,
+            // An answer within the PDU timeout (at most the cycle) carries the inputs the drives
+            // sampled for this frame, however late this thread then runs: never `late` (a
+            // cycle thread that overran is the shell's missed cycle).
+            late: false,
         }
     }
 
