@@ -389,9 +389,30 @@ fn a_forger_races_for_the_command_channel(tag: &str, args: &[&str], closer: &str
     let Some(forged) = forged else {
         // The controller was first: the channel has no slot for anyone else, for the whole run.
         eprintln!("the controller had the command channel first: the forger got no publisher");
+        // Try again while the controller lives: once it has stopped, at the end of the run,
+        // the slot is free again, and taking it then proves nothing.
+        let mut refused = 0;
+        loop {
+            let again = cmd_svc.publisher_builder().create();
+            let controlled = w
+                .domain
+                .nodes()
+                .iter()
+                .any(|n| n.name == "controller" && n.alive);
+            assert!(
+                again.is_err() || !controlled,
+                "a second publisher on the command channel while the controller runs"
+            );
+            drop(again);
+            if !controlled {
+                break;
+            }
+            refused += 1;
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(refused > 0, "the controller ended before a second try");
         let out = wait_output(w.children_mut().last_mut().unwrap());
         assert!(out.status.success(), "{}", text(&out));
-        assert!(cmd_svc.publisher_builder().create().is_err());
         return;
     };
     eprintln!("the forger had the command channel first");

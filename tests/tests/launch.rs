@@ -111,8 +111,13 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
         .unwrap_or(0);
     assert!(
         states[hold].seq - states[last_cmd].seq <= 3,
-        "held {} ticks after the last command",
-        states[hold].seq - states[last_cmd].seq
+        "held {} ticks after the last command; (seq, last command, stale ticks, status) \
+         from 12 before it: {:?}",
+        states[hold].seq - states[last_cmd].seq,
+        states[last_cmd.saturating_sub(12)..=hold]
+            .iter()
+            .map(|s| (s.seq, s.last_command_seq, s.stale_ticks, s.status))
+            .collect::<Vec<_>>()
     );
     assert_eq!(states[hold].fault(), Some(FaultCode::CommandTimeout));
     drop(sub);
