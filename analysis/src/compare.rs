@@ -73,7 +73,7 @@ fn limit_cycle_joints(m: &Metrics) -> String {
         .torque_oscillation
         .iter()
         .enumerate()
-        .filter(|(_, o)| o.limit_cycle)
+        .filter(|(_, o)| o.unhealthy())
         .map(|(i, _)| (i + 1).to_string())
         .collect();
     if joints.is_empty() {
@@ -230,6 +230,7 @@ mod tests {
                 reversals_per_s: 29.0,
                 variation_per_limit_per_s: 51.0,
                 limit_cycle: true,
+                ..JointOscillation::default()
             },
         ];
         sick.unhealthy = vec![crate::health::limit_cycle_reason(

@@ -28,8 +28,20 @@
 //! A controller that fits its actuator keeps it near 0; above [`MAX_LIMITER_ACTIVE_FRACTION`]
 //! (5 %) the torque is shaped by limiters rather than by the law.
 //!
-//! A run that reaches its goal with a limit cycle, or limiter activity over 5 %, on any joint is
-//! **reached, unhealthy**: the summary names the joint and the figures, and `arm launch` exits 4.
+//! A limit cycle can also come in **bursts**: a disturbance (a phantom error from a stale sample,
+//! a lost command) sets a joint ringing at its slew limit for a few tens of cycles, then it
+//! settles. Averaged over a 10 s run that is nothing, but the torque plot shows it. So the same
+//! two figures are also taken over every window of `burst_window_s` (50 ms): at least 10
+//! reversals (a 100 Hz oscillation or faster) *and* half a torque limit of variation in one
+//! window is a **ringing burst**, named with its time. On the paper scenario the simulator and
+//! the emulated cabinets (realtime and lockstep) make at most 2 reversals in any window after
+//! the approach (and up to 0.63 limits of variation, in smooth swings). The emulated cabinet's
+//! simulator with lost and late frames, while a stale sample still went out under a new stamp,
+//! rang on every joint 1 ms after the first late frame: 28–30 reversals, 1.0–3.6 limits.
+//!
+//! A run that reaches its goal with a limit cycle or a ringing burst, or limiter activity over
+//! 5 %, on any joint is **reached, unhealthy**: the summary names the joint and the figures, and
+//! `arm launch` exits 4.
 
 use serde::{Deserialize, Serialize};
 
@@ -42,6 +54,12 @@ pub struct OscillationCriteria {
     pub min_reversals_per_s: f64,
     /// Total variation per second, in torque limits, at or above which it matters (5).
     pub min_variation_per_limit_per_s: f64,
+    /// The window of the burst check, s (0.05).
+    pub burst_window_s: f64,
+    /// Reversals in one window at or above which the torque rings (10).
+    pub min_burst_reversals: u32,
+    /// Variation in one window, in torque limits, at or above which the ringing matters (0.5).
+    pub min_burst_variation_per_limit: f64,
 }
 
 impl Default for OscillationCriteria {
@@ -50,6 +68,9 @@ impl Default for OscillationCriteria {
             deadband_fraction: 0.005,
             min_reversals_per_s: 10.0,
             min_variation_per_limit_per_s: 5.0,
+            burst_window_s: 0.05,
+            min_burst_reversals: 10,
+            min_burst_variation_per_limit: 0.5,
         }
     }
 }
@@ -63,41 +84,86 @@ pub struct JointOscillation {
     pub variation_per_limit_per_s: f64,
     /// Both at or over their thresholds.
     pub limit_cycle: bool,
+    /// The most reversals in one burst window.
+    #[serde(default)]
+    pub burst_reversals: u32,
+    /// The variation in that window, in torque limits.
+    #[serde(default)]
+    pub burst_variation_per_limit: f64,
+    /// When that window starts, s (the time axis of the samples given).
+    #[serde(default)]
+    pub burst_at_s: f64,
+    /// The window's reversals and variation both at or over their thresholds.
+    #[serde(default)]
+    pub ringing: bool,
 }
 
-/// The oscillation figures of one joint's commanded torque `tau` (N·m, one sample per cycle)
-/// over `duration_s`, for a joint whose torque limit is `tau_max_nm`.
+impl JointOscillation {
+    /// A limit cycle, sustained or in a burst.
+    pub fn unhealthy(&self) -> bool {
+        self.limit_cycle || self.ringing
+    }
+}
+
+/// The oscillation figures of one joint's commanded torque `tau` (N·m) sampled at the times
+/// `t` (s, increasing, one per cycle), for a joint whose torque limit is `tau_max_nm`.
 pub fn torque_oscillation(
+    t: &[f64],
     tau: &[f64],
-    duration_s: f64,
     tau_max_nm: f64,
     c: &OscillationCriteria,
 ) -> JointOscillation {
-    if tau.len() < 3 || duration_s <= 0.0 || tau_max_nm <= 0.0 || !tau_max_nm.is_finite() {
+    let len = tau.len().min(t.len());
+    let duration_s = if len > 0 { t[len - 1] - t[0] } else { 0.0 };
+    if len < 3 || duration_s <= 0.0 || tau_max_nm <= 0.0 || !tau_max_nm.is_finite() {
         return JointOscillation::default();
     }
     let deadband = c.deadband_fraction * tau_max_nm;
-    let mut reversals = 0usize;
-    let mut variation = 0.0;
+    // Per increment k (from sample k to k + 1): its size and whether it reversed the last one
+    // beyond the dead band.
+    let mut reversed = vec![false; len - 1];
+    let mut size = vec![0.0; len - 1];
     let mut last_sign = 0.0f64;
-    for w in tau.windows(2) {
-        let d = w[1] - w[0];
-        variation += d.abs();
+    for k in 0..len - 1 {
+        let d = tau[k + 1] - tau[k];
+        size[k] = d.abs();
         if d.abs() > deadband {
             let sign = d.signum();
-            if last_sign != 0.0 && sign != last_sign {
-                reversals += 1;
-            }
+            reversed[k] = last_sign != 0.0 && sign != last_sign;
             last_sign = sign;
         }
     }
+    let reversals = reversed.iter().filter(|r| **r).count();
+    let variation: f64 = size.iter().sum();
     let reversals_per_s = reversals as f64 / duration_s;
     let variation_per_limit_per_s = variation / duration_s / tau_max_nm;
+    // The burst window as a number of increments, from the mean sample spacing.
+    let window =
+        ((c.burst_window_s / (duration_s / (len - 1) as f64)).round() as usize).clamp(1, len - 1);
+    let (mut in_window, mut var_window) = (0u32, 0.0);
+    let (mut best, mut best_var, mut best_at) = (0u32, 0.0, 0usize);
+    for k in 0..len - 1 {
+        in_window += u32::from(reversed[k]);
+        var_window += size[k];
+        if k >= window {
+            in_window -= u32::from(reversed[k - window]);
+            var_window -= size[k - window];
+        }
+        if k + 1 >= window && (in_window, var_window) > (best, best_var) {
+            (best, best_var, best_at) = (in_window, var_window, k + 1 - window);
+        }
+    }
+    let burst_variation_per_limit = best_var.max(0.0) / tau_max_nm;
     JointOscillation {
         reversals_per_s,
         variation_per_limit_per_s,
         limit_cycle: reversals_per_s >= c.min_reversals_per_s
             && variation_per_limit_per_s >= c.min_variation_per_limit_per_s,
+        burst_reversals: best,
+        burst_variation_per_limit,
+        burst_at_s: t[best_at],
+        ringing: best >= c.min_burst_reversals
+            && burst_variation_per_limit >= c.min_burst_variation_per_limit,
     }
 }
 
@@ -129,13 +195,24 @@ pub fn limiter_reason(joint: usize, fraction: f64) -> String {
     )
 }
 
-/// The reason a run is unhealthy because of joint `joint` (0-based), for the summary.
+/// The reason a run is unhealthy because of joint `joint` (0-based), for the summary: the
+/// sustained limit cycle if there is one, else the worst ringing burst.
 pub fn limit_cycle_reason(joint: usize, o: &JointOscillation) -> String {
+    if o.limit_cycle || !o.ringing {
+        return format!(
+            "joint {}: torque limit cycle ({:.0} reversals/s, {:.1} torque limits/s of variation)",
+            joint + 1,
+            o.reversals_per_s,
+            o.variation_per_limit_per_s
+        );
+    }
     format!(
-        "joint {}: torque limit cycle ({:.0} reversals/s, {:.1} torque limits/s of variation)",
+        "joint {}: torque rang at {:.3} s ({} reversals, {:.1} torque limits of variation in {:.0} ms)",
         joint + 1,
-        o.reversals_per_s,
-        o.variation_per_limit_per_s
+        o.burst_at_s,
+        o.burst_reversals,
+        o.burst_variation_per_limit,
+        OscillationCriteria::default().burst_window_s * 1e3
     )
 }
 
@@ -165,7 +242,8 @@ mod tests {
     }
 
     fn check(tau: &(Vec<f64>, f64)) -> JointOscillation {
-        torque_oscillation(&tau.0, tau.1, 186.4, &OscillationCriteria::default())
+        let t: Vec<f64> = (0..tau.0.len()).map(|k| k as f64 * DT).collect();
+        torque_oscillation(&t, &tau.0, 186.4, &OscillationCriteria::default())
     }
 
     #[test]
@@ -237,12 +315,48 @@ mod tests {
     fn too_few_samples_or_no_limit_give_no_figures() {
         let c = OscillationCriteria::default();
         assert_eq!(
-            torque_oscillation(&[1.0, -1.0], 1.0, 10.0, &c),
+            torque_oscillation(&[0.0, 1.0], &[1.0, -1.0], 10.0, &c),
             JointOscillation::default()
         );
         assert_eq!(
-            torque_oscillation(&[1.0, -1.0, 1.0], 1.0, 0.0, &c),
+            torque_oscillation(&[0.0, 0.5, 1.0], &[1.0, -1.0, 1.0], 0.0, &c),
             JointOscillation::default()
         );
+    }
+
+    #[test]
+    fn a_short_ring_at_the_slew_limit_in_a_quiet_run_is_a_ringing_burst_named_with_its_time() {
+        // 10 s of smooth torque with 12 cycles of ±10 N·m every other cycle from 3 s on (what a
+        // stale sample under a new stamp set off): nothing in the run's averages, a burst in
+        // its window.
+        let ring = signal(10.0, |t| {
+            let k = (t / DT).round() as i64 - 3000;
+            let base = 30.0 * (0.5 * t).sin();
+            if (0..12).contains(&k) {
+                base + if k % 2 == 0 { 10.0 } else { -10.0 }
+            } else {
+                base
+            }
+        });
+        let o = check(&ring);
+        assert!(!o.limit_cycle, "{o:?}");
+        assert!(o.reversals_per_s < 2.0, "{o:?}");
+        assert!(o.ringing, "{o:?}");
+        assert!(o.burst_reversals >= 11, "{o:?}");
+        assert!((o.burst_at_s - 3.0).abs() <= 0.05, "{o:?}");
+        let why = limit_cycle_reason(0, &o);
+        assert!(why.starts_with("joint 1: torque rang at 2.9"), "{why}");
+        // The same ring half the size stays under the variation threshold: 12 cycles of
+        // ±2 N·m are 0.25 torque limits here.
+        let small = signal(10.0, |t| {
+            let k = (t / DT).round() as i64 - 3000;
+            if (0..12).contains(&k) && k % 2 == 0 {
+                2.0
+            } else {
+                0.0
+            }
+        });
+        let o = check(&small);
+        assert!(o.burst_reversals >= 10 && !o.ringing, "{o:?}");
     }
 }

@@ -253,20 +253,19 @@ fn health(m: &mut Metrics, log: &TrackingLog, robot: &Robot) {
     if len < start + 3 {
         return;
     }
-    let duration = log.t[len - 1] - log.t[start];
     let c = OscillationCriteria::default();
     let n = m.joints.min(robot.n());
     m.torque_oscillation = (0..n)
         .map(|i| {
             let tau: Vec<f64> = log.tau[start..len].iter().map(|t| t[i]).collect();
-            torque_oscillation(&tau, duration, robot.joints[i].limits.tau_max, &c)
+            torque_oscillation(&log.t[start..len], &tau, robot.joints[i].limits.tau_max, &c)
         })
         .collect();
     m.unhealthy = m
         .torque_oscillation
         .iter()
         .enumerate()
-        .filter(|(_, o)| o.limit_cycle)
+        .filter(|(_, o)| o.unhealthy())
         .map(|(i, o)| limit_cycle_reason(i, o))
         .collect();
     if log.limited.len() >= len {
