@@ -92,6 +92,8 @@ struct Stats {
     last_loop_latency_ns: u64,
     last_latch: Option<Latch>,
     last_phase: Phase,
+    /// The last operator request accepted (`OperatorCommand` as `u32`), to log news only.
+    last_request: Option<u32>,
 }
 
 struct Shell<H> {
@@ -175,6 +177,7 @@ pub fn run<H: Hardware>(
             last_loop_latency_ns: 0,
             last_latch: None,
             last_phase: Phase::Disabled,
+            last_request: None,
         },
         stop,
         name: cfg.name,
@@ -264,8 +267,16 @@ impl<H: Hardware> Shell<H> {
             let command = sample.payload().command;
             match self.core.operator_request(sample.payload()) {
                 Ok(()) => {
+                    // Senders repeat a request (20 times in 0.1 s) until they connect: logged
+                    // every time, the repeats filled the log queue of the cycle thread, which
+                    // then dropped the phase change they caused.
+                    let repeat = self.stats.last_request.replace(command) == Some(command);
                     if let Some(c) = OperatorCommand::from_u32(command) {
-                        tracing::info!(request = ?c, "{}: operator request accepted", self.name);
+                        if repeat {
+                            tracing::debug!(request = ?c, "{}: operator request repeated", self.name);
+                        } else {
+                            tracing::info!(request = ?c, "{}: operator request accepted", self.name);
+                        }
                     }
                 }
                 // A repeated enable (senders repeat requests until they connect) is no news.
