@@ -11,6 +11,15 @@
 //!   a = K γ_i ‖r‖, b = γ_i r_i H, whose exact solution w(T) = e^{−aT} w(0) + (1 − e^{−aT})/a · b
 //!   never diverges, whatever a T (forward Euler does once a T > 2).
 //! - After the update ‖Ŵ‖_F is scaled back onto `weight_bound` if it exceeds it.
+//! - Prepared tail ([`RbfNetwork::set_split`], [`RbfNetwork::prepare_tail`]): the input's last
+//!   components may be known a cycle ahead (the control law's setpoint part [q_d, q̇_d, q̈_d]
+//!   is sampled at the next state's time before that state exists). Node j's activation is
+//!   then the product of a tail factor exp(−‖x_t/s − c_jt‖² / 2σ²), computed ahead off the
+//!   loop's critical path, and a head factor over the rest. When every centre has the same
+//!   head (centres on the trajectory all have e = ė = 0) the head factor is one exponential
+//!   for all nodes. [`RbfNetwork::evaluate`] uses a prepared tail only if its input's tail is
+//!   bit for bit the prepared one, and otherwise computes the factors itself in the same
+//!   order, so a prepared and an unprepared evaluation agree bit for bit.
 //!
 //! Nothing here allocates after [`RbfNetwork::new`].
 //!
@@ -52,6 +61,16 @@ pub struct RbfNetwork {
     neg_inv_two_sigma_sq: f64,
     sigma: f64,
     weight_bound: f64,
+    /// Input components `[..split]` are the head, `[split..]` the tail (`split == d`: no tail).
+    split: usize,
+    /// Every active centre has the same head.
+    shared_head: bool,
+    /// The tail the factors below were computed for, unscaled (length d − split).
+    tail_x: Vec<f64>,
+    /// Per node, the tail factor for `tail_x` (length max_nodes).
+    tail_factor: Vec<f64>,
+    /// `tail_x` and `tail_factor` hold a prepared tail.
+    tail_ready: bool,
 }
 
 /// Σ (a_k − b_k)², with four partial sums so that the loop vectorises.
@@ -111,9 +130,57 @@ impl RbfNetwork {
             neg_inv_two_sigma_sq: -1.0 / (2.0 * sigma * sigma),
             sigma,
             weight_bound: f64::INFINITY,
+            split: d,
+            shared_head: false,
+            tail_x: vec![0.0; d],
+            tail_factor: vec![1.0; max_nodes],
+            tail_ready: false,
         };
         net.set_scale(scale);
         net
+    }
+
+    /// Makes the input components `[split..]` a tail that [`Self::prepare_tail`] can compute
+    /// ahead (`split` = d: none, the default). Changes the activations' rounding, not their
+    /// values: exp(a + b) becomes exp(a)·exp(b).
+    pub fn set_split(&mut self, split: usize) {
+        assert!(split <= self.d, "the split is an input index");
+        self.split = split;
+        self.tail_ready = false;
+        self.update_shared_head();
+    }
+
+    /// Computes the tail factors for an input whose components `[split..]` will be `tail`
+    /// (unscaled, length d − split), for the next [`Self::evaluate`]. Allocation-free.
+    pub fn prepare_tail(&mut self, tail: &[f64]) {
+        let split = self.split;
+        assert_eq!(tail.len(), self.d - split, "one value per tail component");
+        self.tail_x[..tail.len()].copy_from_slice(tail);
+        for (xs, (x, inv)) in self.xs[split..]
+            .iter_mut()
+            .zip(tail.iter().zip(&self.inv_scale[split..]))
+        {
+            *xs = x * inv;
+        }
+        self.compute_tail_factors();
+        self.tail_ready = true;
+    }
+
+    /// The tail factors from the scaled tail in `xs[split..]`.
+    fn compute_tail_factors(&mut self) {
+        let (d, split, k) = (self.d, self.split, self.neg_inv_two_sigma_sq);
+        let centres = self.centres[..self.m * d].chunks_exact(d);
+        for (f, c) in self.tail_factor.iter_mut().zip(centres) {
+            *f = (squared_distance(&self.xs[split..], &c[split..]) * k).exp();
+        }
+    }
+
+    fn update_shared_head(&mut self) {
+        let (d, split) = (self.d, self.split);
+        let first = &self.centres[..split];
+        self.shared_head = self.centres[..self.m * d]
+            .chunks_exact(d)
+            .all(|c| c[..split] == *first);
     }
 
     /// Sets the per-component input scales (length `d`, each > 0).
@@ -123,6 +190,7 @@ impl RbfNetwork {
             assert!(*s > 0.0, "input scales must be > 0");
             *inv = 1.0 / s;
         }
+        self.tail_ready = false;
     }
 
     /// Sets the Gaussian width σ (scaled units, > 0); centres and Ŵ are kept (live tuning).
@@ -130,6 +198,7 @@ impl RbfNetwork {
         assert!(sigma > 0.0, "sigma must be > 0");
         self.sigma = sigma;
         self.neg_inv_two_sigma_sq = -1.0 / (2.0 * sigma * sigma);
+        self.tail_ready = false;
     }
 
     /// Sets the bound on ‖Ŵ‖_F (N·m).
@@ -151,7 +220,7 @@ impl RbfNetwork {
             self.centres[j * d..(j + 1) * d].fill(c);
         }
         self.m = m;
-        self.reset_weights();
+        self.centres_changed();
     }
 
     /// Places the centres at the given points, in *unscaled* input units (each of length `d`);
@@ -168,6 +237,12 @@ impl RbfNetwork {
             m += 1;
         }
         self.m = m;
+        self.centres_changed();
+    }
+
+    fn centres_changed(&mut self) {
+        self.tail_ready = false;
+        self.update_shared_head();
         self.reset_weights();
     }
 
@@ -218,13 +293,36 @@ impl RbfNetwork {
     #[inline]
     pub fn evaluate(&mut self, x: &[f64]) {
         debug_assert_eq!(x.len(), self.d);
-        for ((xs, x), inv) in self.xs.iter_mut().zip(x).zip(&self.inv_scale) {
+        let (d, split, k) = (self.d, self.split, self.neg_inv_two_sigma_sq);
+        let prepared = self.tail_ready && x[split..] == self.tail_x[..d - split];
+        let scaled = if prepared { split } else { d };
+        for ((xs, x), inv) in self.xs[..scaled].iter_mut().zip(x).zip(&self.inv_scale) {
             *xs = x * inv;
         }
-        let d = self.d;
-        let centres = self.centres[..self.m * d].chunks_exact(d);
-        for (h, c) in self.h.iter_mut().zip(centres) {
-            *h = (squared_distance(&self.xs, c) * self.neg_inv_two_sigma_sq).exp();
+        if split == d {
+            let centres = self.centres[..self.m * d].chunks_exact(d);
+            for (h, c) in self.h.iter_mut().zip(centres) {
+                *h = (squared_distance(&self.xs, c) * k).exp();
+            }
+            return;
+        }
+        if !prepared {
+            // This input's tail replaces the prepared one (a repeat of it is then prepared).
+            self.compute_tail_factors();
+            self.tail_x[..d - split].copy_from_slice(&x[split..]);
+            self.tail_ready = true;
+        }
+        let m = self.m;
+        if self.shared_head && m > 0 {
+            let head = (squared_distance(&self.xs[..split], &self.centres[..split]) * k).exp();
+            for (h, f) in self.h[..m].iter_mut().zip(&self.tail_factor) {
+                *h = f * head;
+            }
+        } else {
+            let centres = self.centres[..m * d].chunks_exact(d);
+            for ((h, f), c) in self.h.iter_mut().zip(&self.tail_factor).zip(centres) {
+                *h = f * (squared_distance(&self.xs[..split], &c[..split]) * k).exp();
+            }
         }
     }
 
@@ -346,6 +444,84 @@ mod tests {
             sut.adapt(&[100.0, 100.0], &[1.0, -1.0], 0.0, 1e-2, &[false, false]);
         }
         assert!(sut.weight_norm() <= 5.0 + 1e-9);
+    }
+
+    /// The control law's shape: 30 inputs split after 12, 23 centres with a zero head.
+    fn split_net(shared_head: bool) -> RbfNetwork {
+        let (n, d, m) = (6, 30, 23);
+        let scale: Vec<f64> = (0..d).map(|k| 0.5 + 0.1 * k as f64).collect();
+        let mut net = RbfNetwork::new(d, n, m, 1.5, &scale);
+        let centres: Vec<Vec<f64>> = (0..m)
+            .map(|j| {
+                (0..d)
+                    .map(|k| match k < 2 * n {
+                        true if shared_head => 0.0,
+                        true => 0.01 * (j * k) as f64,
+                        false => ((j * 7 + k) as f64).sin(),
+                    })
+                    .collect()
+            })
+            .collect();
+        net.set_centres(centres.iter().map(|c| c.as_slice()));
+        for i in 0..n {
+            for (j, w) in net.weights[i * m..][..m].iter_mut().enumerate() {
+                *w = ((i + 2 * j) as f64).cos();
+            }
+        }
+        net
+    }
+
+    fn input(k: usize) -> Vec<f64> {
+        (0..30)
+            .map(|c| ((k * 3 + c) as f64 * 0.37).cos() * 0.5)
+            .collect()
+    }
+
+    #[test]
+    fn a_split_network_gives_the_unsplit_activations_to_rounding() {
+        for shared in [true, false] {
+            let mut whole = split_net(shared);
+            let mut split = split_net(shared);
+            split.set_split(12);
+            assert_eq!(split.shared_head, shared);
+            for k in 0..50 {
+                let x = input(k);
+                whole.evaluate(&x);
+                split.evaluate(&x);
+                for (a, b) in whole.activations().iter().zip(split.activations()) {
+                    assert!((a - b).abs() <= 1e-14 * a.abs().max(1e-300), "{a} {b}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_prepared_tail_gives_the_unprepared_evaluation_bit_for_bit_and_a_wrong_one_is_ignored() {
+        for shared in [true, false] {
+            let mut cold = split_net(shared);
+            let mut warm = split_net(shared);
+            cold.set_split(12);
+            warm.set_split(12);
+            for k in 0..50 {
+                let x = input(k);
+                // Every third cycle the prepared tail is not the one that comes.
+                let tail = if k % 3 == 2 { input(k + 1) } else { x.clone() };
+                warm.prepare_tail(&tail[12..]);
+                cold.evaluate(&x);
+                warm.evaluate(&x);
+                assert_eq!(cold.activations(), warm.activations(), "cycle {k}");
+                for i in 0..6 {
+                    assert_eq!(cold.output(i).to_bits(), warm.output(i).to_bits());
+                }
+            }
+            // A new σ makes the prepared factors wrong: they are not used.
+            warm.prepare_tail(&input(7)[12..]);
+            warm.set_sigma(0.7);
+            cold.set_sigma(0.7);
+            warm.evaluate(&input(7));
+            cold.evaluate(&input(7));
+            assert_eq!(cold.activations(), warm.activations());
+        }
     }
 
     #[test]

@@ -228,6 +228,9 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
     let n = setup.robot.n();
     let mut controller = Controller::new(&setup.config, &setup.robot, setup.rate_hz)?;
     let period_s = 1.0 / setup.rate_hz;
+    let period_ns = (1e9 / setup.rate_hz).round() as u64;
+    // The setpoint sampled ahead for the next state (`prepare_next`): (its stamp, it).
+    let mut next_sp: Option<(u64, Setpoint)> = None;
     let stale_ns = (setup.config.stale_after_ms * 1e6) as u64;
     tracing::info!(
         law = law.name(),
@@ -277,14 +280,16 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
             last_state_wall = monotonic_ns();
             stale = false;
         }
-        if trajectory.is_none() || pending.is_none() {
-            take_trajectory(
+        if (trajectory.is_none() || pending.is_none())
+            && take_trajectory(
                 &traj_sub,
                 &mut controller,
                 &mut trajectory,
                 &mut counters,
                 n,
-            );
+            )
+        {
+            next_sp = None;
         }
         let now = monotonic_ns();
         if now.saturating_sub(last_state_wall) > stale_ns && !stale {
@@ -315,11 +320,13 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 pending = None;
                 let t0 = monotonic_ns();
                 let hold = *hold_q.get_or_insert(state.q);
-                let sp = match &trajectory {
-                    // With delay compensation the law acts on the state d cycles ahead,
-                    // so the setpoint is sampled there too.
-                    Some(t) => t.sample(controller.setpoint_stamp_ns(state.stamp_ns)),
-                    None => Setpoint::at_rest(&hold),
+                // With delay compensation the law acts on the state d cycles ahead, so the
+                // setpoint is sampled there too.
+                let at = controller.setpoint_stamp_ns(state.stamp_ns);
+                let sp = match (&trajectory, next_sp.take()) {
+                    (Some(_), Some((stamp, sp))) if stamp == at => sp,
+                    (Some(t), _) => t.sample(at),
+                    (None, _) => Setpoint::at_rest(&hold),
                 };
                 controller
                     .set_fault(state.is_holding() || state.status_bits().has(StatusBits::FAULT));
@@ -356,6 +363,14 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                         }
                         let t1 = monotonic_ns();
                         controller.learn();
+                        // The next state most likely comes a period on: its setpoint, and the
+                        // law's work on it, now rather than on the loop's path.
+                        if let Some(t) = &trajectory {
+                            let next = controller.setpoint_stamp_ns(state.stamp_ns + period_ns);
+                            let sp = t.sample(next);
+                            controller.prepare_next(&sp);
+                            next_sp = Some((next, sp));
+                        }
                         let cycle_s = (compute_ns + (monotonic_ns() - t1)) as f64 * 1e-9;
                         exec.record(cycle_s);
                         if cycle_s > period_s {
@@ -375,13 +390,15 @@ pub fn run(args: &ServiceArgs, stop: &StopFlag) -> Result<RunCounters, Controlle
                 }
                 last_answered = Some(state.seq);
                 cycles += 1;
-                take_trajectory(
+                if take_trajectory(
                     &traj_sub,
                     &mut controller,
                     &mut trajectory,
                     &mut counters,
                     n,
-                );
+                ) {
+                    next_sp = None;
+                }
                 // A cycle boundary, the command sent: the place for a live change.
                 if let Some(d) = tuning.after_command(&mut controller, &state, trajectory.as_ref())
                 {
@@ -446,20 +463,22 @@ pub fn set_limiter_counters(
 }
 
 /// Takes the newest valid trajectory waiting on `sub` (preparing the law for it); invalid ones
-/// are counted and logged.
+/// are counted and logged. True if one was taken.
 fn take_trajectory(
     sub: &Subscriber<ipc::Service, Trajectory, ()>,
     controller: &mut Controller,
     trajectory: &mut Option<Trajectory>,
     counters: &mut RunCounters,
     n: usize,
-) {
+) -> bool {
+    let mut taken = false;
     while let Ok(Some(sample)) = sub.receive() {
         let t: &Trajectory = sample.payload();
         match t.validate() {
             Ok(()) if t.n() == n => {
                 controller.prepare(t);
                 *trajectory = Some(*t);
+                taken = true;
                 tracing::info!(id = t.id, segments = t.n_segments, "trajectory taken");
             }
             Ok(()) => {
@@ -477,6 +496,7 @@ fn take_trajectory(
             }
         }
     }
+    taken
 }
 
 #[cfg(test)]

@@ -53,8 +53,22 @@ impl Fnv {
     }
 }
 
+/// Whether the trace tells the controller the next setpoint ahead ([`Controller::prepare_next`]).
+#[derive(Clone, Copy, PartialEq)]
+enum Ahead {
+    No,
+    /// The setpoint that comes.
+    Right,
+    /// Every third cycle another one (2 ms later).
+    SometimesWrong,
+}
+
 /// Runs `cycles` cycles of `cfg` on paper6 (nominal 0.8×) and hashes every output bit.
 fn trace(cfg: &ControllerConfig, prepare: bool, cycles: usize) -> u64 {
+    trace_ahead(cfg, prepare, cycles, Ahead::No)
+}
+
+fn trace_ahead(cfg: &ControllerConfig, prepare: bool, cycles: usize, ahead: Ahead) -> u64 {
     let robot = Robot::builtin("paper6").unwrap();
     let n = robot.n();
     let traj = trajectory(n);
@@ -80,6 +94,12 @@ fn trace(cfg: &ControllerConfig, prepare: bool, cycles: usize) -> u64 {
         sut.set_fault((300..320).contains(&k));
         let out = sut.command(&state, &sp).unwrap();
         sut.learn();
+        let next = (k + 1) as f64 * 1e-3;
+        match ahead {
+            Ahead::No => {}
+            Ahead::SometimesWrong if k % 3 == 0 => sut.prepare_next(&traj.sample_at(next + 2e-3)),
+            _ => sut.prepare_next(&traj.sample_at(next)),
+        }
         for i in 0..n {
             h.word(out.tau[i].to_bits());
             h.word(out.tau_unsaturated[i].to_bits());
@@ -123,14 +143,43 @@ fn variants() -> Vec<(&'static str, ControllerConfig, bool)> {
     ]
 }
 
+/// The next setpoint told ahead, right or wrong, changes no bit of any law's output: in every
+/// variant, and with the actuator's slew and delay compensation (the hedged setpoint).
+#[test]
+fn the_next_setpoint_told_ahead_changes_no_bit_of_any_output() {
+    let mut cases = variants();
+    let mut shaped = cases[0].1.clone();
+    shaped.actuator.slew_nm_per_cycle = [5.0; 7];
+    shaped.actuator.resolution_nm = [0.02; 7];
+    shaped.actuator.delay_cycles = 1;
+    cases.push(("shaped", shaped, true));
+    for (name, cfg, prepare) in cases {
+        for law in LAWS {
+            let cfg = ControllerConfig { law, ..cfg.clone() };
+            let cold = trace_ahead(&cfg, prepare, 300, Ahead::No);
+            for ahead in [Ahead::Right, Ahead::SometimesWrong] {
+                assert_eq!(
+                    trace_ahead(&cfg, prepare, 300, ahead),
+                    cold,
+                    "{name}, {}",
+                    law.name()
+                );
+            }
+        }
+    }
+}
+
 /// The hashes recorded on the single-`match` controller (commit 52130bc), per variant and law
-/// in the order of [`variants`] × [`LAWS`].
+/// in the order of [`variants`] × [`LAWS`]. The RBF laws' columns were recorded again at the
+/// network's prepared setpoint part (a Gaussian as the product of two exponentials: the same
+/// activations to rounding, so the closed loop is unchanged — `arm launch sim` 0.088 mrad,
+/// torque RMS to the hundredth of a N·m before and after).
 const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "default",
         [
-            0xebee762739293b51,
-            0xd95d084f9f3755f7,
+            0x81651a7892a137a2,
+            0x4a69c1594b643eb7,
             0x7bff0db034b6b9f0,
             0xdee9646a7367b0ec,
             0xec929dfb8205b3f9,
@@ -139,8 +188,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "estimator",
         [
-            0x4bb432b9ba7ce691,
-            0x632eb64e0f61dc2c,
+            0x3c3e43b77ff71c30,
+            0x9e559b3c86722505,
             0x3e7cfcf3247c965e,
             0x65bfaff389496001,
             0xa9a6722e4d366985,
@@ -149,8 +198,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "sgn",
         [
-            0x356512f7ddf62081,
-            0xd95d084f9f3755f7,
+            0x925c0603f8eac36a,
+            0x4a69c1594b643eb7,
             0x7bff0db034b6b9f0,
             0xdee9646a7367b0ec,
             0xec929dfb8205b3f9,
@@ -159,8 +208,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "fixed",
         [
-            0x75639f27e718ed1b,
-            0x1d2e87975f25005c,
+            0xea7208ba9d344564,
+            0x2b0b59a8603ef26b,
             0x568b689f35150129,
             0xc0f5aad1aa4f9296,
             0x1ca8b9a82e75527d,
@@ -169,8 +218,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "grid",
         [
-            0xf9c2658568f7f1a8,
-            0xa80d55f3b4e0546f,
+            0xc8adaf77dd94dabb,
+            0xcc80e23e498f620e,
             0x7bff0db034b6b9f0,
             0xdee9646a7367b0ec,
             0xec929dfb8205b3f9,
@@ -179,8 +228,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "unprepared",
         [
-            0x6da2bf65f6ecd7ab,
-            0xbaaa1f3a2dfeacd9,
+            0xd37c014470a86cd8,
+            0xc30ab4fbbfe58e11,
             0x4b7999a33f74ead5,
             0x72689a2122608e6a,
             0x5fbb9249458d0339,
@@ -189,8 +238,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "reset+limits",
         [
-            0xd73d64db79e66adc,
-            0x688900a7795e3c71,
+            0x2cb35b75cbb01c4a,
+            0xb4727465890fba5a,
             0x80b05529a0e2d26,
             0x9dd0687df6051298,
             0xb3d88c6fa8414e4c,

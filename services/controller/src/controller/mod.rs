@@ -341,6 +341,25 @@ impl Controller {
         self.pending = false;
     }
 
+    /// Work for the next cycle that depends on its setpoint alone, done ahead: `sp` is the
+    /// setpoint the next [`Self::command`] will most likely get (the trajectory at the next
+    /// state's time plus [`Self::lookahead_s`]). Call it after [`Self::learn`]. The next
+    /// command's result is the same bit for bit whether or not it came, and whatever `sp`
+    /// was; a right guess only makes it faster (the RBF laws: the Gaussians' setpoint part).
+    /// Allocation-free.
+    pub fn prepare_next(&mut self, sp: &Setpoint) {
+        let hedged;
+        let sp = match &self.hedge {
+            // The hedge changes in `command` only: what it gives now is what it will give.
+            Some(h) => {
+                hedged = h.hedged(sp);
+                &hedged
+            }
+            None => sp,
+        };
+        self.law.prepare_setpoint(sp, self.n);
+    }
+
     /// One control cycle: [`Self::command`] then [`Self::learn`]. Allocation-free.
     pub fn update(
         &mut self,

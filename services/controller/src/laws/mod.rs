@@ -124,6 +124,13 @@ pub trait Law: std::fmt::Debug + Send {
         let _ = step;
     }
 
+    /// The setpoint the next [`Self::torque`] will most likely get (sampled at the next
+    /// state's time before that state exists): work that depends on it alone can be done now,
+    /// off the loop's critical path. A wrong guess costs only the time. Allocation-free.
+    fn prepare_setpoint(&mut self, sp: &Setpoint, n: usize) {
+        let _ = (sp, n);
+    }
+
     /// Forgets what the law learned (Ŵ = 0, integral = 0).
     fn reset(&mut self) {}
 

@@ -10,7 +10,7 @@
 use super::{Law, LawEntry, LawInput, LawSetup, LawTorque, LearnStep};
 use crate::config::{CentrePlacement, RbfConfig};
 use crate::network::RbfNetwork;
-use arm_interfaces::{ControlLaw, Trajectory};
+use arm_interfaces::{ControlLaw, Setpoint, Trajectory};
 
 /// The RBF law with or without its robust term.
 #[derive(Debug, Clone)]
@@ -45,6 +45,8 @@ impl RbfLaw {
         let mut net = RbfNetwork::new(d, n, rbf.max_nodes, rbf.sigma, setup.scale);
         net.set_weight_bound(rbf.weight_bound);
         net.set_grid(rbf.grid_nodes);
+        // [q_d, q̇_d, q̈_d] is known a cycle ahead ([`Law::prepare_setpoint`]).
+        net.set_split(2 * n);
         RbfLaw {
             robust,
             n,
@@ -110,6 +112,15 @@ impl Law for RbfLaw {
                 out.tau[i] += g.robust_gain[i] * g.boundary(t.r[i], i);
             }
         }
+    }
+
+    fn prepare_setpoint(&mut self, sp: &Setpoint, n: usize) {
+        for i in 0..n {
+            self.x[2 * n + i] = sp.q[i];
+            self.x[3 * n + i] = sp.qd[i];
+            self.x[4 * n + i] = sp.qdd[i];
+        }
+        self.net.prepare_tail(&self.x[2 * n..5 * n]);
     }
 
     #[inline]
