@@ -6,7 +6,8 @@
 //!    [`exit::BAD_INPUT`] with the error and publishes nothing.
 //! 2. Waits for the newest [`JointState`] (history 1: the plant's state 0 arrives even if it
 //!    was published before the planner started) that can follow a trajectory — any state in
-//!    lockstep, an enabled one in realtime — for at most `state_timeout_s`.
+//!    lockstep, an enabled one in realtime — for at most `state_timeout_s`. A state with a
+//!    latched fault ends the wait at once: [`exit::FAILED`], nothing published.
 //! 3. Publishes the [`Trajectory`] with `start_ns = state.stamp_ns + lead_s` and notifies the
 //!    trajectory event.
 //! 4. Tracks: each state goes to the [`Monitor`]; its reports are published on the planner-
@@ -244,6 +245,16 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
             let bits = s.status_bits();
             if bits.has(StatusBits::LOCKSTEP) || bits.has(StatusBits::ENABLED) {
                 break s;
+            }
+            // A fault latched before the start (the loop stalled, an e-stop): it stays until
+            // an operator reset, so there is nothing to wait for and nothing will be tracked.
+            if bits.has(StatusBits::FAULT) {
+                let fault = s.fault().map_or("unknown", |f| f.name());
+                warn!(
+                    "verdict: NOT reached: the loop latched fault '{fault}' at state {} before                      the trajectory started; nothing was published",
+                    s.seq
+                );
+                return Ok(exit::FAILED);
             }
             if !waiting_logged {
                 info!("waiting for the loop to be enabled before starting the trajectory");

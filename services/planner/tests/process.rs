@@ -334,6 +334,46 @@ fn planner_gives_up_with_a_clear_error_when_no_state_arrives() {
     );
 }
 
+/// A realtime loop that latched a fault before it was ever enabled (it stalled, say): the
+/// fault stays until an operator reset, so the planner does not wait out its 10 s for an enabled
+/// state. It ends at once, "not reached", naming the fault, and publishes no trajectory.
+#[test]
+fn a_fault_latched_before_the_start_ends_the_wait_at_once_not_reached_naming_it() {
+    // A wait that ran out would be exit 3 (peer lost), and only after the hang guard.
+    let plant = Plant::new("pl-latched", "state_timeout_s = 600");
+    let mut child = plant.spawn_scenario();
+    let node = plant.node();
+    let state_pub = services::joint_state(node)
+        .expect("state service")
+        .publisher_builder()
+        .create()
+        .expect("state publisher");
+    let mut s = state(7, 7_000_000, &[0.0, 0.0]);
+    s.status = arm_interfaces::StatusBits::FAULT | arm_interfaces::StatusBits::HOLDING;
+    s.fault_code = arm_interfaces::FaultCode::LoopStalled as u32;
+    let t0 = Instant::now();
+    let (code, err) = loop {
+        let _ = state_pub.update_connections();
+        let _ = state_pub.send_copy(s);
+        if let Some(status) = child.try_wait().expect("wait") {
+            let mut err = String::new();
+            child.stderr.take().map(|mut e| e.read_to_string(&mut err));
+            break (status.code().expect("exited") as u8, err);
+        }
+        assert!(t0.elapsed() < HANG_GUARD, "the planner waited on");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!(code, exit::FAILED, "stderr: {err}");
+    assert!(
+        err.contains("NOT reached") && err.contains("'loop-stalled'") && err.contains("state 7"),
+        "stderr: {err}"
+    );
+    assert!(
+        !services::exists(plant.node(), services::TRAJECTORY),
+        "nothing was published"
+    );
+}
+
 #[test]
 fn bad_task_exits_bad_input_and_publishes_nothing() {
     let plant = Plant::new("pl-bad", "");
