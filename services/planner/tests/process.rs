@@ -54,6 +54,17 @@ impl Plant {
         }
     }
 
+    /// A joint-state publisher, as the plant's.
+    fn state_publisher(
+        &self,
+    ) -> iceoryx2::port::publisher::Publisher<ipc::Service, JointState, ()> {
+        services::joint_state(self.node())
+            .expect("state service")
+            .publisher_builder()
+            .create()
+            .expect("state publisher")
+    }
+
     fn node(&self) -> &Node<ipc::Service> {
         self.node.as_ref().expect("node alive")
     }
@@ -98,15 +109,21 @@ fn state(seq: u64, stamp_ns: u64, q: &[f64]) -> JointState {
     s
 }
 
+/// The exit code and stderr of `child` if it has exited.
+fn exited(child: &mut Child) -> Option<(u8, String)> {
+    let status = child.try_wait().expect("wait")?;
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut err);
+    }
+    Some((status.code().expect("exited, not killed") as u8, err))
+}
+
 fn wait_exit(child: &mut Child) -> (u8, String) {
     let t0 = Instant::now();
     loop {
-        if let Some(status) = child.try_wait().expect("wait") {
-            let mut err = String::new();
-            if let Some(mut e) = child.stderr.take() {
-                let _ = e.read_to_string(&mut err);
-            }
-            return (status.code().expect("exited, not killed") as u8, err);
+        if let Some(out) = exited(child) {
+            return out;
         }
         if t0.elapsed() > HANG_GUARD {
             let _ = child.kill();
@@ -126,11 +143,7 @@ fn trajectory_after_state(
     iceoryx2::port::publisher::Publisher<ipc::Service, JointState, ()>,
 ) {
     let node = plant.node();
-    let state_pub = services::joint_state(node)
-        .expect("state service")
-        .publisher_builder()
-        .create()
-        .expect("state publisher");
+    let state_pub = plant.state_publisher();
     let notifier = services::event(node, services::JOINT_STATE)
         .expect("state event")
         .notifier_builder()
@@ -342,12 +355,7 @@ fn a_fault_latched_before_the_start_ends_the_wait_at_once_not_reached_naming_it(
     // A wait that ran out would be exit 3 (peer lost), and only after the hang guard.
     let plant = Plant::new("pl-latched", "state_timeout_s = 600");
     let mut child = plant.spawn_scenario();
-    let node = plant.node();
-    let state_pub = services::joint_state(node)
-        .expect("state service")
-        .publisher_builder()
-        .create()
-        .expect("state publisher");
+    let state_pub = plant.state_publisher();
     let mut s = state(7, 7_000_000, &[0.0, 0.0]);
     s.status = arm_interfaces::StatusBits::FAULT | arm_interfaces::StatusBits::HOLDING;
     s.fault_code = arm_interfaces::FaultCode::LoopStalled as u32;
@@ -355,10 +363,8 @@ fn a_fault_latched_before_the_start_ends_the_wait_at_once_not_reached_naming_it(
     let (code, err) = loop {
         let _ = state_pub.update_connections();
         let _ = state_pub.send_copy(s);
-        if let Some(status) = child.try_wait().expect("wait") {
-            let mut err = String::new();
-            child.stderr.take().map(|mut e| e.read_to_string(&mut err));
-            break (status.code().expect("exited") as u8, err);
+        if let Some(out) = exited(&mut child) {
+            break out;
         }
         assert!(t0.elapsed() < HANG_GUARD, "the planner waited on");
         std::thread::sleep(Duration::from_millis(5));

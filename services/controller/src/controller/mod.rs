@@ -348,16 +348,14 @@ impl Controller {
     /// was; a right guess only makes it faster (the RBF laws: the Gaussians' setpoint part).
     /// Allocation-free.
     pub fn prepare_next(&mut self, sp: &Setpoint) {
-        let hedged;
-        let sp = match &self.hedge {
-            // The hedge changes in `command` only: what it gives now is what it will give.
-            Some(h) => {
-                hedged = h.hedged(sp);
-                &hedged
-            }
-            None => sp,
-        };
-        self.law.prepare_setpoint(sp, self.n);
+        // The hedge changes in `command` only: what it gives now is what it will give.
+        let sp = self.hedged(sp);
+        self.law.prepare_setpoint(&sp, self.n);
+    }
+
+    /// The setpoint the law acts on: `sp` moved by the hedge, if there is one.
+    fn hedged(&self, sp: &Setpoint) -> Setpoint {
+        self.hedge.as_ref().map_or(*sp, |h| h.hedged(sp))
     }
 
     /// One control cycle: [`Self::command`] then [`Self::learn`]. Allocation-free.
@@ -406,14 +404,7 @@ impl Controller {
             }
             None => state,
         };
-        let hedged;
-        let sp = match &self.hedge {
-            Some(h) => {
-                hedged = h.hedged(sp);
-                &hedged
-            }
-            None => sp,
-        };
+        let sp = &self.hedged(sp);
         let tau_env = self.environment_torque(acting, sp);
         self.step.track = Tracking::new(acting, sp, &self.gains.lambda, n);
         let track = &self.step.track;
