@@ -89,10 +89,28 @@ fn killing_the_controller_holds_the_plant_and_a_relaunch_just_works() {
         .buffer_size(services::LOSSLESS_BUFFER)
         .create()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    // Kill it once it controls the enabled arm: killed before the supervisor's enable (which
+    // comes late on a loaded machine), the hold came 3 ticks after the enable, counted here
+    // from the last command accepted while disabled ("held 8 ticks after the last command").
+    let mut states: Vec<JointState> = Vec::new();
+    let t0 = std::time::Instant::now();
+    while states
+        .iter()
+        .filter(|s| s.status_bits().has(StatusBits::ENABLED))
+        .count()
+        < 100
+    {
+        while let Ok(Some(s)) = sub.receive() {
+            states.push(*s);
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the plant was never enabled"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
     signal(ctl, libc::SIGKILL);
 
-    let mut states: Vec<JointState> = Vec::new();
     let t0 = std::time::Instant::now();
     while t0.elapsed() < Duration::from_secs(20) {
         while let Ok(Some(s)) = sub.receive() {

@@ -630,6 +630,7 @@ pub fn run_latency(opts: &BenchOptions, progress: &dyn Fn(&str)) -> BenchReport 
             row.extra.insert("sim_speed".into(), m.sim_speed);
             row.extra.insert("sim_s".into(), m.sim_s);
             row.extra.insert("wall_s".into(), m.wall_s);
+            row.extra.insert("max_at_sim_s".into(), m.longest_at_s);
             rep.push(row, Some(m.period));
         }
         Err(e) => rep.push(PathResult::skipped(&path, wait, skip_reason(&e)), None),

@@ -18,6 +18,8 @@ pub struct StackMeasurement {
     pub planner_exit: String,
     /// Processes that ran, or why one did not.
     pub processes: Vec<String>,
+    /// The simulated time at the end of the longest period, s (where the stall was).
+    pub longest_at_s: f64,
 }
 
 /// Runs planner, controller, plant (lockstep) and recorder on the paper task until the planner
@@ -107,6 +109,7 @@ pub fn run_full_stack(
         let mut first: Option<JointState> = None;
         let mut moving: Option<JointState> = None;
         let mut last: Option<JointState> = None;
+        let mut longest = 0u64;
         loop {
             while let Ok(Some(s)) = state_sub.receive() {
                 let s: JointState = *s.payload();
@@ -119,8 +122,12 @@ pub fn run_full_stack(
                 }
                 if let Some(p) = last {
                     if s.seq == p.seq + 1 && moving.is_some() {
-                        m.period
-                            .record_ns(s.publish_mono_ns.saturating_sub(p.publish_mono_ns));
+                        let period = s.publish_mono_ns.saturating_sub(p.publish_mono_ns);
+                        m.period.record_ns(period);
+                        if period > longest {
+                            longest = period;
+                            m.longest_at_s = s.stamp_ns as f64 * 1e-9;
+                        }
                     }
                 }
                 last = Some(s);
