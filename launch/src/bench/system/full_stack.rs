@@ -116,10 +116,8 @@ pub fn run_full_stack(
                 if first.is_none() {
                     first = Some(s);
                 }
-                // The loop runs once the controller answers state 0.
-                if s.seq == 1 {
-                    moving = Some(s);
-                }
+                // The loop runs once the controller answers state 0 (with the plan: the gap
+                // before state 1 is the start-up, not a period, as `sim_speed` counts it).
                 if let Some(p) = last {
                     if s.seq == p.seq + 1 && moving.is_some() {
                         let period = s.publish_mono_ns.saturating_sub(p.publish_mono_ns);
@@ -129,6 +127,9 @@ pub fn run_full_stack(
                             m.longest_at_s = s.stamp_ns as f64 * 1e-9;
                         }
                     }
+                }
+                if s.seq == 1 {
+                    moving = Some(s);
                 }
                 last = Some(s);
             }
