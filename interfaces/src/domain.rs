@@ -18,6 +18,11 @@ pub const SHM_DIR_ENV: &str = "RBF_ARM_SHM_DIR";
 /// bytes, `sun_path`) contains the root path and the prefix: longer names fail at run time.
 pub const MAX_DOMAIN_LEN: usize = 24;
 
+/// The longest root path (`<base>/<domain>/`) plus file prefix (`arm_<domain>_`) whose event
+/// sockets iceoryx2 0.10 can create, bytes: it adds 36 to them, and a Unix socket path has at
+/// most 108 (measured: 72 works, 73 fails with `ListenerCreateError::ResourceCreationFailed`).
+pub const MAX_ROOT_AND_PREFIX_LEN: usize = 72;
+
 /// The domain used when none is given.
 pub const DEFAULT_DOMAIN: &str = "default";
 
@@ -36,6 +41,14 @@ pub enum DomainError {
         node: String,
         /// iceoryx2's reason.
         reason: String,
+    },
+    /// The domain's root path and file prefix are too long for iceoryx2's event sockets.
+    #[error("shared-memory root '{path}' is too long: with the domain's file prefix it takes {len} bytes, and at most {MAX_ROOT_AND_PREFIX_LEN} fit iceoryx2's event sockets (a Unix socket path has at most 108 bytes); fix: a shorter ${SHM_DIR_ENV} or domain name")]
+    RootTooLong {
+        /// The domain's root directory.
+        path: PathBuf,
+        /// Its length plus the file prefix's, bytes.
+        len: usize,
     },
     /// The domain's root directory (or the base above it) could be tampered with by another
     /// user: owned by someone else, or writable by group or others.
@@ -154,6 +167,12 @@ impl Domain {
     /// whoever can write there can replace the domain's service files.
     pub fn ensure_private_root(&self) -> Result<(), DomainError> {
         use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+        let root = self.root_dir();
+        // `<base>/<domain>/` and `arm_<domain>_`, as `new` builds them.
+        let len = root.as_os_str().len() + 1 + self.name.len() + 5;
+        if len > MAX_ROOT_AND_PREFIX_LEN {
+            return Err(DomainError::RootTooLong { path: root, len });
+        }
         for dir in [base_dir(), self.root_dir()] {
             let created = std::fs::DirBuilder::new().mode(0o700).create(&dir);
             if let Err(e) = created {

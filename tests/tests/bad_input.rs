@@ -244,8 +244,9 @@ fn absurd_durations_are_refused_by_every_command_without_a_panic() {
 }
 
 /// A shared-memory base directory that group or others may write (anyone could replace the
-/// domain's service files), or that another user owns, is refused before anything starts:
-/// exit 5, the path and the fix named, no run directory; one created by rbf-arm is 0700.
+/// domain's service files), that another user owns, or whose path is too long for iceoryx2's
+/// event sockets, is refused before anything starts: exit 5, the path and the fix named, no
+/// run directory; one created by rbf-arm is 0700.
 #[test]
 fn an_unsafe_shared_memory_root_is_refused_before_anything_starts() {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
@@ -279,11 +280,33 @@ fn an_unsafe_shared_memory_root_is_refused_before_anything_starts() {
         let msg = text(&launch(&theirs));
         assert!(msg.contains("owned by uid 65534"), "{msg}");
     }
-    // A fresh base is made owner-only.
-    let fresh = w.dir.path().join("fresh");
-    let out = launch(&fresh);
+    // A base too long for iceoryx2's event sockets is refused too, naming the fix, before it
+    // is made (it failed at the plant's first listener with `ResourceCreationFailed`).
+    let long = w.dir.path().join("x".repeat(60));
+    let msg = text(&launch(&long));
+    assert!(
+        msg.contains("is too long") && msg.contains("RBF_ARM_SHM_DIR"),
+        "{msg}"
+    );
+    assert!(!long.exists(), "the too-long base was made");
+    assert!(w.run_dirs().is_empty(), "a run directory was made");
+    // A fresh base is made owner-only. On tmpfs, as a base should be: under the temporary
+    // directory it was on ext4 here, where iceoryx2's node and service files cost milliseconds
+    // each, and twice the run's first answer never came within 10 s while the suite fsynced.
+    struct Removed(std::path::PathBuf);
+    impl Drop for Removed {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+    // Short: the event sockets below it must fit a Unix socket path (108 bytes).
+    let fresh = Removed(std::path::PathBuf::from(format!(
+        "/dev/shm/rf{}",
+        std::process::id()
+    )));
+    let out = launch(&fresh.0);
     assert!(out.status.success(), "{}", text(&out));
-    assert_eq!(std::fs::metadata(&fresh).unwrap().mode() & 0o777, 0o700);
+    assert_eq!(std::fs::metadata(&fresh.0).unwrap().mode() & 0o777, 0o700);
 }
 
 /// One binary run that must be refused: exit 2, `flag` (or one of `a|b`) in its message, no
