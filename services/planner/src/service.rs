@@ -251,7 +251,8 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
             if bits.has(StatusBits::FAULT) {
                 let fault = s.fault().map_or("unknown", |f| f.name());
                 warn!(
-                    "verdict: NOT reached: the loop latched fault '{fault}' at state {} before                      the trajectory started; nothing was published",
+                    "verdict: NOT reached: the loop latched fault '{fault}' at state {} before \
+                     the trajectory started; nothing was published",
                     s.seq
                 );
                 return Ok(exit::FAILED);
