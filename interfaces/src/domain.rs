@@ -167,11 +167,13 @@ impl Domain {
     /// whoever can write there can replace the domain's service files.
     pub fn ensure_private_root(&self) -> Result<(), DomainError> {
         use std::os::unix::fs::{DirBuilderExt, MetadataExt};
-        let root = self.root_dir();
-        // `<base>/<domain>/` and `arm_<domain>_`, as `new` builds them.
-        let len = root.as_os_str().len() + 1 + self.name.len() + 5;
+        let global = &self.config.global;
+        let len = global.root_path().as_bytes().len() + global.prefix.as_bytes().len();
         if len > MAX_ROOT_AND_PREFIX_LEN {
-            return Err(DomainError::RootTooLong { path: root, len });
+            return Err(DomainError::RootTooLong {
+                path: self.root_dir(),
+                len,
+            });
         }
         for dir in [base_dir(), self.root_dir()] {
             let created = std::fs::DirBuilder::new().mode(0o700).create(&dir);
