@@ -294,9 +294,7 @@ impl RbfNetwork {
     pub fn evaluate(&mut self, x: &[f64]) {
         debug_assert_eq!(x.len(), self.d);
         let (d, split, k) = (self.d, self.split, self.neg_inv_two_sigma_sq);
-        let prepared = self.tail_ready && x[split..] == self.tail_x[..d - split];
-        let scaled = if prepared { split } else { d };
-        for ((xs, x), inv) in self.xs[..scaled].iter_mut().zip(x).zip(&self.inv_scale) {
+        for ((xs, x), inv) in self.xs[..split].iter_mut().zip(x).zip(&self.inv_scale) {
             *xs = x * inv;
         }
         if split == d {
@@ -306,11 +304,9 @@ impl RbfNetwork {
             }
             return;
         }
-        if !prepared {
+        if !(self.tail_ready && x[split..] == self.tail_x[..d - split]) {
             // This input's tail replaces the prepared one (a repeat of it is then prepared).
-            self.compute_tail_factors();
-            self.tail_x[..d - split].copy_from_slice(&x[split..]);
-            self.tail_ready = true;
+            self.prepare_tail(&x[split..]);
         }
         let m = self.m;
         if self.shared_head && m > 0 {
