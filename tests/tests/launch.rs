@@ -5,6 +5,16 @@ use arm_tests::*;
 use std::process::Output;
 use std::time::Duration;
 
+/// A per-joint metric of `metrics.json` (one number per joint).
+fn per_joint(m: &serde_json::Value, key: &str) -> Vec<f64> {
+    m[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("no {key}: {m}"))
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
+}
+
 fn metric(m: &serde_json::Value, key: &str) -> f64 {
     let v = &m[key];
     // A metric may be one number or an object with an overall value.
@@ -397,14 +407,6 @@ fn lost_and_late_bus_frames_leave_the_tracking_as_it_is_without_them() {
         (ss - ss0).abs() <= 0.01 * ss0,
         "{ss} against {ss0} rad\n{msg}"
     );
-    let per_joint = |m: &serde_json::Value, key: &str| -> Vec<f64> {
-        m[key]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect()
-    };
     let (rms, rms0) = (
         per_joint(&m, "torque_rms_nm"),
         per_joint(&base, "torque_rms_nm"),
@@ -646,14 +648,6 @@ fn the_emulated_cabinet_tracks_like_its_simulator_within_the_sim_to_real_floors(
             .output()
             .unwrap();
         (out.status.code(), text(&out), newest_metrics(&w))
-    };
-    let per_joint = |m: &serde_json::Value, key: &str| -> Vec<f64> {
-        m[key]
-            .as_array()
-            .unwrap_or_else(|| panic!("no {key}: {m}"))
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect()
     };
     let (code, msg, sim) = launch(&["sim"]);
     assert_eq!(code, Some(0), "{msg}");
