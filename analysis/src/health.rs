@@ -140,7 +140,13 @@ pub fn torque_oscillation(
     // The burst window as a number of increments, from the mean sample spacing.
     let window =
         ((c.burst_window_s / (duration_s / (len - 1) as f64)).round() as usize).clamp(1, len - 1);
+    let rings = |reversals: u32, variation: f64| {
+        reversals >= c.min_burst_reversals
+            && variation / tau_max_nm >= c.min_burst_variation_per_limit
+    };
     let (mut in_window, mut var_window) = (0u32, 0.0);
+    // The worst window: a ringing one before any other (one with many reversals of dither
+    // must not hide a real ring elsewhere), then the most reversals, then the most variation.
     let (mut best, mut best_var, mut best_at) = (0u32, 0.0, 0usize);
     for k in 0..len - 1 {
         in_window += u32::from(reversed[k]);
@@ -149,7 +155,8 @@ pub fn torque_oscillation(
             in_window -= u32::from(reversed[k - window]);
             var_window -= size[k - window];
         }
-        if k + 1 >= window && (in_window, var_window) > (best, best_var) {
+        let key = (rings(in_window, var_window), in_window, var_window);
+        if k + 1 >= window && key > (rings(best, best_var), best, best_var) {
             (best, best_var, best_at) = (in_window, var_window, k + 1 - window);
         }
     }
@@ -162,8 +169,7 @@ pub fn torque_oscillation(
         burst_reversals: best,
         burst_variation_per_limit,
         burst_at_s: t[best_at],
-        ringing: best >= c.min_burst_reversals
-            && burst_variation_per_limit >= c.min_burst_variation_per_limit,
+        ringing: rings(best, best_var),
     }
 }
 
@@ -358,5 +364,20 @@ mod tests {
         });
         let o = check(&small);
         assert!(o.burst_reversals >= 10 && !o.ringing, "{o:?}");
+        // Dither beyond the dead band reverses more often than the ring (every cycle for
+        // 0.2 s at 1 s, a tenth of a torque limit's swing in 50 ms) and must not hide it.
+        let both = signal(10.0, |t| {
+            let k = (t / DT).round() as i64;
+            match k {
+                1000..1200 if k % 2 == 0 => 0.5,
+                1000..1200 => -0.5,
+                3000..3012 if k % 2 == 0 => 10.0,
+                3000..3012 => -10.0,
+                _ => 0.0,
+            }
+        });
+        let o = check(&both);
+        assert!(o.ringing, "{o:?}");
+        assert!((o.burst_at_s - 3.0).abs() <= 0.05, "{o:?}");
     }
 }
