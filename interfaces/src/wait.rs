@@ -95,6 +95,12 @@ pub fn must_notify(peer_spin_until_mono_ns: u64, sent_mono_ns: u64) -> bool {
 /// had the CPU (a yield to the peer costs a step, ~10 µs).
 pub const LOST_CPU_NS: u64 = ADAPTIVE_SPIN_NS;
 
+/// How long a poll spins between two yields, ns. A yield is a system call (0.4 µs on the
+/// 2-vCPU KVM guests here, even with nothing else runnable): yielding at every look made the
+/// waiter see an answer up to that late, a third of a lockstep round trip. Short enough that
+/// a process queued on the waiter's CPU waits no longer than this for it.
+pub const YIELD_INTERVAL_NS: u64 = 2_000;
+
 /// Messages for which an adaptive waiter blocks at once after a first lost CPU; each loss
 /// during or soon after a back-off doubles it, up to [`MAX_BACKOFF_MESSAGES`].
 pub const MIN_BACKOFF_MESSAGES: u32 = 256;
@@ -120,6 +126,8 @@ pub struct Poller {
     clean: u32,
     /// Times a poll lost its CPU and the waiter backed off.
     pub backoffs: u64,
+    /// Yields made while polling.
+    yields: u64,
 }
 
 impl Poller {
@@ -146,25 +154,36 @@ impl Poller {
 
     /// Polls `ready` until it returns true (then true) or `CLOCK_MONOTONIC` reaches
     /// `until_mono_ns` (then the result of one last poll after that clock read).
+    ///
+    /// The first look that finds nothing yields the CPU: the peer woken by this side's event
+    /// is often queued on this very CPU (wake-affine placement), and right after a publish is
+    /// when its answer is least likely. Then it spins, and yields again every
+    /// [`YIELD_INTERVAL_NS`] to whatever else waits for this CPU (the recorder).
     pub fn poll_until(&mut self, until_mono_ns: u64, mut ready: impl FnMut() -> bool) -> bool {
         let mut last = crate::clock::monotonic_ns();
+        let mut yield_at = last;
         loop {
             if ready() {
                 return true;
             }
             let now = crate::clock::monotonic_ns();
-            // One look and one yield: longer means the CPU went to someone else.
+            // One look (and a yield or a pause): longer means the CPU went to someone else.
             if now - last > LOST_CPU_NS && self.backoff == 0 {
                 self.lost_cpu();
             }
             if now >= until_mono_ns {
                 return ready();
             }
-            // Yield, not pause: the peer woken by our last event is often queued on this very
-            // CPU (wake-affine placement), and a plain spin would keep it off until the window
-            // ends. With nothing else runnable the yield returns at once.
-            std::thread::yield_now();
-            last = crate::clock::monotonic_ns();
+            if now >= yield_at {
+                // With nothing else runnable the yield returns at once.
+                std::thread::yield_now();
+                self.yields += 1;
+                last = crate::clock::monotonic_ns();
+                yield_at = last + YIELD_INTERVAL_NS;
+            } else {
+                std::hint::spin_loop();
+                last = now;
+            }
         }
     }
 }
@@ -233,6 +252,31 @@ mod tests {
             false
         }));
         assert_eq!(looks, 2, "one look, then one after the clock read");
+    }
+
+    #[test]
+    fn a_poll_yields_at_its_first_empty_look_and_then_only_every_interval() {
+        let mut p = Poller::default();
+        let mut looks = 0u64;
+        let start = crate::clock::monotonic_ns();
+        let window = 100_000;
+        assert!(!p.poll_until(start + window, || {
+            looks += 1;
+            false
+        }));
+        let spent = crate::clock::monotonic_ns() - start;
+        assert!(p.yields >= 1, "no yield at the first empty look");
+        assert!(
+            p.yields <= 1 + spent / YIELD_INTERVAL_NS,
+            "{} yields in {spent} ns: more than one per {YIELD_INTERVAL_NS} ns",
+            p.yields
+        );
+        // A yield at every look (the old poll) gives looks = yields + 2.
+        assert!(
+            looks > 2 * p.yields + 2,
+            "{looks} looks for {} yields: the poll does not spin between yields",
+            p.yields
+        );
     }
 
     #[test]
