@@ -71,6 +71,10 @@ pub struct TrackingLog {
     pub compute_s: Vec<f64>,
     /// State publish → answering command publish, s.
     pub loop_latency_s: Vec<f64>,
+    /// Per sample, the loop's count so far of cycles that ran on a held or reused command
+    /// because no fresh one came (the state's `stale_ticks`). Empty for logs without it.
+    #[serde(default)]
+    pub stale_ticks: Vec<u64>,
 }
 
 impl TrackingLog {
@@ -215,6 +219,70 @@ pub struct Metrics {
     /// refused, in order.
     #[serde(default)]
     pub tuning_events: Vec<crate::events::TuningEvent>,
+    /// Cycles the loop ran without a fresh command over the samples ([`StaleCommands`]).
+    #[serde(default)]
+    pub stale_commands: StaleCommands,
+}
+
+/// The cycles a loop ran on a held or reused command because no fresh one came: the
+/// controller stalled, or its commands were lost or late. In the summary, since a few such
+/// cycles at a bad time show in the tracking error.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StaleCommands {
+    /// Such cycles in all.
+    pub cycles: u64,
+    /// The longest run of them in a row.
+    pub longest_cycles: u64,
+    /// Sample time of the longest run's first cycle, from the trajectory's start, s.
+    pub longest_at_s: Option<f64>,
+    /// Its length in time (its cycles times the mean sample spacing), s.
+    pub longest_s: f64,
+}
+
+impl StaleCommands {
+    /// Counts them in `log` (nothing if it has no `stale_ticks`).
+    pub fn of(log: &TrackingLog) -> Self {
+        let mut sc = StaleCommands::default();
+        let st = &log.stale_ticks;
+        let len = st.len().min(log.len());
+        if len < 2 {
+            return sc;
+        }
+        let (mut run, mut run_start) = (0u64, 0usize);
+        for k in 1..len {
+            let d = st[k].saturating_sub(st[k - 1]);
+            if d == 0 {
+                run = 0;
+                continue;
+            }
+            if run == 0 {
+                run_start = k;
+            }
+            run += d;
+            sc.cycles += d;
+            if run > sc.longest_cycles {
+                sc.longest_cycles = run;
+                sc.longest_at_s = Some(log.t[run_start]);
+            }
+        }
+        let spacing = (log.t[len - 1] - log.t[0]) / (len - 1) as f64;
+        sc.longest_s = sc.longest_cycles as f64 * spacing;
+        sc
+    }
+
+    /// One line for the summary: `none`, or how many and the longest run.
+    pub fn line(&self) -> String {
+        match self.longest_at_s {
+            Some(at) if self.cycles > 0 => format!(
+                "{} cycle{} on a held command; longest {} in a row ({:.1} ms) from {at:.3} s",
+                self.cycles,
+                if self.cycles == 1 { "" } else { "s" },
+                self.longest_cycles,
+                self.longest_s * 1e3
+            ),
+            _ => "none".into(),
+        }
+    }
 }
 
 impl Metrics {
@@ -235,6 +303,7 @@ pub fn compute(log: &TrackingLog, robot: &Robot, opts: &MetricOptions) -> Metric
     m.robot = robot.name.clone();
     m.ee_max_error_mm = ee_max_error_m(log, robot) * 1e3;
     health(&mut m, log, robot);
+    m.stale_commands = StaleCommands::of(log);
     m
 }
 
@@ -447,6 +516,34 @@ mod tests {
             log.loop_latency_s.push(1e-5);
         }
         log
+    }
+
+    #[test]
+    fn cycles_on_a_held_command_are_counted_with_the_longest_run_and_its_time() {
+        let mut log = synthetic(1.0, |_, _| 0.0, |_, _| 0.0);
+        // One stale cycle at 0.2 s, then six in a row from 0.5 s.
+        let mut count = 0u64;
+        log.stale_ticks = (0..log.len())
+            .map(|k| {
+                if k == 200 || (500..506).contains(&k) {
+                    count += 1;
+                }
+                count
+            })
+            .collect();
+        let sc = StaleCommands::of(&log);
+        assert_eq!((sc.cycles, sc.longest_cycles), (7, 6));
+        assert_eq!(sc.longest_at_s, Some(0.5));
+        assert!((sc.longest_s - 6e-3).abs() < 1e-12, "{}", sc.longest_s);
+        assert_eq!(
+            sc.line(),
+            "7 cycles on a held command; longest 6 in a row (6.0 ms) from 0.500 s"
+        );
+        // A run that always had a fresh command, or a log without the counter, has none.
+        log.stale_ticks = vec![3; log.len()];
+        assert_eq!(StaleCommands::of(&log), StaleCommands::default());
+        log.stale_ticks.clear();
+        assert_eq!(StaleCommands::of(&log).line(), "none");
     }
 
     #[test]

@@ -146,6 +146,7 @@ pub fn tracking_log(run: &Run, origin: &Path) -> Result<Tracking, ReportError> {
         log.qd_des.push(sp.qd);
         log.tau.push(tau);
         log.limited.push(cmd_limited | state.limited);
+        log.stale_ticks.push(state.stale_ticks);
     }
     if log.is_empty() {
         return Err(ReportError::NoStates(origin.to_path_buf()));
@@ -394,7 +395,7 @@ pub fn format_metrics(m: &Metrics) -> String {
     } else {
         per_joint(&m.limiter_active_fraction, 100.0, 1)
     };
-    let rows: [(&str, String); 14] = [
+    let rows: [(&str, String); 15] = [
         ("law", m.law.clone()),
         ("robot", format!("{} ({} joints)", m.robot, m.joints)),
         ("samples", format!("{} over {:.3} s", m.samples, m.duration_s)),
@@ -417,6 +418,7 @@ pub fn format_metrics(m: &Metrics) -> String {
         ("torque RMS (N·m)", per_joint(&m.torque_rms_nm, 1.0, 2)),
         ("chattering (N·m/s)", per_joint(&m.chattering_nm_per_s, 1.0, 1)),
         ("limiters active (%)", limiters),
+        ("stale commands", m.stale_commands.line()),
         (
             "compute / latency",
             format!(
