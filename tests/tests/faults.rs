@@ -447,9 +447,17 @@ fn a_forger_races_for_the_command_channel(tag: &str, args: &[&str], closer: &str
         !status.success(),
         "the launch succeeded without its controller: {msg}"
     );
-    // The controller could not publish on the channel, and says which one.
-    assert!(msg.contains("process 'controller' died"), "{msg}");
-    assert!(msg.contains(services::JOINT_COMMAND), "{msg}");
+    // The controller could not publish on the channel, and says which one; or the loop
+    // closer latched the forged stream before the controller got that far (it starts up while
+    // the forger sends at 1 kHz). The supervisor reports whichever came first, and either
+    // stops the run.
+    let refused =
+        msg.contains("process 'controller' died") && msg.contains(services::JOINT_COMMAND);
+    let latched = msg.contains("latched fault 'foreign-commands'");
+    assert!(
+        refused || latched,
+        "neither the controller's refusal nor the latch: {msg}"
+    );
     assert!(!msg.contains("panicked"), "{msg}");
     assert!(seq > 3, "the forger sent {seq} commands");
     for s in &states {
