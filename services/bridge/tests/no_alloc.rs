@@ -18,11 +18,14 @@ use arm_testkit::{count_allocations, CountingAllocator};
 static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 /// Enabled and running with a command every cycle, including the hold stage (gravity model)
-/// and the quick stop: zero allocations over 2000 cycles.
-/// Enabled and running with a command every cycle, including the hold stage (gravity model)
 /// and the quick stop: zero allocations over 2000 cycles of `bus` on `cabinet`, the phase
-/// changes logged.
-fn a_running_cycle_allocates_nothing<T: Transport>(cabinet: &Cabinet, bus: T, q0: JointVector) {
+/// changes logged; `pace`: a sleep after each cycle (none: back to back).
+fn a_running_cycle_allocates_nothing<T: Transport>(
+    cabinet: &Cabinet,
+    bus: T,
+    q0: JointVector,
+    pace: Option<std::time::Duration>,
+) {
     // The processes' log: the transitions below go through it.
     let _log = arm_runtime::logging::init();
     let robot = Robot::builtin("paper6").unwrap();
@@ -45,6 +48,9 @@ fn a_running_cycle_allocates_nothing<T: Transport>(cabinet: &Cabinet, bus: T, q0
             let _ = sut.offer(&cmd);
         }
         sut.tick();
+        if let Some(p) = pace {
+            std::thread::sleep(p);
+        }
     };
     sut.operator(OperatorCommand::Enable as u32).unwrap();
     let mut k = 0;
@@ -101,7 +107,7 @@ fn a_running_bridge_cycle_allocates_nothing() {
     let cabinet = cabinet("emulated.toml");
     let (mech, q0) = start();
     let bus = EmulatedBus::from_cabinet(&cabinet, Box::new(mech));
-    a_running_cycle_allocates_nothing(&cabinet, bus, q0);
+    a_running_cycle_allocates_nothing(&cabinet, bus, q0, None);
 }
 
 /// The same over EtherCAT: ethercrab's LRW cycle with a prepared waker, the emulated
@@ -109,10 +115,19 @@ fn a_running_bridge_cycle_allocates_nothing() {
 /// (the transitions of the counted cycles — hold, quick stop, disable — are logged as the
 /// shell logs them, through its allocation-free queue; the log line's call site was first used
 /// by the enable's transitions, before the count).
+///
+/// At the cabinet's cycle period, as in operation. Each exchange arms ethercrab's PDU timeout,
+/// an `async_io::Timer`: its insert and remove go onto async-io's bounded queue of timer
+/// operations (1000), which async-io's own thread moves into a `BTreeMap`. Only when that
+/// thread has not run for 500 cycles does the cycle thread drain the queue itself, and the
+/// map may then allocate a node. Back to back, 500 cycles take 5–10 ms here, and on a loaded
+/// machine that thread missed them (1 allocation in 2 of 10 runs); at 1 ms a cycle it would
+/// have to be starved for half a second.
 #[test]
 fn a_running_bridge_cycle_over_ethercat_allocates_nothing() {
     let cabinet = cabinet("ethercat-emulated.toml");
     let (mech, q0) = start();
     let bus = EthercatBus::emulated(&cabinet, "ethercat-emulated.toml", Box::new(mech)).unwrap();
-    a_running_cycle_allocates_nothing(&cabinet, bus, q0);
+    let period = std::time::Duration::from_nanos(cabinet.cycle_ns());
+    a_running_cycle_allocates_nothing(&cabinet, bus, q0, Some(period));
 }
