@@ -453,7 +453,10 @@ fn a_forger_races_for_the_command_channel(tag: &str, args: &[&str], closer: &str
     // stops the run.
     let refused =
         msg.contains("process 'controller' died") && msg.contains(services::JOINT_COMMAND);
-    let latched = msg.contains("latched fault 'foreign-commands'");
+    let latched = msg.contains(&format!(
+        "latched fault '{}'",
+        FaultCode::ForeignCommands.name()
+    ));
     assert!(
         refused || latched,
         "neither the controller's refusal nor the latch: {msg}"
