@@ -20,6 +20,7 @@
 //! # Ok(()) }
 //! ```
 
+use crate::trig::{sin_cos, sin_cos_exact, sin_cos_lanes, LANES};
 use crate::{DhConvention, JointVector, Mat3, Robot, Transform, Vec3, MAX_JOINTS};
 
 /// `base_from_link[i]` for i = 0..n (link i's D-H frame, i.e. after joint i), and
@@ -65,31 +66,28 @@ pub fn tool_pose(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
 fn tool_pose_n<const N: usize>(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
     let n = if N > 0 { N } else { robot.n() };
     let joints = &robot.joints[..n];
+    let trig = trig_table(robot, q);
     let mut rot = Mat3::identity();
     let mut pos = Vec3::zeros();
     match robot.convention {
         DhConvention::Standard => {
             if n > 0 {
                 // the first joint from the identity: its own rotation and origin
-                let t = JointTrig::new(&joints[0], q[0]);
-                rot = t.rot_std();
-                pos = t.origin_std(&joints[0]);
+                rot = trig[0].rot_std();
+                pos = trig[0].origin_std(&joints[0]);
             }
-            for (i, joint) in joints.iter().enumerate().skip(1) {
-                let t = JointTrig::new(joint, q[i]);
-                step_std(&mut rot, &mut pos, &t, joint.dh.a, joint.dh.d);
+            for (joint, t) in joints.iter().zip(&trig).skip(1) {
+                step_std(&mut rot, &mut pos, t, joint.dh.a, joint.dh.d);
             }
         }
         DhConvention::Modified => {
-            for (i, joint) in joints.iter().enumerate() {
-                let t = JointTrig::new(joint, q[i]);
+            for (joint, t) in joints.iter().zip(&trig) {
                 pos += rot * t.origin_mod(joint);
                 rot *= t.rot_mod();
             }
         }
         DhConvention::General => {
-            for (i, joint) in joints.iter().enumerate() {
-                let t = JointTrig::new(joint, q[i]);
+            for (joint, t) in joints.iter().zip(&trig) {
                 pos += rot * joint.origin.xyz;
                 rot = t.after_rz(&(rot * joint.origin.rot));
             }
@@ -152,43 +150,6 @@ pub(crate) fn to_isometry(rot: &Mat3, pos: &Vec3) -> Transform {
     )
 }
 
-/// sin and cos in one call: glibc's `sincos` where there is one (about half the cost of
-/// separate `sin` and `cos`, which is what `f64::sin_cos` does), else `f64::sin_cos`.
-#[inline(always)]
-pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        extern "C" {
-            fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
-        }
-        let (mut s, mut c) = (0.0, 0.0);
-        // SAFETY: glibc's libm `sincos` writes one f64 through each valid pointer.
-        unsafe { sincos(x, &mut s, &mut c) };
-        (s, c)
-    }
-    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-    {
-        x.sin_cos()
-    }
-}
-
-/// sin and cos, exact for 0, ±90° and 180° (D-H twists), so that sparse rotations stay sparse.
-#[inline(always)]
-pub(crate) fn sin_cos_exact(x: f64) -> (f64, f64) {
-    use std::f64::consts::{FRAC_PI_2, PI};
-    if x == 0.0 {
-        (0.0, 1.0)
-    } else if x == FRAC_PI_2 {
-        (1.0, 0.0)
-    } else if x == -FRAC_PI_2 {
-        (-1.0, 0.0)
-    } else if x == PI || x == -PI {
-        (0.0, -1.0)
-    } else {
-        x.sin_cos()
-    }
-}
-
 /// The trigonometry of one joint at one angle: θ = q + offset and the twist α.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct JointTrig {
@@ -202,6 +163,12 @@ impl JointTrig {
     #[inline(always)]
     pub fn new(joint: &crate::Joint, q: f64) -> JointTrig {
         let (s, c) = sin_cos(q + joint.dh.theta_offset);
+        JointTrig::with_angle(joint, s, c)
+    }
+
+    /// From the sine and cosine of θ = q + offset; the twist's come exact (`sin_cos_exact`).
+    #[inline(always)]
+    fn with_angle(joint: &crate::Joint, s: f64, c: f64) -> JointTrig {
         let (sa, ca) = sin_cos_exact(joint.dh.alpha);
         JointTrig { c, s, ca, sa }
     }
@@ -297,12 +264,18 @@ impl JointTrig {
     }
 }
 
-/// The trigonometry of every joint at `q` (entries past n are default).
+/// The trigonometry of every joint at `q`, all angles in one pass (`sin_cos_lanes`); entries
+/// past n are default.
 #[inline(always)]
 pub(crate) fn trig_table(robot: &Robot, q: &JointVector) -> [JointTrig; MAX_JOINTS] {
+    let mut theta = [0.0; LANES];
+    for (i, joint) in robot.joints.iter().enumerate() {
+        theta[i] = q[i] + joint.dh.theta_offset;
+    }
+    let (s, c) = sin_cos_lanes(&theta);
     let mut trig = [JointTrig::default(); MAX_JOINTS];
     for (i, joint) in robot.joints.iter().enumerate() {
-        trig[i] = JointTrig::new(joint, q[i]);
+        trig[i] = JointTrig::with_angle(joint, s[i], c[i]);
     }
     trig
 }
@@ -335,10 +308,10 @@ impl Chain {
             tool_rot: Mat3::identity(),
             tool_pos: Vec3::zeros(),
         };
+        let trig = trig_table(robot, q);
         let mut rot = Mat3::identity();
         let mut pos = Vec3::zeros();
-        for (i, joint) in robot.joints.iter().enumerate() {
-            let t = JointTrig::new(joint, q[i]);
+        for (i, (joint, t)) in robot.joints.iter().zip(&trig).enumerate() {
             match robot.convention {
                 DhConvention::Standard => {
                     chain.axis[i] = rot.column(2).into_owned();

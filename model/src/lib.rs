@@ -45,6 +45,7 @@ pub mod kinematics;
 pub mod rnea;
 pub mod robot;
 mod robot_file;
+mod trig;
 pub mod urdf;
 
 pub use file_error::{FileKind, FileLoadCause, FileLoadError};

@@ -41,12 +41,12 @@ fn origin(p: &Pose) -> String {
 }
 
 fn rot_x(alpha: f64) -> Mat3 {
-    let (s, c) = crate::kinematics::sin_cos_exact(alpha);
+    let (s, c) = crate::trig::sin_cos_exact(alpha);
     Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
 }
 
 fn rot_z(theta: f64) -> Mat3 {
-    let (s, c) = crate::kinematics::sin_cos_exact(theta);
+    let (s, c) = crate::trig::sin_cos_exact(theta);
     Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
@@ -74,7 +74,7 @@ fn frames(robot: &Robot) -> (Vec<(Pose, Pose)>, Pose) {
                 prev_fixed = std_fixed(j);
             }
             DhConvention::Modified => {
-                let (sa, ca) = crate::kinematics::sin_cos_exact(j.dh.alpha);
+                let (sa, ca) = crate::trig::sin_cos_exact(j.dh.alpha);
                 let fixed = Pose {
                     rot: rot_x(j.dh.alpha),
                     pos: Vec3::new(j.dh.a, -sa * j.dh.d, ca * j.dh.d),

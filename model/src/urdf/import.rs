@@ -56,15 +56,15 @@ impl Pose {
 /// `Rz(yaw) Ry(pitch) Rx(roll)`, with exact zeros for zero angles.
 fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> Mat3 {
     let rx = |a: f64| {
-        let (s, c) = crate::kinematics::sin_cos_exact(a);
+        let (s, c) = crate::trig::sin_cos_exact(a);
         Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
     };
     let ry = |a: f64| {
-        let (s, c) = crate::kinematics::sin_cos_exact(a);
+        let (s, c) = crate::trig::sin_cos_exact(a);
         Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
     };
     let rz = |a: f64| {
-        let (s, c) = crate::kinematics::sin_cos_exact(a);
+        let (s, c) = crate::trig::sin_cos_exact(a);
         Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
     };
     rz(yaw) * ry(pitch) * rx(roll)
@@ -310,7 +310,7 @@ fn last_frame_onto_tip(last: &mut Joint, tool: &Pose, meshes: &mut [Mesh], body:
     } else {
         0.0
     };
-    let (sp, cp) = crate::kinematics::sin_cos_exact(phi);
+    let (sp, cp) = crate::trig::sin_cos_exact(phi);
     let rz = Mat3::new(cp, -sp, 0.0, sp, cp, 0.0, 0.0, 0.0, 1.0);
     let lift = Vec3::new(0.0, 0.0, tool.pos.z);
     // new frame = old · Tz(s) Rz(φ) (both commute with the joint's own Rz(q))

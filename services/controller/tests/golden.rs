@@ -173,15 +173,18 @@ fn the_next_setpoint_told_ahead_changes_no_bit_of_any_output() {
 /// in the order of [`variants`] × [`LAWS`]. The RBF laws' columns were recorded again at the
 /// network's prepared setpoint part (a Gaussian as the product of two exponentials: the same
 /// activations to rounding, so the closed loop is unchanged — `arm launch sim` 0.088 mrad,
-/// torque RMS to the hundredth of a N·m before and after).
+/// torque RMS to the hundredth of a N·m before and after). The model-based laws' columns
+/// (computed torque, PD + gravity) were recorded again when the model took every joint's sine
+/// and cosine in one pass (within 2⁻⁵² of glibc's `sincos`; `model/tests/dh_bit_identical.rs`
+/// bounds what that moved in the model's outputs).
 const GOLDEN: [(&str, [u64; 5]); 7] = [
     (
         "default",
         [
             0x81651a7892a137a2,
             0x4a69c1594b643eb7,
-            0x7bff0db034b6b9f0,
-            0xdee9646a7367b0ec,
+            0x7d35557c52d50b11,
+            0xac7a54a3c7ce3f86,
             0xec929dfb8205b3f9,
         ],
     ),
@@ -190,8 +193,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
         [
             0x3c3e43b77ff71c30,
             0x9e559b3c86722505,
-            0x3e7cfcf3247c965e,
-            0x65bfaff389496001,
+            0xa0904af4a574d99d,
+            0xdb0edbd49751898b,
             0xa9a6722e4d366985,
         ],
     ),
@@ -200,8 +203,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
         [
             0x925c0603f8eac36a,
             0x4a69c1594b643eb7,
-            0x7bff0db034b6b9f0,
-            0xdee9646a7367b0ec,
+            0x7d35557c52d50b11,
+            0xac7a54a3c7ce3f86,
             0xec929dfb8205b3f9,
         ],
     ),
@@ -210,8 +213,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
         [
             0xea7208ba9d344564,
             0x2b0b59a8603ef26b,
-            0x568b689f35150129,
-            0xc0f5aad1aa4f9296,
+            0x456eb9de85be4b5e,
+            0x39285ad8c9f051c5,
             0x1ca8b9a82e75527d,
         ],
     ),
@@ -220,8 +223,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
         [
             0xc8adaf77dd94dabb,
             0xcc80e23e498f620e,
-            0x7bff0db034b6b9f0,
-            0xdee9646a7367b0ec,
+            0x7d35557c52d50b11,
+            0xac7a54a3c7ce3f86,
             0xec929dfb8205b3f9,
         ],
     ),
@@ -230,8 +233,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
         [
             0xd37c014470a86cd8,
             0xc30ab4fbbfe58e11,
-            0x4b7999a33f74ead5,
-            0x72689a2122608e6a,
+            0xae5ddd58743faa8f,
+            0xbb1aaad7e75f07c5,
             0x5fbb9249458d0339,
         ],
     ),
@@ -240,8 +243,8 @@ const GOLDEN: [(&str, [u64; 5]); 7] = [
         [
             0x2cb35b75cbb01c4a,
             0xb4727465890fba5a,
-            0x80b05529a0e2d26,
-            0x9dd0687df6051298,
+            0xa9df50cea427b7ea,
+            0x468f074c1608cd02,
             0xb3d88c6fa8414e4c,
         ],
     ),
