@@ -88,8 +88,7 @@ fn tool_pose_n<const N: usize>(robot: &Robot, q: &JointVector) -> (Mat3, Vec3) {
         }
         DhConvention::General => {
             for (joint, t) in joints.iter().zip(&trig) {
-                pos += rot * joint.origin.xyz;
-                rot = t.after_rz(&(rot * joint.origin.rot));
+                step_general(&mut rot, &mut pos, t, &joint.origin);
             }
         }
     }
@@ -140,6 +139,40 @@ fn step_std(rot: &mut Mat3, pos: &mut Vec3, t: &JointTrig, a: f64, d: f64) {
     } else {
         *rot *= t.rot_std();
     }
+}
+
+/// One joint of the general form on the chain: `pos += rot · xyz`, `rot = rot · origin · Rz(θ)`.
+/// A URDF's fixed placements are mostly turns about x by 0 or ±90° (an axis along y or z, an
+/// rpy of ±π/2): for those, and for zero offsets, the terms that are exact zeros of the full
+/// products are left out and the products by ±1 are copies, as in [`step_std`]; any other
+/// placement takes the full products.
+#[inline(always)]
+fn step_general(rot: &mut Mat3, pos: &mut Vec3, t: &JointTrig, origin: &crate::Origin) {
+    let (r0, r1, r2) = (
+        rot.column(0).into_owned(),
+        rot.column(1).into_owned(),
+        rot.column(2).into_owned(),
+    );
+    let p = &origin.xyz;
+    *pos += match (p.x == 0.0, p.y == 0.0) {
+        (true, true) => r2 * p.z,
+        (false, true) if p.z == 0.0 => r0 * p.x,
+        _ => *rot * p,
+    };
+    // the placement's y and z columns in the frame before it (rot · f's columns 1 and 2)
+    let f = &origin.rot;
+    let about_x = f.column(0) == Vec3::x() && f[(0, 1)] == 0.0 && f[(0, 2)] == 0.0;
+    let yz = match (f[(1, 1)], f[(2, 1)], f[(1, 2)], f[(2, 2)]) {
+        _ if !about_x => None,
+        (1.0, 0.0, 0.0, 1.0) => Some((r1, r2)),
+        (0.0, 1.0, -1.0, 0.0) => Some((r2, -r1)), // Rx(+90°)
+        (0.0, -1.0, 1.0, 0.0) => Some((-r2, r1)), // Rx(−90°)
+        _ => None,
+    };
+    *rot = match yz {
+        Some((y, z)) => Mat3::from_columns(&[r0 * t.c + y * t.s, y * t.c - r0 * t.s, z]),
+        None => t.after_rz(&(*rot * f)),
+    };
 }
 
 pub(crate) fn to_isometry(rot: &Mat3, pos: &Vec3) -> Transform {
@@ -326,8 +359,7 @@ impl Chain {
                     chain.point[i] = pos;
                 }
                 DhConvention::General => {
-                    pos += rot * joint.origin.xyz;
-                    rot = t.after_rz(&(rot * joint.origin.rot));
+                    step_general(&mut rot, &mut pos, t, &joint.origin);
                     chain.axis[i] = rot.column(2).into_owned();
                     chain.point[i] = pos;
                 }
@@ -339,5 +371,57 @@ impl Chain {
         chain.tool_pos = pos + rot * tool.translation.vector;
         chain.tool_rot = rot * tool.rotation.to_rotation_matrix().into_inner();
         chain
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Origin;
+    use nalgebra::{Rotation3, UnitQuaternion};
+
+    #[test]
+    fn a_general_joint_gives_the_numbers_of_the_full_products_for_every_placement() {
+        let turn = |axis: Vec3, angle: f64| {
+            Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle)
+        };
+        let placements = [
+            Mat3::identity(),
+            Mat3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0), // Rx(+90°), exact
+            Mat3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0), // Rx(−90°), exact
+            turn(Vec3::x(), 0.3).into_inner(),
+            turn(Vec3::y(), std::f64::consts::FRAC_PI_2).into_inner(),
+            turn(Vec3::new(0.2, -0.5, 0.8), 1.1).into_inner(),
+        ];
+        let offsets = [
+            Vec3::zeros(),
+            Vec3::new(0.0, 0.0, 0.089),
+            Vec3::new(-0.425, 0.0, 0.0),
+            Vec3::new(0.0, 0.082, 0.095),
+            Vec3::new(0.1, -0.2, 0.3),
+        ];
+        for k in 0..20 {
+            let before =
+                UnitQuaternion::from_euler_angles(0.3 * k as f64, -0.7 + 0.1 * k as f64, 1.3)
+                    .to_rotation_matrix()
+                    .into_inner();
+            let at = Vec3::new(0.1 * k as f64, -0.3, 0.7);
+            let (sin, cos) = (-2.0 + 0.23 * k as f64).sin_cos();
+            let t = JointTrig {
+                c: cos,
+                s: sin,
+                ca: 1.0,
+                sa: 0.0,
+            };
+            for rot in placements {
+                for xyz in offsets {
+                    let origin = Origin { xyz, rot };
+                    let (mut r, mut p) = (before, at);
+                    step_general(&mut r, &mut p, &t, &origin);
+                    assert_eq!(p, at + before * xyz, "offset {xyz:?}");
+                    assert_eq!(r, t.after_rz(&(before * rot)), "placement {rot:?}");
+                }
+            }
+        }
     }
 }
