@@ -264,12 +264,17 @@ fn a_request_without_the_launch_key_is_refused_by_the_controller() {
         .unwrap();
     let mut req = TuningRequest::new(TuningKind::Switch, "rbf", 0).unwrap();
     req.seq = 1_000;
-    let pending = client.send_copy(req).unwrap();
+    // The service exists from the controller's first call; its server port a moment later. A
+    // request sent in between reaches no server and is never answered: send it again.
+    let mut pending = client.send_copy(req).unwrap();
     let answer = loop {
         if let Some(a) = pending.receive().unwrap() {
             break *a.payload();
         }
         assert!(t0.elapsed().as_secs() < 60, "no answer");
+        if pending.number_of_server_connections() == 0 {
+            pending = client.send_copy(req).unwrap();
+        }
         std::thread::sleep(std::time::Duration::from_millis(5));
     };
     assert_eq!(
