@@ -105,6 +105,16 @@ impl TuningRelay {
         req.mac = 0;
         self.key.sign_tuning(&mut req);
         match client.send_copy(req) {
+            // the service exists from the controller's first call, its server a moment later
+            Ok(pending) if pending.number_of_server_connections() == 0 => reply(
+                &active,
+                TuningResponse::new(
+                    req.seq,
+                    0,
+                    TuningOutcome::Unreachable,
+                    "the controller does not serve live tuning yet: try again",
+                ),
+            ),
             Ok(pending) => self.inflight = Some((active, pending)),
             Err(e) => {
                 reply(
