@@ -480,7 +480,7 @@ fn send_unsigned(node: &TestNode, cmd: OperatorCommand) {
 /// `e-stop` and disables; forged (unsigned) enable, reset and e-stop release are refused and
 /// counted (`foreign_op`) while the e-stop stays latched; the drives end disabled with zero
 /// torque (the recording) and brakes engaged (the bridge's log); the run ends non-zero with the
-/// e-stop named, and nothing is left.
+/// e-stop named, about 2 s after it (the planner's fault linger), and nothing is left.
 #[test]
 fn the_e_stop_through_the_bridge_latches_and_forged_requests_cannot_release_it() {
     let mut w = World::new("estop");
@@ -574,6 +574,14 @@ fn the_e_stop_through_the_bridge_latches_and_forged_requests_cannot_release_it()
         .expect("the e-stop in the recording");
     let tail = &rec.states[first..];
     assert!(tail.iter().all(|s| estopped(&s.msg)));
+    // The run ends FAULT_LINGER_S after the e-stop, with the reaction and a diagnostics report
+    // recorded, not at the paper trajectory's end, 11.5 s after its start.
+    let linger = arm_planner::monitor::FAULT_LINGER_S;
+    let lingered_s = (tail.last().unwrap().msg.stamp_ns - tail[0].msg.stamp_ns) as f64 * 1e-9;
+    assert!(
+        (linger - 1.0..=linger + 1.0).contains(&lingered_s),
+        "the run went on {lingered_s:.3} s after the e-stop"
+    );
     let last = &tail.last().unwrap().msg;
     assert!(!last.status_bits().has(StatusBits::ENABLED));
     assert!(

@@ -7,6 +7,12 @@
 //! `end + settle_s` (less [`VERDICT_SLACK_NS`], so that a lockstep plant told to stop at that
 //! time in seconds, rounded to ns on its side, always publishes the verdict's state): *reached* if the end-effector position error ‖p(q_d) − p(q)‖ is within
 //! `tolerance_mm` and every |q_d − q| within `joint_tolerance_rad`, *not reached* otherwise.
+//! A state with a latched fault (the loop stopped the arm, and it stays stopped until an
+//! operator reset) makes the phase *not reached* at once. In realtime the verdict is final
+//! [`FAULT_LINGER_S`] later (at the usual verdict time if that comes first): there is nothing
+//! left to track, and the run then holds the loop's reaction (quick stop, disable) and a
+//! diagnostics report of every process after the fault, not the rest of the trajectory. In
+//! lockstep it stays at the usual time, the run's fixed end.
 //!
 //! # Examples
 //!
@@ -21,12 +27,17 @@
 
 use crate::config::PlannerConfig;
 use arm_interfaces::clock::s_to_ns;
-use arm_interfaces::{JointState, PlannerPhase, PlannerStatus, Trajectory};
+use arm_interfaces::{JointState, PlannerPhase, PlannerStatus, StatusBits, Trajectory};
 use arm_model::{JointVector, Robot};
 
 /// How much earlier than `end + settle_s` a state may be and still take the verdict, ns (1 µs:
 /// far below any tick period, far above the rounding of the supervisor's `--end-s` in s).
 pub const VERDICT_SLACK_NS: u64 = 1_000;
+
+/// How long after the first state with a latched fault the verdict is final, s (plant time):
+/// two of the processes' once-a-second diagnostics reports, so that the recording holds their
+/// counters at the fault, and far longer than a cabinet's quick stop.
+pub const FAULT_LINGER_S: f64 = 2.0;
 
 /// What one observed state produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +58,8 @@ pub struct Monitor {
     period_ns: u64,
     next_report_ns: Option<u64>,
     status: PlannerStatus,
+    /// Plant time of the first state with a latched fault, ns.
+    fault_at_ns: Option<u64>,
 }
 
 impl Monitor {
@@ -66,12 +79,18 @@ impl Monitor {
             period_ns: s_to_ns(1.0 / config.status_hz).max(1),
             next_report_ns: None,
             status,
+            fault_at_ns: None,
         }
     }
 
     /// The latest report (also between publications).
     pub fn status(&self) -> &PlannerStatus {
         &self.status
+    }
+
+    /// Plant time of the first state with a latched fault, ns (`None`: none yet).
+    pub fn fault_at_ns(&self) -> Option<u64> {
+        self.fault_at_ns
     }
 
     /// Plant time of the verdict, ns: the trajectory's end plus the settle time; the first
@@ -111,7 +130,13 @@ impl Monitor {
         let t = state.stamp_ns;
         let verdict_ns =
             (self.trajectory.end_ns() + self.settle_ns).saturating_sub(VERDICT_SLACK_NS);
-        let phase = if t < self.trajectory.start_ns {
+        let first_fault = self.fault_at_ns.is_none() && state.status_bits().has(StatusBits::FAULT);
+        if first_fault {
+            self.fault_at_ns = Some(t);
+        }
+        let phase = if self.fault_at_ns.is_some() {
+            PlannerPhase::NotReached
+        } else if t < self.trajectory.start_ns {
             PlannerPhase::Published
         } else if t < self.trajectory.end_ns() {
             PlannerPhase::Running
@@ -123,7 +148,13 @@ impl Monitor {
             PlannerPhase::NotReached
         };
         s.phase = phase as u32;
-        let done = phase.is_final();
+        let done = match self.fault_at_ns {
+            // lockstep keeps its fixed end (the closer stops ticking only there, and the run
+            // goes by in a fraction of its plant time anyway)
+            Some(_) if state.status_bits().has(StatusBits::LOCKSTEP) => t >= verdict_ns,
+            Some(at) => t >= (at + s_to_ns(FAULT_LINGER_S)).min(verdict_ns),
+            None => phase.is_final(),
+        };
         let due = match self.next_report_ns {
             None => true,
             Some(next) => t >= next,
@@ -132,7 +163,7 @@ impl Monitor {
             self.next_report_ns = Some(t + self.period_ns);
         }
         Observation {
-            report: (due || done).then(|| self.next_report()),
+            report: (due || done || first_fault).then(|| self.next_report()),
             done,
         }
     }
@@ -155,6 +186,11 @@ mod tests {
     use crate::{plan, Task};
 
     fn sut(status_hz: f64) -> (Monitor, Trajectory) {
+        sut_settling(status_hz, 0.5)
+    }
+
+    /// [`sut`] with `settle_s` after the trajectory's 1 s.
+    fn sut_settling(status_hz: f64, settle_s: f64) -> (Monitor, Trajectory) {
         let task = Task::from_toml(
             "robot = \"planar2\"\n[[node]]\njoints = [0, 0]\njoints_unit = \"deg\"\n\
              [[node]]\njoints = [30, -30]\njoints_unit = \"deg\"\nduration_s = 1.0\n",
@@ -169,7 +205,7 @@ mod tests {
             status_hz,
             ..PlannerConfig::default()
         };
-        (Monitor::new(task.robot, traj, cfg, 0.5), traj)
+        (Monitor::new(task.robot, traj, cfg, settle_s), traj)
     }
 
     fn at(t_ns: u64, traj: &Trajectory, offset: f64) -> JointState {
@@ -179,6 +215,59 @@ mod tests {
         s.q[0] = sp.q[0] + offset;
         s.q[1] = sp.q[1];
         s
+    }
+
+    #[test]
+    fn a_latched_fault_mid_run_is_not_reached_at_once_and_final_after_the_linger() {
+        // the usual verdict at 1 + 1 + 10 s: after the linger
+        let (mut sut, traj) = sut_settling(1000.0, 10.0);
+        let running = sut.observe(&at(1_500_000_000, &traj, 0.0));
+        assert!(!running.done);
+        // tracking perfectly, but the loop has stopped the arm and will not resume
+        let mut s = at(1_501_000_000, &traj, 0.0);
+        s.status = StatusBits::FAULT | StatusBits::HOLDING;
+        s.fault_code = arm_interfaces::FaultCode::EStop as u32;
+        let out = sut.observe(&s);
+        assert!(
+            !out.done,
+            "the verdict waits for the loop's reaction to be recorded"
+        );
+        assert_eq!(out.report.unwrap().phase(), Some(PlannerPhase::NotReached));
+        // the fault stays latched; the verdict is final FAULT_LINGER_S after the first one
+        let linger_ns = s_to_ns(FAULT_LINGER_S);
+        s.stamp_ns += linger_ns - 1_000_000;
+        let out = sut.observe(&s);
+        assert!(!out.done);
+        s.stamp_ns += 1_000_000;
+        let out = sut.observe(&s);
+        assert!(out.done);
+        assert_eq!(out.report.unwrap().phase(), Some(PlannerPhase::NotReached));
+    }
+
+    #[test]
+    fn a_fault_in_lockstep_keeps_the_fixed_end() {
+        let (mut sut, traj) = sut_settling(1000.0, 10.0);
+        let mut s = at(1_500_000_000, &traj, 0.0);
+        s.status = StatusBits::FAULT | StatusBits::HOLDING | StatusBits::LOCKSTEP;
+        let out = sut.observe(&s);
+        assert_eq!(out.report.unwrap().phase(), Some(PlannerPhase::NotReached));
+        s.stamp_ns += s_to_ns(FAULT_LINGER_S);
+        assert!(!sut.observe(&s).done);
+        s.stamp_ns = sut.verdict_ns();
+        assert!(sut.observe(&s).done);
+    }
+
+    #[test]
+    fn a_fault_near_the_end_takes_the_verdict_at_the_usual_time() {
+        let (mut sut, traj) = sut(1000.0);
+        let mut s = at(traj.end_ns(), &traj, 0.0);
+        s.status = StatusBits::FAULT | StatusBits::HOLDING;
+        assert!(!sut.observe(&s).done);
+        // a lockstep plant stops at end + settle: the verdict cannot wait for later states
+        s.stamp_ns = sut.verdict_ns();
+        let out = sut.observe(&s);
+        assert!(out.done);
+        assert_eq!(out.report.unwrap().phase(), Some(PlannerPhase::NotReached));
     }
 
     #[test]

@@ -11,7 +11,8 @@
 //! 3. Publishes the [`Trajectory`] with `start_ns = state.stamp_ns + lead_s` and notifies the
 //!    trajectory event.
 //! 4. Tracks: each state goes to the [`Monitor`]; its reports are published on the planner-
-//!    status channel at `status_hz` (plant time), the last one with the verdict. Exit
+//!    status channel at `status_hz` (plant time), the last one with the verdict (not reached,
+//!    [`crate::monitor::FAULT_LINGER_S`] after a state with a latched fault). Exit
 //!    [`exit::OK`] when reached, [`exit::FAILED`] when not, [`exit::PEER_LOST`] if the state
 //!    stops for `stale_after_s` (`state_timeout_s` until the first state after the planned-on
 //!    one: in lockstep the controller must first take the trajectory and answer). SIGINT/SIGTERM
@@ -358,8 +359,16 @@ fn run_inner(args: &Args, stop: &StopFlag) -> Result<u8, PlannerRunError> {
                         services::LOSSLESS_BUFFER
                     );
                 }
+                let cause = match monitor.fault_at_ns() {
+                    Some(at) => format!(
+                        ", the loop latched fault '{}' at {:.3} s and stopped the arm",
+                        s.fault().map_or("unknown", |f| f.name()),
+                        at as f64 * 1e-9
+                    ),
+                    None => String::new(),
+                };
                 let msg = format!(
-                    "verdict at {:.3} s: {} (end-effector error {:.3} mm, tolerance {} mm; largest joint error now {:.5} rad, tolerance {} rad)",
+                    "verdict at {:.3} s: {}{cause} (end-effector error {:.3} mm, tolerance {} mm; largest joint error now {:.5} rad, tolerance {} rad)",
                     st.stamp_ns as f64 * 1e-9,
                     st.phase().map(|p| p.name()).unwrap_or("?"),
                     st.ee_error_m * 1e3,
