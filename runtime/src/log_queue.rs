@@ -2,18 +2,55 @@
 //! that writes to stderr.
 //!
 //! A cycle thread that logs (a transition, a latched fault) must neither wait on stderr (a pipe
-//! the supervisor may stop reading) nor allocate. A line is copied into a ring allocated once;
-//! when the ring is full, or its lock is held for longer than a short spin, the line is dropped
-//! and counted, never waited for. The writer thread copies what is queued out under the lock
-//! (one `memcpy`) and writes it with the lock released.
+//! the supervisor may stop reading) nor allocate. A line is copied into a ring allocated once.
+//! The writer thread copies what is queued out under the ring's lock (one `memcpy`) and writes
+//! it with the lock released.
+//!
+//! A SCHED_FIFO cycle thread that preempts the writer (or another logging thread) while it
+//! holds that lock would spin on it in vain: the holder cannot run until the cycle thread
+//! sleeps. So a line that finds the lock busy for a short spin goes to a lock-free queue of
+//! whole-line slots ([`FALLBACK_SLOTS`] of [`FALLBACK_LINE_BYTES`], allocated once) that the
+//! writer drains after the ring. A line is dropped (and counted, never waited for) only when
+//! both are full; the writer prints the count when it ends.
 
 use std::io::Write;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, TryLockError};
 use std::thread::JoinHandle;
 
-/// Tries to take the ring's lock this many times before a line is dropped.
+/// Tries to take the ring's lock this many times before a line goes to the fallback queue.
 const LOCK_SPINS: u32 = 256;
+
+/// Lines the fallback queue holds.
+pub const FALLBACK_SLOTS: usize = 64;
+
+/// Bytes of one fallback line; a longer one is cut there and ends in "…\n".
+pub const FALLBACK_LINE_BYTES: usize = 512;
+
+/// The longest the writer sleeps without a notification, so that a fallback line whose
+/// notification came between the writer's check and its wait is written within this.
+const WRITER_POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// One line of the fallback queue.
+struct Slot {
+    len: usize,
+    bytes: [u8; FALLBACK_LINE_BYTES],
+}
+
+impl Slot {
+    fn new(line: &[u8]) -> Slot {
+        let mut slot = Slot {
+            len: line.len().min(FALLBACK_LINE_BYTES),
+            bytes: [0; FALLBACK_LINE_BYTES],
+        };
+        slot.bytes[..slot.len].copy_from_slice(&line[..slot.len]);
+        if line.len() > FALLBACK_LINE_BYTES {
+            const CUT: &[u8] = "…\n".as_bytes();
+            slot.bytes[FALLBACK_LINE_BYTES - CUT.len()..].copy_from_slice(CUT);
+        }
+        slot
+    }
+}
 
 struct Ring {
     buf: Box<[u8]>,
@@ -53,8 +90,18 @@ impl Ring {
 
 struct Shared {
     ring: Mutex<Ring>,
+    fallback: crossbeam_queue::ArrayQueue<Slot>,
     queued: Condvar,
     dropped: AtomicU64,
+}
+
+impl Shared {
+    /// Moves the fallback queue's lines to the end of `out`.
+    fn drain_fallback_into(&self, out: &mut Vec<u8>) {
+        while let Some(slot) = self.fallback.pop() {
+            out.extend_from_slice(&slot.bytes[..slot.len]);
+        }
+    }
 }
 
 /// The logging side: hand it to `tracing_subscriber` as its writer (`MakeWriter`).
@@ -83,6 +130,7 @@ pub fn spawn(
             len: 0,
             closed: false,
         }),
+        fallback: crossbeam_queue::ArrayQueue::new(FALLBACK_SLOTS),
         queued: Condvar::new(),
         dropped: AtomicU64::new(0),
     });
@@ -94,12 +142,19 @@ pub fn spawn(
             loop {
                 let closed = {
                     let mut ring = s.ring.lock().unwrap_or_else(|p| p.into_inner());
-                    while ring.len == 0 && !ring.closed {
-                        ring = s.queued.wait(ring).unwrap_or_else(|p| p.into_inner());
+                    while ring.len == 0 && s.fallback.is_empty() && !ring.closed {
+                        ring = s
+                            .queued
+                            .wait_timeout(ring, WRITER_POLL)
+                            .unwrap_or_else(|p| p.into_inner())
+                            .0;
                     }
                     ring.drain_into(&mut out);
                     ring.closed
                 };
+                // lines that found the ring's lock busy: after the ring's, which were queued
+                // before the lock was taken
+                s.drain_fallback_into(&mut out);
                 // A sink that fails (a closed pipe) loses the lines; nothing else can be done.
                 let _ = sink.write_all(&out).and_then(|()| sink.flush());
                 out.clear();
@@ -127,20 +182,25 @@ pub fn spawn(
 }
 
 impl LineQueue {
-    /// Queues `line` whole, or drops it (counted) if the queue is full or busy. Allocates
-    /// nothing and never blocks for longer than a short spin.
+    /// Queues `line` whole (in the fallback queue, cut to [`FALLBACK_LINE_BYTES`], if the
+    /// ring's lock stays busy), or drops it (counted) if the queue is full. Allocates nothing
+    /// and never blocks for longer than a short spin.
     pub fn push(&self, line: &[u8]) -> bool {
         for _ in 0..LOCK_SPINS {
             match self.shared.ring.try_lock() {
                 Ok(mut ring) => {
-                    let ok = !ring.closed && ring.push(line);
+                    let closed = ring.closed;
+                    let queued = !closed && ring.push(line);
                     drop(ring);
-                    if ok {
+                    if queued {
                         self.shared.queued.notify_one();
-                    } else {
-                        self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+                        return true;
                     }
-                    return ok;
+                    if closed {
+                        self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+                        return false;
+                    }
+                    break; // the ring is full: the fallback queue, if it has room
                 }
                 Err(TryLockError::Poisoned(p)) => {
                     // A thread panicked while holding it: the ring is still consistent (every
@@ -151,8 +211,12 @@ impl LineQueue {
                 Err(TryLockError::WouldBlock) => std::hint::spin_loop(),
             }
         }
-        self.shared.dropped.fetch_add(1, Ordering::Relaxed);
-        false
+        if self.shared.fallback.push(Slot::new(line)).is_err() {
+            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        self.shared.queued.notify_one();
+        true
     }
 
     /// Lines dropped so far.
@@ -257,11 +321,45 @@ mod tests {
                 accepted += 1;
             }
         }
-        // The writer took at most one batch out before it got stuck; the ring holds 2 more.
-        assert!(accepted <= 6, "{accepted} lines accepted");
+        // The writer took at most one batch out before it got stuck; the ring holds 2 more,
+        // the fallback queue its slots.
+        assert!(
+            accepted <= 6 + FALLBACK_SLOTS as u64,
+            "{accepted} lines accepted"
+        );
         assert_eq!(q.dropped(), 100 - accepted);
         *gate.0.lock().unwrap() = true;
         gate.1.notify_all();
         drop(w);
+    }
+
+    #[test]
+    fn a_line_that_finds_the_lock_held_is_written_after_it_not_dropped() {
+        let sink = Sink::default();
+        let (q, w) = spawn(4096, "test-log", sink.clone()).unwrap();
+        assert!(q.push(b"before\n"));
+        // As a writer preempted by a SCHED_FIFO cycle thread would: the lock stays held.
+        let held = q.shared.ring.lock().unwrap();
+        let q2 = q.clone();
+        let long = format!("{}\n", "x".repeat(2 * FALLBACK_LINE_BYTES));
+        let pushed =
+            std::thread::spawn(move || (q2.push(b"fault latched\n"), q2.push(long.as_bytes())))
+                .join()
+                .unwrap();
+        assert_eq!(pushed, (true, true));
+        drop(held);
+        assert!(q.push(b"after\n"));
+        drop(w);
+        let text = String::from_utf8(sink.0.lock().unwrap().clone()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 4, "{text}");
+        assert!(
+            lines.contains(&"before") && lines.contains(&"fault latched"),
+            "{text}"
+        );
+        let cut = lines.iter().find(|l| l.starts_with('x')).unwrap();
+        assert_eq!(cut.len() + 1, FALLBACK_LINE_BYTES, "cut to a slot");
+        assert!(cut.ends_with('…'));
+        assert_eq!(q.dropped(), 0);
     }
 }
