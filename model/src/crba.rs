@@ -24,7 +24,7 @@
 //! # Ok(()) }
 //! ```
 
-use crate::kinematics::{trig_table, JointTrig};
+use crate::kinematics::{trig_table, JointTrig, Turn};
 use crate::{DhConvention, JointMatrix, JointVector, Mat3, Robot, Vec3, MAX_JOINTS};
 
 #[cfg(test)]
@@ -391,6 +391,7 @@ fn crba_general(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
         rot_inertia[i] =
             Sym3::from_mat(&link.inertia).shifted(link.mass, &Vec3::zeros(), &link.com);
     }
+    let turns = Turn::table(robot);
     let mut m = JointMatrix::identity();
     for i in (0..n).rev() {
         // a unit rotation about z through o(i): angular z, no linear velocity of o(i)
@@ -400,8 +401,9 @@ fn crba_general(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
         for j in (0..i).rev() {
             let next = &robot.joints[j + 1].origin;
             let t = &trig[j + 1];
-            let fr = t.mul_gen(&next.rot, &f);
-            nn = t.mul_gen(&next.rot, &nn) + next.xyz.cross(&fr);
+            let turn = turns[j + 1];
+            let fr = t.mul_gen(&next.rot, turn, &f);
+            nn = t.mul_gen(&next.rot, turn, &nn) + next.xyz.cross(&fr);
             f = fr;
             m[(j, i)] = nn.z;
             m[(i, j)] = nn.z;
@@ -409,8 +411,14 @@ fn crba_general(robot: &Robot, trig: &[JointTrig; MAX_JOINTS]) -> JointMatrix {
         if i > 0 {
             let origin = &robot.joints[i].origin;
             let t = &trig[i];
-            let h = t.mul_gen(&origin.rot, &first[i]);
-            let rotated = rot_inertia[i].rot_z(t.c, t.s).rotated(&origin.rot);
+            let h = t.mul_gen(&origin.rot, turns[i], &first[i]);
+            let about_z = rot_inertia[i].rot_z(t.c, t.s);
+            let rotated = match turns[i] {
+                Turn::Identity => about_z,
+                Turn::XPlus90 => about_z.rot_x(0.0, 1.0),
+                Turn::XMinus90 => about_z.rot_x(0.0, -1.0),
+                Turn::General => about_z.rotated(&origin.rot),
+            };
             let p = origin.xyz;
             let mi = mass[i];
             mass[i - 1] += mi;

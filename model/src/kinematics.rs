@@ -160,19 +160,78 @@ fn step_general(rot: &mut Mat3, pos: &mut Vec3, t: &JointTrig, origin: &crate::O
         _ => *rot * p,
     };
     // the placement's y and z columns in the frame before it (rot · f's columns 1 and 2)
-    let f = &origin.rot;
-    let about_x = f.column(0) == Vec3::x() && f[(0, 1)] == 0.0 && f[(0, 2)] == 0.0;
-    let yz = match (f[(1, 1)], f[(2, 1)], f[(1, 2)], f[(2, 2)]) {
-        _ if !about_x => None,
-        (1.0, 0.0, 0.0, 1.0) => Some((r1, r2)),
-        (0.0, 1.0, -1.0, 0.0) => Some((r2, -r1)), // Rx(+90°)
-        (0.0, -1.0, 1.0, 0.0) => Some((-r2, r1)), // Rx(−90°)
-        _ => None,
+    let yz = match Turn::of(&origin.rot) {
+        Turn::Identity => Some((r1, r2)),
+        Turn::XPlus90 => Some((r2, -r1)),
+        Turn::XMinus90 => Some((-r2, r1)),
+        Turn::General => None,
     };
     *rot = match yz {
         Some((y, z)) => Mat3::from_columns(&[r0 * t.c + y * t.s, y * t.c - r0 * t.s, z]),
-        None => t.after_rz(&(*rot * f)),
+        None => t.after_rz(&(*rot * origin.rot)),
     };
+}
+
+/// A general joint's fixed placement rotation `f`, by what the products with it may leave out.
+/// A URDF's placements are mostly the identity or a quarter turn about x (an axis along y or
+/// z, an rpy of ±π/2, imported exactly): then `f · v` and `fᵀ · v` are copies and negations,
+/// the same numbers as the full products, whose other terms are exact zeros.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Turn {
+    /// f = 𝟙.
+    Identity,
+    /// f = Rx(+90°).
+    XPlus90,
+    /// f = Rx(−90°).
+    XMinus90,
+    /// Anything else: full products.
+    General,
+}
+
+impl Turn {
+    /// What `f` is, by its exact entries.
+    pub fn of(f: &Mat3) -> Turn {
+        if f.column(0) != Vec3::x() || f[(0, 1)] != 0.0 || f[(0, 2)] != 0.0 {
+            return Turn::General;
+        }
+        match (f[(1, 1)], f[(2, 1)], f[(1, 2)], f[(2, 2)]) {
+            (1.0, 0.0, 0.0, 1.0) => Turn::Identity,
+            (0.0, 1.0, -1.0, 0.0) => Turn::XPlus90,
+            (0.0, -1.0, 1.0, 0.0) => Turn::XMinus90,
+            _ => Turn::General,
+        }
+    }
+
+    /// Every joint's placement, once per call of an algorithm (entries past n: identity).
+    pub fn table(robot: &Robot) -> [Turn; MAX_JOINTS] {
+        let mut turns = [Turn::Identity; MAX_JOINTS];
+        for (turn, joint) in turns.iter_mut().zip(&robot.joints) {
+            *turn = Turn::of(&joint.origin.rot);
+        }
+        turns
+    }
+
+    /// f · v, with `f` the placement this turn was taken of.
+    #[inline(always)]
+    pub fn mul(self, f: &Mat3, v: &Vec3) -> Vec3 {
+        match self {
+            Turn::Identity => *v,
+            Turn::XPlus90 => Vec3::new(v.x, -v.z, v.y),
+            Turn::XMinus90 => Vec3::new(v.x, v.z, -v.y),
+            Turn::General => f * v,
+        }
+    }
+
+    /// fᵀ · v.
+    #[inline(always)]
+    pub fn tr_mul(self, f: &Mat3, v: &Vec3) -> Vec3 {
+        match self {
+            Turn::Identity => *v,
+            Turn::XPlus90 => Vec3::new(v.x, v.z, -v.y),
+            Turn::XMinus90 => Vec3::new(v.x, -v.z, v.y),
+            Turn::General => f.tr_mul(v),
+        }
+    }
 }
 
 pub(crate) fn to_isometry(rot: &Mat3, pos: &Vec3) -> Transform {
@@ -242,10 +301,10 @@ impl JointTrig {
         Mat3::from_columns(&[nx, ny, m.column(2).into_owned()])
     }
 
-    /// General form: Rᵀ v with R = origin · Rz(θ).
+    /// General form: Rᵀ v with R = origin · Rz(θ) (`turn`: what `origin` is).
     #[inline(always)]
-    pub fn tmul_gen(&self, origin: &Mat3, v: &Vec3) -> Vec3 {
-        let u = origin.tr_mul(v);
+    pub fn tmul_gen(&self, origin: &Mat3, turn: Turn, v: &Vec3) -> Vec3 {
+        let u = turn.tr_mul(origin, v);
         Vec3::new(
             self.c * u.x + self.s * u.y,
             -self.s * u.x + self.c * u.y,
@@ -253,15 +312,15 @@ impl JointTrig {
         )
     }
 
-    /// General form: R v with R = origin · Rz(θ).
+    /// General form: R v with R = origin · Rz(θ) (`turn`: what `origin` is).
     #[inline(always)]
-    pub fn mul_gen(&self, origin: &Mat3, v: &Vec3) -> Vec3 {
-        origin
-            * Vec3::new(
-                self.c * v.x - self.s * v.y,
-                self.s * v.x + self.c * v.y,
-                v.z,
-            )
+    pub fn mul_gen(&self, origin: &Mat3, turn: Turn, v: &Vec3) -> Vec3 {
+        let u = Vec3::new(
+            self.c * v.x - self.s * v.y,
+            self.s * v.x + self.c * v.y,
+            v.z,
+        );
+        turn.mul(origin, &u)
     }
 
     /// Standard: Rᵀ v with R = Rz(θ) Rx(α).
@@ -421,6 +480,39 @@ mod tests {
                     assert_eq!(p, at + before * xyz, "offset {xyz:?}");
                     assert_eq!(r, t.after_rz(&(before * rot)), "placement {rot:?}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_turn_gives_the_numbers_of_the_full_products_and_knows_its_placement() {
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let exact = [
+            (Mat3::identity(), Turn::Identity),
+            (
+                Mat3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0),
+                Turn::XPlus90,
+            ),
+            (
+                Mat3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
+                Turn::XMinus90,
+            ),
+            // a quarter turn about x in floating point is not exact: full products
+            (
+                Rotation3::from_axis_angle(&Vec3::x_axis(), quarter).into_inner(),
+                Turn::General,
+            ),
+            (
+                Rotation3::from_axis_angle(&Vec3::y_axis(), quarter).into_inner(),
+                Turn::General,
+            ),
+        ];
+        for (f, turn) in exact {
+            assert_eq!(Turn::of(&f), turn, "{f:?}");
+            for k in 0..10 {
+                let v = Vec3::new(0.3 * k as f64 - 1.0, 2.0 - 0.7 * k as f64, 0.11 * k as f64);
+                assert_eq!(turn.mul(&f, &v), f * v);
+                assert_eq!(turn.tr_mul(&f, &v), f.transpose() * v);
             }
         }
     }

@@ -22,7 +22,7 @@
 //! # Ok(()) }
 //! ```
 
-use crate::kinematics::{trig_table, JointTrig};
+use crate::kinematics::{trig_table, JointTrig, Turn};
 use crate::{DhConvention, JointVector, Robot, Vec3, MAX_JOINTS};
 
 /// Which terms inverse dynamics includes.
@@ -127,6 +127,7 @@ fn rnea_general<const MOVING: bool>(
     gravity: bool,
 ) -> JointVector {
     let n = robot.n();
+    let turns = Turn::table(robot);
     let mut force = [Vec3::zeros(); MAX_JOINTS];
     let mut moment = [Vec3::zeros(); MAX_JOINTS];
     let mut w = Vec3::zeros();
@@ -138,21 +139,21 @@ fn rnea_general<const MOVING: bool>(
     };
     for (i, joint) in robot.joints.iter().enumerate() {
         let t = trig[i];
-        let (rot, p) = (&joint.origin.rot, joint.origin.xyz);
+        let (rot, p, turn) = (&joint.origin.rot, joint.origin.xyz, turns[i]);
         let link = &joint.inertial;
         let c = link.com;
         if !MOVING {
-            acc = t.tmul_gen(rot, &acc);
+            acc = t.tmul_gen(rot, turn, &acc);
             let f = acc * link.mass;
             force[i] = f;
             moment[i] = c.cross(&f);
             continue;
         }
-        acc = t.tmul_gen(rot, &(acc + dw.cross(&p) + w.cross(&w.cross(&p))));
-        let wp = t.tmul_gen(rot, &w);
+        acc = t.tmul_gen(rot, turn, &(acc + dw.cross(&p) + w.cross(&w.cross(&p))));
+        let wp = t.tmul_gen(rot, turn, &w);
         let spin = Vec3::new(0.0, 0.0, qd[i]);
         w = wp + spin;
-        dw = t.tmul_gen(rot, &dw) + wp.cross(&spin) + Vec3::new(0.0, 0.0, qdd[i]);
+        dw = t.tmul_gen(rot, turn, &dw) + wp.cross(&spin) + Vec3::new(0.0, 0.0, qdd[i]);
         (force[i], moment[i]) = link_wrench(link, &acc, &w, &dw);
     }
     let mut tau = JointVector::zeros();
@@ -162,10 +163,11 @@ fn rnea_general<const MOVING: bool>(
         let (fi, mi) = if i + 1 < n {
             let next = &robot.joints[i + 1].origin;
             let t = &trig[i + 1];
-            let fc = t.mul_gen(&next.rot, &f);
+            let turn = turns[i + 1];
+            let fc = t.mul_gen(&next.rot, turn, &f);
             (
                 force[i] + fc,
-                moment[i] + t.mul_gen(&next.rot, &m) + next.xyz.cross(&fc),
+                moment[i] + t.mul_gen(&next.rot, turn, &m) + next.xyz.cross(&fc),
             )
         } else {
             (force[i], moment[i])
