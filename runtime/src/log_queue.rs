@@ -46,7 +46,13 @@ impl Slot {
         slot.bytes[..slot.len].copy_from_slice(&line[..slot.len]);
         if line.len() > FALLBACK_LINE_BYTES {
             const CUT: &[u8] = "…\n".as_bytes();
-            slot.bytes[FALLBACK_LINE_BYTES - CUT.len()..].copy_from_slice(CUT);
+            // cut before a character, not inside one (UTF-8 continuation bytes are 10xxxxxx)
+            let mut at = FALLBACK_LINE_BYTES - CUT.len();
+            while at > 0 && line[at] & 0xC0 == 0x80 {
+                at -= 1;
+            }
+            slot.bytes[at..at + CUT.len()].copy_from_slice(CUT);
+            slot.len = at + CUT.len();
         }
         slot
     }
@@ -341,7 +347,8 @@ mod tests {
         // As a writer preempted by a SCHED_FIFO cycle thread would: the lock stays held.
         let held = q.shared.ring.lock().unwrap();
         let q2 = q.clone();
-        let long = format!("{}\n", "x".repeat(2 * FALLBACK_LINE_BYTES));
+        // a three-byte character across the cut
+        let long = format!("{}€€€\n", "x".repeat(FALLBACK_LINE_BYTES - 6));
         let pushed =
             std::thread::spawn(move || (q2.push(b"fault latched\n"), q2.push(long.as_bytes())))
                 .join()
@@ -358,8 +365,10 @@ mod tests {
             "{text}"
         );
         let cut = lines.iter().find(|l| l.starts_with('x')).unwrap();
-        assert_eq!(cut.len() + 1, FALLBACK_LINE_BYTES, "cut to a slot");
-        assert!(cut.ends_with('…'));
+        // the first € would end at byte 509, past the cut at 508: the line ends before it
+        // (and the sink's text is valid UTF-8, or from_utf8 above would have failed)
+        assert_eq!(cut.len(), FALLBACK_LINE_BYTES - 6 + "…".len(), "{cut}");
+        assert!(cut.ends_with("x…"), "cut before the character: {cut}");
         assert_eq!(q.dropped(), 0);
     }
 }
