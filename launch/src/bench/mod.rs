@@ -749,8 +749,20 @@ pub fn render_floors(rows: &[PathResult], wait: Wait) -> String {
     let floor = if wait == Wait::Spin { 100.0 } else { 60.0 };
     match get("stack/lockstep").and_then(|r| r.extra.get("sim_speed").copied()) {
         Some(x) => {
+            // The machine's minute, measured in the same run: the loop without the recorder
+            // and the planner, and its transport's ping-pong.
+            let loop_alone = get("loop/lockstep/rbf").and_then(|r| r.extra.get("sim_speed"));
+            let ping = get(wait.baseline()).map(|r| r.p50_us);
+            let context = match (loop_alone, ping) {
+                (Some(l), Some(p)) => format!(
+                    " (this run: the loop alone {l:.1}x, stack/loop {:.2}; {} p50 {p:.2} µs)",
+                    x / l,
+                    wait.baseline()
+                ),
+                _ => String::new(),
+            };
             out += &format!(
-                "floor: full stack >= {floor:.0}x real time ({}): {x:.1}x {}\n",
+                "floor: full stack >= {floor:.0}x real time ({}): {x:.1}x {}{context}\n",
                 wait.name(),
                 verdict(x >= floor)
             )
@@ -878,6 +890,16 @@ mod tests {
         rows.push(stack);
         fill_ratios(&mut rows);
         let sut = render_floors(&rows, Wait::Event);
+        // without the loop's own sim speed, no same-run context
+        assert!(!sut.contains("this run:"), "{sut}");
+        rows[1].extra.insert("sim_speed".into(), 90.0);
+        let sut = render_floors(&rows, Wait::Event);
+        assert!(
+            sut.contains(
+                "(this run: the loop alone 90.0x, stack/loop 0.50; iox/event p50 8.00 µs)"
+            ),
+            "{sut}"
+        );
         assert!(sut.contains("1.50x MISSED"), "{sut}");
         assert!(sut.contains("3.00 µs ok"), "{sut}");
         assert!(
