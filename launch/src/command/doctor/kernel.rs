@@ -22,6 +22,26 @@ pub fn preempt_rt(m: &Machine) -> Check {
     let words: Vec<&str> = version.split_whitespace().collect();
     if realtime || words.contains(&"PREEMPT_RT") {
         Check::pass(NAME, format!("{release}: PREEMPT_RT"))
+    } else if let Some(model @ ("none" | "voluntary")) = dynamic_model(m)
+        .as_deref()
+        .filter(|_| words.contains(&"PREEMPT_DYNAMIC"))
+    {
+        // built preemptible, but running without (none) or with only voluntary preemption
+        // points: a SCHED_FIFO thread waits until the running task reaches one
+        let check = if model == "none" {
+            Check::fail
+        } else {
+            Check::warn
+        };
+        check(
+            NAME,
+            format!(
+                "{release}: PREEMPT_DYNAMIC running as preempt={model}: a woken SCHED_FIFO thread \
+                 waits for the running task's next preemption point; a 1 kHz cycle will miss deadlines"
+            ),
+            "boot with preempt=full (or switch: echo full > /sys/kernel/debug/sched/preempt), or \
+             install a PREEMPT_RT kernel (Debian: apt install linux-image-rt-amd64)",
+        )
     } else if words.contains(&"PREEMPT_DYNAMIC") || words.contains(&"PREEMPT") {
         Check::warn(
             NAME,
@@ -35,6 +55,25 @@ pub fn preempt_rt(m: &Machine) -> Check {
             RT_FIX,
         )
     }
+}
+
+/// The preemption model a PREEMPT_DYNAMIC kernel runs: the entry in parentheses of
+/// `/sys/kernel/debug/sched/preempt` ("none voluntary (full) lazy"), else the boot option
+/// `preempt=` in `/proc/cmdline` (debugfs may be unmounted or locked down); `None` if neither
+/// says.
+fn dynamic_model(m: &Machine) -> Option<String> {
+    let active = m.read("/sys/kernel/debug/sched/preempt").and_then(|t| {
+        t.split_whitespace()
+            .find_map(|w| w.strip_prefix('(')?.strip_suffix(')').map(str::to_string))
+    });
+    active.or_else(|| {
+        m.read("/proc/cmdline")?
+            .split_whitespace()
+            .take_while(|w| *w != "--") // the rest goes to init
+            .filter_map(|w| w.strip_prefix("preempt="))
+            .last()
+            .map(str::to_string)
+    })
 }
 
 /// Isolated CPUs (`/sys/devices/system/cpu/isolated`) against the CPUs the profile pins the
@@ -188,6 +227,40 @@ mod tests {
         let (_d, m) = v("Linux version 5.10 (gcc) #1 SMP Tue");
         assert_eq!(preempt_rt(&m).status, Status::Fail);
         assert!(preempt_rt(&m).fix.contains("linux-image-rt"));
+    }
+
+    #[test]
+    fn a_dynamic_kernel_running_without_preemption_fails_naming_the_mode() {
+        let dynamic = "Linux version 7.3.0-fc (gcc) #1 SMP PREEMPT_DYNAMIC";
+        // booted with preempt=none (a Firecracker guest's command line), debugfs locked down
+        let (_d, m) = fake(&[
+            ("proc/version", dynamic),
+            (
+                "proc/cmdline",
+                "console=ttyS0 preempt=none quiet -- --init-arg preempt=full",
+            ),
+        ]);
+        let c = preempt_rt(&m);
+        assert_eq!(c.status, Status::Fail, "{c:?}");
+        assert!(c.detail.contains("preempt=none"), "{c:?}");
+        assert!(c.fix.contains("preempt=full"), "{c:?}");
+        // the mode switched at run time wins over the boot option
+        let (_d, m) = fake(&[
+            ("proc/version", dynamic),
+            ("proc/cmdline", "preempt=none"),
+            (
+                "sys/kernel/debug/sched/preempt",
+                "none voluntary (full) lazy",
+            ),
+        ]);
+        assert_eq!(preempt_rt(&m).status, Status::Warn);
+        assert!(!preempt_rt(&m).detail.contains("preempt="));
+        let (_d, m) = fake(&[
+            ("proc/version", dynamic),
+            ("proc/cmdline", "preempt=voluntary"),
+        ]);
+        assert_eq!(preempt_rt(&m).status, Status::Warn);
+        assert!(preempt_rt(&m).detail.contains("preempt=voluntary"));
     }
 
     #[test]
