@@ -5,16 +5,16 @@ use arm_controller::service::{setup, ServiceArgs};
 use arm_interfaces::ControlLaw;
 use std::path::PathBuf;
 
-/// Writes `text` as `<name>.toml` in a fresh folder of its own and returns the path.
-fn scenario(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "arm-controller-setup-{}-{name}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.toml"));
+/// Writes `text` as `<name>.toml` in a fresh folder of its own (removed with the returned
+/// guard) and returns the path.
+fn scenario(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::Builder::new()
+        .prefix("arm-controller-setup-")
+        .tempdir()
+        .unwrap();
+    let path = dir.path().join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
-    path
+    (dir, path)
 }
 
 #[test]
@@ -33,7 +33,7 @@ fn without_a_scenario_the_command_line_robot_and_the_defaults_apply() {
 
 #[test]
 fn the_scenarios_robot_rate_and_table_win_and_overrides_apply_last() {
-    let path = scenario(
+    let (_dir, path) = scenario(
         "keys",
         "robot = \"arm3\"\nrate_hz = 500\n[controller]\nlaw = \"pd\"\nstale_after_ms = 50.0\n",
     );
@@ -51,7 +51,7 @@ fn the_scenarios_robot_rate_and_table_win_and_overrides_apply_last() {
 
 #[test]
 fn a_bad_controller_key_is_refused_naming_the_file_and_the_table() {
-    let path = scenario("badkey", "[controller]\nlamda = 1.0\n");
+    let (_dir, path) = scenario("badkey", "[controller]\nlamda = 1.0\n");
     let args = ServiceArgs {
         scenario: Some(path.clone()),
         ..ServiceArgs::default()
