@@ -148,28 +148,13 @@ fn step_std(rot: &mut Mat3, pos: &mut Vec3, t: &JointTrig, a: f64, d: f64) {
 /// placement takes the full products.
 #[inline(always)]
 fn step_general(rot: &mut Mat3, pos: &mut Vec3, t: &JointTrig, origin: &crate::Origin) {
-    let (r0, r1, r2) = (
-        rot.column(0).into_owned(),
-        rot.column(1).into_owned(),
-        rot.column(2).into_owned(),
-    );
     let p = &origin.xyz;
     *pos += match (p.x == 0.0, p.y == 0.0) {
-        (true, true) => r2 * p.z,
-        (false, true) if p.z == 0.0 => r0 * p.x,
+        (true, true) => rot.column(2) * p.z,
+        (false, true) if p.z == 0.0 => rot.column(0) * p.x,
         _ => *rot * p,
     };
-    // the placement's y and z columns in the frame before it (rot · f's columns 1 and 2)
-    let yz = match Turn::of(&origin.rot) {
-        Turn::Identity => Some((r1, r2)),
-        Turn::XPlus90 => Some((r2, -r1)),
-        Turn::XMinus90 => Some((-r2, r1)),
-        Turn::General => None,
-    };
-    *rot = match yz {
-        Some((y, z)) => Mat3::from_columns(&[r0 * t.c + y * t.s, y * t.c - r0 * t.s, z]),
-        None => t.after_rz(&(*rot * origin.rot)),
-    };
+    *rot = t.after_rz(&Turn::of(&origin.rot).after(rot, &origin.rot));
 }
 
 /// A general joint's fixed placement rotation `f`, by what the products with it may leave out.
@@ -219,6 +204,18 @@ impl Turn {
             Turn::XPlus90 => Vec3::new(v.x, -v.z, v.y),
             Turn::XMinus90 => Vec3::new(v.x, v.z, -v.y),
             Turn::General => f * v,
+        }
+    }
+
+    /// m · f: for the quarter turns, m's columns copied and negated.
+    #[inline(always)]
+    pub fn after(self, m: &Mat3, f: &Mat3) -> Mat3 {
+        let col = |j: usize| m.column(j).into_owned();
+        match self {
+            Turn::Identity => *m,
+            Turn::XPlus90 => Mat3::from_columns(&[col(0), col(2), -col(1)]),
+            Turn::XMinus90 => Mat3::from_columns(&[col(0), -col(2), col(1)]),
+            Turn::General => m * f,
         }
     }
 
@@ -514,6 +511,10 @@ mod tests {
                 assert_eq!(turn.mul(&f, &v), f * v);
                 assert_eq!(turn.tr_mul(&f, &v), f.transpose() * v);
             }
+            let m = UnitQuaternion::from_euler_angles(0.4, -1.1, 2.3)
+                .to_rotation_matrix()
+                .into_inner();
+            assert_eq!(turn.after(&m, &f), m * f);
         }
     }
 }
